@@ -1,0 +1,219 @@
+//! The edges of the paint, which is what the pipeline sees (the thesis detects edges, not
+//! line centres): the two long sides of every straight line, cut where other paint covers
+//! them, the two rims of the centre circle, and the junctions where line centres meet.
+
+use super::model::{FieldModel, PaintedLine};
+use nalgebra::{Point2, Vector2};
+
+/// Which side of its painted line an edge lies on, seen along the line's direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Side {
+    /// Toward the line's normal (left of its direction).
+    Left,
+    /// Away from the normal.
+    Right,
+}
+
+impl Side {
+    /// +1 for left, -1 for right.
+    pub fn sign(self) -> f64 {
+        match self {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        }
+    }
+}
+
+/// One straight edge of a painted line: an infinite ground line with the stretches where the
+/// edge is visible (green on its outer side).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelEdge {
+    /// Index into [`FieldModel::lines`].
+    pub line: usize,
+    /// Which side of the line.
+    pub side: Side,
+    /// A point on the edge line (mm, world).
+    pub origin: Point2<f64>,
+    /// Unit direction (same as the painted line's).
+    pub direction: Vector2<f64>,
+    /// Unit normal pointing away from the paint.
+    pub outward: Vector2<f64>,
+    /// Visible stretches as (start, end) distances along `direction` from `origin` (mm).
+    pub visible: Vec<(f64, f64)>,
+}
+
+impl ModelEdge {
+    /// The ground point at distance `s` along the edge.
+    pub fn at(&self, s: f64) -> Point2<f64> {
+        self.origin + self.direction * s
+    }
+    /// Total visible length (mm).
+    pub fn visible_length(&self) -> f64 {
+        self.visible.iter().map(|(a, b)| b - a).sum()
+    }
+    /// Signed distance of a ground point from the edge line, positive outward (mm).
+    pub fn distance(&self, p: &Point2<f64>) -> f64 {
+        (p - self.origin).dot(&self.outward)
+    }
+}
+
+/// What kind of meeting two line centres make.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JunctionKind {
+    /// Both lines end here (a corner).
+    L,
+    /// One line ends on the other.
+    T,
+    /// Both lines go on.
+    X,
+}
+
+/// Where the centres of two straight lines meet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Junction {
+    /// Meeting point (mm, world).
+    pub point: Point2<f64>,
+    /// Indices into [`FieldModel::lines`].
+    pub lines: (usize, usize),
+    /// Corner, T or crossing.
+    pub kind: JunctionKind,
+}
+
+/// Step at which edges are probed for cover (mm); stretch ends are this exact.
+const EDGE_PROBE_STEP_MM: f64 = 1.0;
+/// How far outside an edge the probe looks for paint (mm).
+const EDGE_PROBE_OUTSET_MM: f64 = 1.0;
+
+impl FieldModel {
+    /// The two straight edges of every painted line, cut where other paint covers them.
+    pub fn straight_edges(&self) -> Vec<ModelEdge> {
+        let mut edges = Vec::new();
+        for (index, line) in self.lines.iter().enumerate() {
+            for side in [Side::Left, Side::Right] {
+                edges.push(self.edge_of(index, line, side));
+            }
+        }
+        edges
+    }
+
+    fn edge_of(&self, index: usize, line: &PaintedLine, side: Side) -> ModelEdge {
+        let h = line.width_mm / 2.0;
+        let direction = line.direction();
+        let outward = line.normal() * side.sign();
+        let origin = line.start + outward * h;
+        let (from, to) = (-h, line.length() + h);
+        let steps = ((to - from) / EDGE_PROBE_STEP_MM).ceil() as usize;
+        let mut visible = Vec::new();
+        let mut open: Option<f64> = None;
+        for i in 0..=steps {
+            let s = (from + i as f64 * EDGE_PROBE_STEP_MM).min(to);
+            let probe = origin + direction * s + outward * EDGE_PROBE_OUTSET_MM;
+            let seen = !self.is_painted(&probe);
+            match (seen, open) {
+                (true, None) => open = Some(s),
+                (false, Some(a)) => {
+                    visible.push((a, s));
+                    open = None;
+                }
+                _ => {}
+            }
+        }
+        if let Some(a) = open {
+            visible.push((a, to));
+        }
+        ModelEdge {
+            line: index,
+            side,
+            origin,
+            direction,
+            outward,
+            visible,
+        }
+    }
+
+    /// Where line centres meet, with the kind of meeting.
+    pub fn junctions(&self) -> Vec<Junction> {
+        let mut out = Vec::new();
+        for i in 0..self.lines.len() {
+            for j in i + 1..self.lines.len() {
+                let (a, b) = (&self.lines[i], &self.lines[j]);
+                let Some((ta, tb)) = intersect(a, b) else {
+                    continue;
+                };
+                let tol = a.width_mm;
+                let inside = |t: f64, l: &PaintedLine| t >= -tol && t <= l.length() + tol;
+                if !inside(ta, a) || !inside(tb, b) {
+                    continue;
+                }
+                let at_end = |t: f64, l: &PaintedLine| t < tol || t > l.length() - tol;
+                let kind = match (at_end(ta, a), at_end(tb, b)) {
+                    (true, true) => JunctionKind::L,
+                    (false, false) => JunctionKind::X,
+                    _ => JunctionKind::T,
+                };
+                out.push(Junction {
+                    point: a.start + a.direction() * ta,
+                    lines: (i, j),
+                    kind,
+                });
+            }
+        }
+        out
+    }
+}
+
+/// Distances along both centre lines to their crossing; `None` when parallel.
+fn intersect(a: &PaintedLine, b: &PaintedLine) -> Option<(f64, f64)> {
+    let (da, db) = (a.direction(), b.direction());
+    let cross = da.x * db.y - da.y * db.x;
+    if cross.abs() < 1e-9 {
+        return None;
+    }
+    let r = b.start - a.start;
+    let ta = (r.x * db.y - r.y * db.x) / cross;
+    let tb = (r.x * da.y - r.y * da.x) / cross;
+    Some((ta, tb))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::FieldDimensions;
+
+    fn model(preset: &str) -> FieldModel {
+        FieldModel::new(FieldDimensions::preset(preset).unwrap())
+    }
+
+    #[test]
+    fn touch_line_inner_edge_is_cut_by_the_halfway_line() {
+        let m = model("spl2020");
+        let edges = m.straight_edges();
+        // Left touch line runs along +x at y = 3000; its right side faces the field.
+        let inner = edges
+            .iter()
+            .find(|e| e.line == 0 && e.side == Side::Right)
+            .unwrap();
+        assert_eq!(inner.visible.len(), 2, "{:?}", inner.visible);
+        // Visible from the goal line's inner edge (x = -4475) to the halfway line's edge
+        // (x = -25), within the 1 mm probe step.
+        let (a, b) = inner.visible[0];
+        assert!((a - 25.0).abs() <= 1.5 && (b - 4475.0).abs() <= 1.5, "{a} {b}");
+        let outer = edges.iter().find(|e| e.line == 0 && e.side == Side::Left).unwrap();
+        assert_eq!(outer.visible.len(), 1);
+        assert!((outer.visible_length() - 9050.0).abs() <= 2.0);
+    }
+
+    #[test]
+    fn junctions_have_the_right_kinds() {
+        let m = model("spl2020");
+        let j = m.junctions();
+        let count = |k| j.iter().filter(|x| x.kind == k).count();
+        // 4 field corners + 4 box corners per box (2 boxes × 2 sides × 2 corners).
+        assert_eq!(count(JunctionKind::L), 4 + 8);
+        // Halfway line on the touch lines, 4 box side lines per goal line.
+        assert_eq!(count(JunctionKind::T), 2 + 8);
+        assert_eq!(count(JunctionKind::X), 0);
+        let m = model("spl2019");
+        assert_eq!(m.lines.len(), 5 + 6);
+    }
+}

@@ -1,0 +1,9 @@
+//! The field model: dimensions, painted shapes, and the edges and junctions derived from them.
+
+mod dimensions;
+mod edges;
+mod model;
+
+pub use dimensions::{FieldDimensions, UnknownPreset};
+pub use edges::{Junction, JunctionKind, ModelEdge, Side};
+pub use model::{FieldModel, GoalPost, PaintedCircle, PaintedLine};

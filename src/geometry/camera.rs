@@ -1,0 +1,234 @@
+//! Pinhole intrinsics with OpenCV's five distortion coefficients, and a camera placed in the
+//! world. Our camera frame (x forward) is turned into OpenCV's (z forward) by one function,
+//! [`cv_from_camera`], used everywhere projection happens.
+
+use super::frames::{Camera, CameraCv, Isometry, Point, World};
+use nalgebra::{Matrix3, Point2, Rotation3, UnitQuaternion, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// A pixel position: x right, y down, origin at the top-left pixel's centre.
+pub type Pixel = Point2<f64>;
+
+/// The rotation from our camera frame to OpenCV's: x_cv = -y, y_cv = -z, z_cv = x.
+pub fn cv_from_camera() -> Isometry<CameraCv, Camera> {
+    let m = Matrix3::new(0.0, -1.0, 0.0, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0);
+    Isometry::rotation(UnitQuaternion::from_rotation_matrix(
+        &Rotation3::from_matrix_unchecked(m),
+    ))
+}
+
+/// Intrinsics of one camera at one resolution, in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    /// Image width (px).
+    pub width: u32,
+    /// Image height (px).
+    pub height: u32,
+    /// Focal length along x (px).
+    pub fx: f64,
+    /// Focal length along y (px).
+    pub fy: f64,
+    /// Principal point x (px).
+    pub cx: f64,
+    /// Principal point y (px).
+    pub cy: f64,
+    /// OpenCV k1, k2, p1, p2, k3.
+    #[serde(default)]
+    pub distortion: [f64; 5],
+}
+
+impl Intrinsics {
+    /// The NAO V6 upper camera at 640×480 (B-Human/HULKs empirical 54.7° × 42.5° field of
+    /// view, research/anchors.md §3.2), scaled to `width`×`height`.
+    pub fn nao_v6_upper(width: u32, height: u32) -> Self {
+        let s = width as f64 / 640.0;
+        Self {
+            width,
+            height,
+            fx: 618.7 * s,
+            fy: 617.2 * s,
+            cx: width as f64 / 2.0,
+            cy: height as f64 / 2.0,
+            distortion: [0.0; 5],
+        }
+    }
+
+    /// The same camera at a different resolution (the NAO sensor bins 1280×960 to 640×480).
+    pub fn scaled(&self, width: u32, height: u32) -> Self {
+        let s = width as f64 / self.width as f64;
+        Self {
+            width,
+            height,
+            fx: self.fx * s,
+            fy: self.fy * s,
+            cx: (self.cx + 0.5) * s - 0.5,
+            cy: (self.cy + 0.5) * s - 0.5,
+            distortion: self.distortion,
+        }
+    }
+
+    /// The 3×3 camera matrix K.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0,
+        )
+    }
+
+    /// Whether any distortion coefficient is set.
+    pub fn has_distortion(&self) -> bool {
+        self.distortion.iter().any(|&k| k != 0.0)
+    }
+
+    /// Applies OpenCV's distortion model to a normalised image point (x/z, y/z).
+    pub fn distort(&self, n: Vector2<f64>) -> Vector2<f64> {
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let (x, y) = (n.x, n.y);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        Vector2::new(
+            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+        )
+    }
+
+    /// Inverts [`Self::distort`] by fixed-point iteration (converges for NAO-like lenses).
+    pub fn undistort(&self, d: Vector2<f64>) -> Vector2<f64> {
+        if !self.has_distortion() {
+            return d;
+        }
+        let mut n = d;
+        for _ in 0..30 {
+            let err = self.distort(n) - d;
+            if err.norm() < 1e-12 {
+                break;
+            }
+            n -= err;
+        }
+        n
+    }
+
+    /// Projects a point in OpenCV's camera frame to a pixel; `None` behind the camera.
+    pub fn project_cv(&self, p: &Vector3<f64>) -> Option<Pixel> {
+        if p.z <= 1e-9 {
+            return None;
+        }
+        let d = self.distort(Vector2::new(p.x / p.z, p.y / p.z));
+        Some(Pixel::new(self.fx * d.x + self.cx, self.fy * d.y + self.cy))
+    }
+
+    /// The viewing ray of a pixel in OpenCV's camera frame, with z = 1.
+    pub fn ray_cv(&self, pixel: &Pixel) -> Vector3<f64> {
+        let d = Vector2::new(
+            (pixel.x - self.cx) / self.fx,
+            (pixel.y - self.cy) / self.fy,
+        );
+        let n = self.undistort(d);
+        Vector3::new(n.x, n.y, 1.0)
+    }
+
+    /// Whether a pixel lies inside the image, `margin` px away from the border.
+    pub fn contains(&self, p: &Pixel, margin: f64) -> bool {
+        p.x >= margin
+            && p.y >= margin
+            && p.x <= self.width as f64 - 1.0 - margin
+            && p.y <= self.height as f64 - 1.0 - margin
+    }
+}
+
+/// A camera with intrinsics standing at a pose in the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraView {
+    /// Intrinsics of the frames.
+    pub intrinsics: Intrinsics,
+    /// Where the camera stands: maps camera coordinates to world coordinates.
+    pub world_from_camera: Isometry<World, Camera>,
+    cv_from_world: Isometry<CameraCv, World>,
+}
+
+impl CameraView {
+    /// A camera at `world_from_camera`.
+    pub fn new(intrinsics: Intrinsics, world_from_camera: Isometry<World, Camera>) -> Self {
+        Self {
+            intrinsics,
+            world_from_camera,
+            cv_from_world: cv_from_camera() * world_from_camera.inverse(),
+        }
+    }
+
+    /// Projects a world point to a pixel; `None` behind the camera.
+    pub fn project(&self, p: &Point<World>) -> Option<Pixel> {
+        let c = &self.cv_from_world * p;
+        self.intrinsics.project_cv(&c.inner.coords)
+    }
+
+    /// The point in OpenCV's camera frame (for depth tests).
+    pub fn to_cv(&self, p: &Point<World>) -> Vector3<f64> {
+        (&self.cv_from_world * p).inner.coords
+    }
+
+    /// The world-frame direction of the ray through a pixel (not normalised).
+    pub fn ray_world(&self, pixel: &Pixel) -> Vector3<f64> {
+        let ray_cv = self.intrinsics.ray_cv(pixel);
+        self.cv_from_world.inner.rotation.inverse() * ray_cv
+    }
+
+    /// The optical centre in the world.
+    pub fn centre(&self) -> Point<World> {
+        self.world_from_camera.origin()
+    }
+
+    /// Where the ray through a pixel meets the ground (z = 0), if it does in front of the
+    /// camera and closer than `max_distance_mm`.
+    pub fn ground_point(&self, pixel: &Pixel, max_distance_mm: f64) -> Option<Point2<f64>> {
+        let ray = self.ray_world(pixel);
+        let c = self.centre().inner;
+        if ray.z >= -1e-9 {
+            return None;
+        }
+        let t = -c.z / ray.z;
+        let g = c.coords + ray * t;
+        let horizontal = ((g.x - c.x).powi(2) + (g.y - c.y).powi(2)).sqrt();
+        (horizontal <= max_distance_mm).then_some(Point2::new(g.x, g.y))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::EulerZyx;
+
+    fn view(distortion: [f64; 5]) -> CameraView {
+        let intrinsics = Intrinsics {
+            distortion,
+            ..Intrinsics::nao_v6_upper(640, 480)
+        };
+        let rotation = EulerZyx::from_degrees(180.0, 20.0, 1.0).rotation();
+        CameraView::new(
+            intrinsics,
+            Isometry::from_parts(Vector3::new(-1500.0, 100.0, 480.0), rotation),
+        )
+    }
+
+    #[test]
+    fn optical_axis_projects_to_the_principal_point() {
+        let v = view([0.0; 5]);
+        let ahead = v.world_from_camera * Point::<Camera>::new(2000.0, 0.0, 0.0);
+        let px = v.project(&ahead).unwrap();
+        assert!((px - Pixel::new(320.0, 240.0)).norm() < 1e-9);
+        // Left in our frame is left in the image (smaller x); up is up (smaller y).
+        let left = v.world_from_camera * Point::<Camera>::new(2000.0, 100.0, 100.0);
+        let px = v.project(&left).unwrap();
+        assert!(px.x < 320.0 && px.y < 240.0, "{px:?}");
+    }
+
+    #[test]
+    fn ground_point_inverts_projection_with_distortion() {
+        let v = view([-0.08, 0.03, 0.001, -0.0005, 0.0]);
+        for &(x, y) in &[(-3000.0, 200.0), (-2000.0, -900.0), (-4200.0, 1500.0)] {
+            let p = Point::<World>::new(x, y, 0.0);
+            let px = v.project(&p).unwrap();
+            let g = v.ground_point(&px, 1e9).unwrap();
+            assert!((g - Point2::new(x, y)).norm() < 1e-6, "{x},{y} -> {g:?}");
+        }
+    }
+}

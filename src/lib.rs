@@ -1,0 +1,7 @@
+//! nao-camcal: measures how the NAO V6 upper camera sits in its head from the white lines of
+//! an SPL field.
+#![deny(missing_docs)]
+
+pub mod field;
+pub mod geometry;
+pub mod sim;
