@@ -2,6 +2,10 @@
 //! an SPL field.
 #![deny(missing_docs)]
 
+pub mod calibration;
+pub mod cv;
+pub mod debug;
 pub mod field;
 pub mod geometry;
+pub mod pipeline;
 pub mod sim;

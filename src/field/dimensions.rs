@@ -65,9 +65,17 @@ impl FieldDimensions {
             ("penalty_area_width_mm", self.penalty_area_width_mm, false),
             ("goal_area_length_mm", self.goal_area_length_mm, false),
             ("goal_area_width_mm", self.goal_area_width_mm, false),
-            ("penalty_mark_distance_mm", self.penalty_mark_distance_mm, false),
+            (
+                "penalty_mark_distance_mm",
+                self.penalty_mark_distance_mm,
+                false,
+            ),
             ("penalty_mark_size_mm", self.penalty_mark_size_mm, false),
-            ("center_circle_diameter_mm", self.center_circle_diameter_mm, false),
+            (
+                "center_circle_diameter_mm",
+                self.center_circle_diameter_mm,
+                false,
+            ),
             ("goal_inner_width_mm", self.goal_inner_width_mm, false),
             ("goal_post_diameter_mm", self.goal_post_diameter_mm, false),
             ("goal_height_mm", self.goal_height_mm, false),
@@ -99,10 +107,19 @@ mod tests {
     fn presets_hold_the_rule_numbers() {
         let f = FieldDimensions::preset("spl2020").unwrap();
         assert_eq!((f.length_mm, f.width_mm), (9000.0, 6000.0));
-        assert_eq!((f.penalty_area_length_mm, f.penalty_area_width_mm), (1650.0, 4000.0));
-        assert_eq!((f.goal_area_length_mm, f.goal_area_width_mm), (600.0, 2200.0));
+        assert_eq!(
+            (f.penalty_area_length_mm, f.penalty_area_width_mm),
+            (1650.0, 4000.0)
+        );
+        assert_eq!(
+            (f.goal_area_length_mm, f.goal_area_width_mm),
+            (600.0, 2200.0)
+        );
         let f = FieldDimensions::preset("spl2019").unwrap();
-        assert_eq!((f.penalty_area_length_mm, f.penalty_area_width_mm), (600.0, 2200.0));
+        assert_eq!(
+            (f.penalty_area_length_mm, f.penalty_area_width_mm),
+            (600.0, 2200.0)
+        );
         assert_eq!(f.goal_area_length_mm, 0.0);
         assert!(FieldDimensions::preset("spl1999").is_err());
     }

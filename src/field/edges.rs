@@ -197,8 +197,14 @@ mod tests {
         // Visible from the goal line's inner edge (x = -4475) to the halfway line's edge
         // (x = -25), within the 1 mm probe step.
         let (a, b) = inner.visible[0];
-        assert!((a - 25.0).abs() <= 1.5 && (b - 4475.0).abs() <= 1.5, "{a} {b}");
-        let outer = edges.iter().find(|e| e.line == 0 && e.side == Side::Left).unwrap();
+        assert!(
+            (a - 25.0).abs() <= 1.5 && (b - 4475.0).abs() <= 1.5,
+            "{a} {b}"
+        );
+        let outer = edges
+            .iter()
+            .find(|e| e.line == 0 && e.side == Side::Left)
+            .unwrap();
         assert_eq!(outer.visible.len(), 1);
         assert!((outer.visible_length() - 9050.0).abs() <= 2.0);
     }

@@ -109,7 +109,11 @@ impl FieldModel {
         let mut posts = Vec::new();
         for (side, name) in [(-1.0, "own"), (1.0, "opponent")] {
             for (box_name, depth, width) in [
-                ("penalty area", d.penalty_area_length_mm, d.penalty_area_width_mm),
+                (
+                    "penalty area",
+                    d.penalty_area_length_mm,
+                    d.penalty_area_width_mm,
+                ),
                 ("goal area", d.goal_area_length_mm, d.goal_area_width_mm),
             ] {
                 if depth <= 0.0 || width <= 0.0 {
@@ -137,7 +141,11 @@ impl FieldModel {
             if d.penalty_mark_distance_mm > 0.0 && d.penalty_mark_size_mm > 0.0 {
                 let x = side * (hl - d.penalty_mark_distance_mm);
                 let s = (d.penalty_mark_size_mm - w) / 2.0;
-                marks.push(line(format!("{name} penalty mark"), (x - s, 0.0), (x + s, 0.0)));
+                marks.push(line(
+                    format!("{name} penalty mark"),
+                    (x - s, 0.0),
+                    (x + s, 0.0),
+                ));
                 marks.push(line(format!("{name} penalty mark"), (x, -s), (x, s)));
             }
             let post_x = side * (hl + w / 2.0 + d.goal_post_diameter_mm / 2.0);

@@ -69,9 +69,7 @@ impl Intrinsics {
 
     /// The 3×3 camera matrix K.
     pub fn matrix(&self) -> Matrix3<f64> {
-        Matrix3::new(
-            self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0,
-        )
+        Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
     }
 
     /// Whether any distortion coefficient is set.
@@ -118,10 +116,7 @@ impl Intrinsics {
 
     /// The viewing ray of a pixel in OpenCV's camera frame, with z = 1.
     pub fn ray_cv(&self, pixel: &Pixel) -> Vector3<f64> {
-        let d = Vector2::new(
-            (pixel.x - self.cx) / self.fx,
-            (pixel.y - self.cy) / self.fy,
-        );
+        let d = Vector2::new((pixel.x - self.cx) / self.fx, (pixel.y - self.cy) / self.fy);
         let n = self.undistort(d);
         Vector3::new(n.x, n.y, 1.0)
     }

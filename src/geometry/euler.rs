@@ -69,21 +69,38 @@ mod tests {
     fn positive_pitch_looks_down_and_positive_yaw_looks_left() {
         let forward = Vector3::x();
         let down = EulerZyx::from_degrees(0.0, 10.0, 0.0).rotation() * forward;
-        assert!(down.z < 0.0, "positive pitch must tilt the optical axis down: {down:?}");
+        assert!(
+            down.z < 0.0,
+            "positive pitch must tilt the optical axis down: {down:?}"
+        );
         let left = EulerZyx::from_degrees(10.0, 0.0, 0.0).rotation() * forward;
-        assert!(left.y > 0.0, "positive yaw must turn the optical axis left: {left:?}");
+        assert!(
+            left.y > 0.0,
+            "positive yaw must turn the optical axis left: {left:?}"
+        );
         // Clockwise roll seen from behind: the image-up axis (z) tips toward the right (-y).
         let up = EulerZyx::from_degrees(0.0, 0.0, 10.0).rotation() * Vector3::z();
-        assert!(up.y < 0.0, "positive roll must turn image-up to the right: {up:?}");
+        assert!(
+            up.y < 0.0,
+            "positive roll must turn image-up to the right: {up:?}"
+        );
     }
 
     #[test]
     fn angles_round_trip_through_the_rotation() {
-        for &(y, p, r) in &[(30.0, 20.0, -5.0), (-170.0, -60.0, 80.0), (180.0, 10.0, 0.0)] {
+        for &(y, p, r) in &[
+            (30.0, 20.0, -5.0),
+            (-170.0, -60.0, 80.0),
+            (180.0, 10.0, 0.0),
+        ] {
             let e = EulerZyx::from_degrees(y, p, r);
             let back = EulerZyx::of(&e.rotation());
             let d = rotation_angle_between(&e.rotation(), &back.rotation());
-            assert!(d < 1e-12, "({y},{p},{r}) came back as {:?}", back.to_degrees());
+            assert!(
+                d < 1e-12,
+                "({y},{p},{r}) came back as {:?}",
+                back.to_degrees()
+            );
         }
     }
 

@@ -136,7 +136,10 @@ impl<To, From> Isometry<To, From> {
     }
     /// From a rotation and the position of `From`'s origin in `To`.
     pub fn from_parts(translation: Vector3<f64>, rotation: UnitQuaternion<f64>) -> Self {
-        Self::wrap(Isometry3::from_parts(Translation3::from(translation), rotation))
+        Self::wrap(Isometry3::from_parts(
+            Translation3::from(translation),
+            rotation,
+        ))
     }
     /// A pure translation.
     pub fn translation(x: f64, y: f64, z: f64) -> Self {

@@ -1,0 +1,178 @@
+//! Calibration: from views (frames with nominal poses) to the camera offset, its 1σ and a
+//! quality report, through the pipeline stages and the gate.
+
+use crate::debug::DebugSink;
+use crate::field::FieldModel;
+use crate::geometry::{Camera, Intrinsics, Isometry, Offset, PoseRecord, World};
+use image::GrayImage;
+
+/// Whether a part of the model may change in the fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Freedom {
+    /// Kept as the nominal pose says.
+    #[default]
+    Fixed,
+    /// Fitted.
+    Free,
+}
+
+/// What the calibration may change (CONVENTIONS `[fit]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FitOptions {
+    /// `fixed`: the offset is a rotation; `free`: also `translation_mm` (6-DoF).
+    pub translation: Freedom,
+    /// `free`: also a ground-plane shift (dx, dy) of the robot, common to all views.
+    pub placement: Freedom,
+}
+
+/// Bounds of the quality gate; a result outside them is an error, never an answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GateOptions {
+    /// Largest accepted reprojection RMS (px, at 640×480; scaled with the width).
+    pub max_rms_px: f64,
+    /// Largest accepted offset angle, each of yaw, pitch, roll (deg).
+    pub max_rotation_deg: f64,
+    /// Largest accepted offset translation, each component (mm).
+    pub max_translation_mm: f64,
+    /// Largest accepted 1σ of an offset angle (deg).
+    pub max_sigma_rotation_deg: f64,
+    /// Largest accepted 1σ of a translation component (mm).
+    pub max_sigma_translation_mm: f64,
+    /// Fewest measured edge points needed along each of the two line directions.
+    pub min_points_per_direction: usize,
+}
+
+impl Default for GateOptions {
+    fn default() -> Self {
+        Self {
+            max_rms_px: 1.5,
+            max_rotation_deg: 10.0,
+            max_translation_mm: 50.0,
+            max_sigma_rotation_deg: 0.15,
+            max_sigma_translation_mm: 15.0,
+            min_points_per_direction: 12,
+        }
+    }
+}
+
+/// One frame with the pose kinematics gives for it.
+#[derive(Debug, Clone)]
+pub struct ViewInput {
+    /// How reports name the view (the image file name).
+    pub name: String,
+    /// The frame's brightness (luma), at the intrinsics' resolution.
+    pub frame: GrayImage,
+    /// Nominal `world_from_camera`.
+    pub nominal: Isometry<World, Camera>,
+}
+
+/// Everything one calibration needs.
+#[derive(Debug, Clone)]
+pub struct CalibrationInput {
+    /// Camera intrinsics, common to all views.
+    pub intrinsics: Intrinsics,
+    /// The field the robot stands on.
+    pub field: FieldModel,
+    /// What is fitted.
+    pub fit: FitOptions,
+    /// Gate bounds.
+    pub gate: GateOptions,
+    /// One or more views of the same camera.
+    pub views: Vec<ViewInput>,
+}
+
+/// 1σ of each offset value, in the offset's units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffsetSigma {
+    /// σ of yaw (deg).
+    pub yaw_deg: f64,
+    /// σ of pitch (deg).
+    pub pitch_deg: f64,
+    /// σ of roll (deg).
+    pub roll_deg: f64,
+    /// σ of each translation component (mm); zero when translation is fixed.
+    pub translation_mm: [f64; 3],
+}
+
+/// Overall quality of an accepted result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quality {
+    /// RMS of the final edge residuals over all used views (px).
+    pub reprojection_rms_px: f64,
+    /// Measured edge points used in the final fit.
+    pub points: usize,
+    /// Views that contributed.
+    pub views_used: usize,
+}
+
+/// What became of one view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewReport {
+    /// The view's name.
+    pub name: String,
+    /// The nominal pose it used.
+    pub nominal_pose: PoseRecord,
+    /// Whether it contributed to the fit.
+    pub used: bool,
+    /// Lines matched to the model.
+    pub lines: usize,
+    /// Edge points in the final fit.
+    pub points: usize,
+    /// RMS of its final residuals (px), if it got that far.
+    pub reprojection_rms_px: Option<f64>,
+    /// Why it was left out.
+    pub failure: Option<String>,
+}
+
+/// An accepted calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// The measured offset (CONVENTIONS).
+    pub offset: Offset,
+    /// Its 1σ.
+    pub sigma: OffsetSigma,
+    /// Ground-plane correction of the robot's position (mm), with `placement = "free"`.
+    pub placement_mm: Option<[f64; 2]>,
+    /// 1σ of the placement correction (mm).
+    pub placement_sigma_mm: Option<[f64; 2]>,
+    /// Overall quality.
+    pub quality: Quality,
+    /// One report per input view, in input order.
+    pub views: Vec<ViewReport>,
+}
+
+/// Why a calibration gives no answer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CalibrationError {
+    /// The input has no view.
+    #[error("no view to calibrate from: the scene needs at least one [[view]]")]
+    NoViews,
+    /// Every view failed; each reason is given.
+    #[error("no view could be used: {}", .reasons.join("; "))]
+    NoUsableView {
+        /// One reason per view, prefixed with its name.
+        reasons: Vec<String>,
+    },
+    /// The fit finished but failed the quality gate.
+    #[error("result rejected by the quality gate: {reason}")]
+    Gate {
+        /// What was out of bounds, with the numbers.
+        reason: String,
+        /// The per-view reports, for the JSON.
+        views: Vec<ViewReport>,
+    },
+}
+
+/// Measures the camera offset from the views.
+pub fn calibrate(
+    input: &CalibrationInput,
+    _debug: &mut dyn DebugSink,
+) -> Result<Calibration, CalibrationError> {
+    if input.views.is_empty() {
+        return Err(CalibrationError::NoViews);
+    }
+    Err(CalibrationError::NoUsableView {
+        reasons: vec!["the fitting stages are not built yet".to_string()],
+    })
+}

@@ -1,0 +1,4 @@
+//! The calibration pipeline, one stage per file, in the order data flows through it.
+
+pub mod detected;
+pub mod warp;
