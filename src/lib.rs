@@ -7,5 +7,6 @@ pub mod cv;
 pub mod debug;
 pub mod field;
 pub mod geometry;
+pub mod kinematics;
 pub mod pipeline;
 pub mod sim;
