@@ -1,6 +1,9 @@
 //! Calibration: from views (frames with nominal poses) to the camera offset, its 1σ and a
 //! quality report, through the pipeline stages and the gate.
 
+pub mod fit;
+pub mod refine;
+
 use crate::debug::DebugSink;
 use crate::field::FieldModel;
 use crate::geometry::{Camera, Intrinsics, Isometry, Offset, PoseRecord, World};

@@ -167,6 +167,17 @@ impl CameraView {
         self.cv_from_world.inner.rotation.inverse() * ray_cv
     }
 
+    /// The homography from the ground plane (x, y, 1) in the world to undistorted normalised
+    /// image coordinates (x/z, y/z, 1) in OpenCV's frame: H = [r1 r2 t] of `cv_from_world`.
+    /// Lens distortion acts after it, so it cancels between two poses of the same camera.
+    pub fn ground_homography(&self) -> Matrix3<f64> {
+        let m = self.cv_from_world.inner.to_homogeneous();
+        Matrix3::new(
+            m[(0, 0)], m[(0, 1)], m[(0, 3)], m[(1, 0)], m[(1, 1)], m[(1, 3)], m[(2, 0)],
+            m[(2, 1)], m[(2, 3)],
+        )
+    }
+
     /// The optical centre in the world.
     pub fn centre(&self) -> Point<World> {
         self.world_from_camera.origin()

@@ -1,0 +1,335 @@
+//! Stage i, second half: the nonlinear least-squares fit of the offset (and, if asked, the
+//! robot's ground placement) to all measured stripe points of all views, with a robust loss,
+//! and its covariance.
+//!
+//! A view's true pose is `placement · nominal · offset` (CONVENTIONS). The residual of a
+//! point is its signed image distance from the model centre line projected with that pose,
+//! taken along the projected line's image normal (pitfalls §2). Huber weights keep junction
+//! leftovers and occluders from pulling the fit.
+//!
+//! The covariance is the usual s²(JᵀWJ)⁻¹, inflated by the ratio a line-clustered sandwich
+//! estimate gives: samples along one line share its bends and blur, so they are not
+//! independent, and a σ that ignored that would be several times too small.
+
+use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, Point, World};
+use crate::pipeline::measure::{Feature, StripePoint};
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector2, Vector3};
+
+/// What the parameter vector holds: the offset rotation vector (3, rad, nominal camera
+/// frame), then the offset translation (3, mm) if free, then the placement (2, mm) if free.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Whether the offset translation is fitted.
+    pub translation: bool,
+    /// Whether the ground placement is fitted.
+    pub placement: bool,
+}
+
+impl Layout {
+    /// Number of parameters.
+    pub fn len(&self) -> usize {
+        3 + if self.translation { 3 } else { 0 } + if self.placement { 2 } else { 0 }
+    }
+
+    /// Always false: there is always a rotation.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Index of the first placement parameter.
+    fn placement_index(&self) -> usize {
+        3 + if self.translation { 3 } else { 0 }
+    }
+
+    /// The offset `nominal_from_true` the parameters describe.
+    pub fn offset(&self, theta: &DVector<f64>) -> Isometry<Camera, Camera> {
+        let rotation = UnitQuaternion::from_scaled_axis(Vector3::new(theta[0], theta[1], theta[2]));
+        let t = if self.translation {
+            Vector3::new(theta[3], theta[4], theta[5])
+        } else {
+            Vector3::zeros()
+        };
+        Isometry::from_parts(t, rotation)
+    }
+
+    /// The ground placement correction (mm).
+    pub fn placement(&self, theta: &DVector<f64>) -> [f64; 2] {
+        if self.placement {
+            let i = self.placement_index();
+            [theta[i], theta[i + 1]]
+        } else {
+            [0.0, 0.0]
+        }
+    }
+
+    /// The true pose of a view under the parameters.
+    pub fn pose(&self, theta: &DVector<f64>, nominal: &Isometry<World, Camera>) -> Isometry<World, Camera> {
+        let [dx, dy] = self.placement(theta);
+        let shift: Isometry<World, World> = Isometry::translation(dx, dy, 0.0);
+        shift * *nominal * self.offset(theta)
+    }
+
+    /// Parameters from an offset (placement zero).
+    pub fn from_offset(&self, offset: &Isometry<Camera, Camera>) -> DVector<f64> {
+        let mut theta = DVector::zeros(self.len());
+        let w = offset.inner.rotation.scaled_axis();
+        theta.rows_mut(0, 3).copy_from(&w);
+        if self.translation {
+            theta.rows_mut(3, 3).copy_from(&offset.inner.translation.vector);
+        }
+        theta
+    }
+
+    /// Finite-difference steps per parameter (rad, mm).
+    fn steps(&self) -> Vec<f64> {
+        let mut s = vec![1e-6; 3];
+        if self.translation {
+            s.extend([1e-3; 3]);
+        }
+        if self.placement {
+            s.extend([1e-3; 2]);
+        }
+        s
+    }
+}
+
+/// One measured point of one view.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation {
+    /// Index of the view.
+    pub view: usize,
+    /// The measurement.
+    pub point: StripePoint,
+}
+
+/// The result of a fit.
+#[derive(Debug, Clone)]
+pub struct FitResult {
+    /// Fitted parameters.
+    pub theta: DVector<f64>,
+    /// Their covariance (rad², mm²), inflated for correlated samples.
+    pub covariance: DMatrix<f64>,
+    /// Final residual per observation (px).
+    pub residuals: Vec<f64>,
+    /// Final robust weight per observation (0 = rejected).
+    pub weights: Vec<f64>,
+    /// RMS of the residuals of accepted observations (px).
+    pub rms_px: f64,
+    /// Ratio by which line-clustering inflated the covariance (≥ 1).
+    pub design_effect: f64,
+}
+
+/// Robust-loss and iteration settings.
+#[derive(Debug, Clone, Copy)]
+pub struct FitParams {
+    /// Huber scale (px): residuals beyond it get down-weighted.
+    pub huber_px: f64,
+    /// Residuals beyond this many Huber scales are rejected outright.
+    pub reject_scales: f64,
+    /// Levenberg-Marquardt iterations.
+    pub iterations: usize,
+}
+
+impl Default for FitParams {
+    fn default() -> Self {
+        Self {
+            huber_px: 0.75,
+            reject_scales: 5.0,
+            iterations: 12,
+        }
+    }
+}
+
+/// Half-length of the chord that stands for the projected centre line at a point (mm).
+const CHORD_MM: f64 = 10.0;
+/// Residual given to a point whose model line does not project (px): surely rejected.
+const UNPROJECTABLE_PX: f64 = 1e3;
+
+/// Signed image distance of a measured point from the projected model centre line.
+fn residual(view: &CameraView, p: &StripePoint) -> f64 {
+    let a = p.ground - p.direction * CHORD_MM;
+    let b = p.ground + p.direction * CHORD_MM;
+    let (Some(pa), Some(pb)) = (
+        view.project(&Point::new(a.x, a.y, 0.0)),
+        view.project(&Point::new(b.x, b.y, 0.0)),
+    ) else {
+        return UNPROJECTABLE_PX;
+    };
+    let t = pb - pa;
+    let len = t.norm();
+    if len < 1e-9 {
+        return UNPROJECTABLE_PX;
+    }
+    let normal = Vector2::new(-t.y, t.x) / len;
+    (p.pixel - pa).dot(&normal)
+}
+
+/// All residuals under parameters.
+fn residuals(
+    intrinsics: &Intrinsics,
+    nominals: &[Isometry<World, Camera>],
+    observations: &[Observation],
+    layout: &Layout,
+    theta: &DVector<f64>,
+) -> DVector<f64> {
+    let views: Vec<CameraView> = nominals
+        .iter()
+        .map(|n| CameraView::new(*intrinsics, layout.pose(theta, n)))
+        .collect();
+    DVector::from_iterator(
+        observations.len(),
+        observations.iter().map(|o| residual(&views[o.view], &o.point)),
+    )
+}
+
+/// Huber weights with hard rejection far out.
+fn weights(r: &DVector<f64>, params: &FitParams) -> Vec<f64> {
+    r.iter()
+        .map(|&x| {
+            let a = x.abs();
+            if a > params.reject_scales * params.huber_px {
+                0.0
+            } else if a <= params.huber_px {
+                1.0
+            } else {
+                params.huber_px / a
+            }
+        })
+        .collect()
+}
+
+/// Fits the parameters by iteratively reweighted Levenberg-Marquardt from `start`.
+pub fn fit(
+    intrinsics: &Intrinsics,
+    nominals: &[Isometry<World, Camera>],
+    observations: &[Observation],
+    layout: &Layout,
+    start: &DVector<f64>,
+    params: &FitParams,
+) -> FitResult {
+    let n = layout.len();
+    let steps = layout.steps();
+    let eval = |theta: &DVector<f64>| residuals(intrinsics, nominals, observations, layout, theta);
+    let jacobian = |theta: &DVector<f64>| {
+        let mut j = DMatrix::zeros(observations.len(), n);
+        for k in 0..n {
+            let (mut plus, mut minus) = (theta.clone(), theta.clone());
+            plus[k] += steps[k];
+            minus[k] -= steps[k];
+            j.set_column(k, &((eval(&plus) - eval(&minus)) / (2.0 * steps[k])));
+        }
+        j
+    };
+    let cost = |r: &DVector<f64>, w: &[f64]| r.iter().zip(w).map(|(x, w)| w * x * x).sum::<f64>();
+    let mut theta = start.clone();
+    let mut lambda = 1e-3;
+    let mut r = eval(&theta);
+    for _ in 0..params.iterations {
+        let w = weights(&r, params);
+        let j = jacobian(&theta);
+        let (a, g) = normal_equations(&j, &r, &w);
+        let mut improved = false;
+        for _ in 0..6 {
+            let mut damped = a.clone();
+            for k in 0..n {
+                damped[(k, k)] += lambda * a[(k, k)].max(1e-9);
+            }
+            let Some(delta) = damped.lu().solve(&(-&g)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let next = &theta + &delta;
+            let rn = eval(&next);
+            if cost(&rn, &w) < cost(&r, &w) {
+                theta = next;
+                r = rn;
+                lambda = (lambda * 0.3).max(1e-7);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let w = weights(&r, params);
+    let j = jacobian(&theta);
+    let (covariance, design_effect) = covariance(&j, &r, &w, observations, n);
+    let accepted: Vec<f64> = r.iter().zip(&w).filter(|(_, w)| **w > 0.0).map(|(x, _)| *x).collect();
+    let rms_px = if accepted.is_empty() {
+        f64::INFINITY
+    } else {
+        (accepted.iter().map(|x| x * x).sum::<f64>() / accepted.len() as f64).sqrt()
+    };
+    FitResult {
+        theta,
+        covariance,
+        residuals: r.iter().copied().collect(),
+        weights: w,
+        rms_px,
+        design_effect,
+    }
+}
+
+/// JᵀWJ and JᵀWr.
+fn normal_equations(j: &DMatrix<f64>, r: &DVector<f64>, w: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
+    let n = j.ncols();
+    let mut a = DMatrix::zeros(n, n);
+    let mut g = DVector::zeros(n);
+    for (i, &wi) in w.iter().enumerate() {
+        if wi == 0.0 {
+            continue;
+        }
+        let row = j.row(i);
+        a += row.transpose() * row * wi;
+        g += row.transpose() * (wi * r[i]);
+    }
+    (a, g)
+}
+
+/// s²(JᵀWJ)⁻¹ inflated by the line-clustered sandwich ratio.
+fn covariance(
+    j: &DMatrix<f64>,
+    r: &DVector<f64>,
+    w: &[f64],
+    observations: &[Observation],
+    n: usize,
+) -> (DMatrix<f64>, f64) {
+    let (a, _) = normal_equations(j, r, w);
+    let Some(a_inv) = a.clone().try_inverse() else {
+        return (DMatrix::from_element(n, n, f64::INFINITY), 1.0);
+    };
+    let used = w.iter().filter(|&&x| x > 0.0).count();
+    let dof = used.saturating_sub(n).max(1) as f64;
+    let s2 = r.iter().zip(w).map(|(x, w)| w * x * x).sum::<f64>() / dof;
+    let standard = &a_inv * s2;
+    // Clusters: one per (view, feature).
+    let mut clusters: Vec<((usize, Feature), DVector<f64>)> = Vec::new();
+    for (i, o) in observations.iter().enumerate() {
+        if w[i] == 0.0 {
+            continue;
+        }
+        let key = (o.view, o.point.feature);
+        let score = j.row(i).transpose() * (w[i] * r[i]);
+        match clusters.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, s)) => *s += score,
+            None => clusters.push((key, score)),
+        }
+    }
+    let g = clusters.len() as f64;
+    if g < 2.0 {
+        return (standard, 1.0);
+    }
+    let mut meat = DMatrix::zeros(n, n);
+    for (_, s) in &clusters {
+        meat += s * s.transpose();
+    }
+    let clustered = &a_inv * meat * &a_inv * (g / (g - 1.0));
+    let ratio = (0..n)
+        .map(|k| clustered[(k, k)] / standard[(k, k)].max(1e-300))
+        .sum::<f64>()
+        / n as f64;
+    let effect = ratio.max(1.0);
+    (standard * effect, effect)
+}

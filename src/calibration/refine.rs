@@ -1,0 +1,135 @@
+//! The fine stage: re-measure the stripes with the current poses, fit, and again with a
+//! smaller window (pitfalls §5), so that a measurement cannot jump to a neighbouring line.
+
+use super::fit::{fit, FitParams, FitResult, Layout, Observation};
+use crate::field::FieldModel;
+use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, World};
+use crate::pipeline::measure::{measure_stripes, FrameSampler, MeasureParams};
+use nalgebra::DVector;
+
+/// Search windows of the successive rounds at 640 px width (px); scaled with the width.
+pub const WINDOWS_PX: [f64; 4] = [8.0, 5.0, 3.0, 2.0];
+
+/// The fine fit over all views, with what it measured.
+#[derive(Debug, Clone)]
+pub struct Refined {
+    /// The last round's fit.
+    pub fit: FitResult,
+    /// The last round's observations.
+    pub observations: Vec<Observation>,
+}
+
+/// Runs the measure-and-fit rounds from `start`.
+pub fn refine(
+    frames: &[FrameSampler],
+    intrinsics: &Intrinsics,
+    model: &FieldModel,
+    nominals: &[Isometry<World, Camera>],
+    layout: &Layout,
+    start: &DVector<f64>,
+    measure: &MeasureParams,
+    fit_params: &FitParams,
+) -> Option<Refined> {
+    let scale = intrinsics.width as f64 / 640.0;
+    let mut theta = start.clone();
+    let mut last = None;
+    for window in WINDOWS_PX {
+        let params = MeasureParams {
+            window_px: window * scale,
+            spacing_px: measure.spacing_px * scale,
+            ..*measure
+        };
+        let mut observations = Vec::new();
+        for (v, (frame, nominal)) in frames.iter().zip(nominals).enumerate() {
+            let view = CameraView::new(*intrinsics, layout.pose(&theta, nominal));
+            observations.extend(
+                measure_stripes(frame, model, &view, &params)
+                    .into_iter()
+                    .map(|point| Observation { view: v, point }),
+            );
+        }
+        if observations.len() < layout.len() * 4 {
+            return last;
+        }
+        let fp = FitParams {
+            huber_px: fit_params.huber_px * scale,
+            ..*fit_params
+        };
+        let result = fit(intrinsics, nominals, &observations, layout, &theta, &fp);
+        theta = result.theta.clone();
+        last = Some(Refined {
+            fit: result,
+            observations,
+        });
+    }
+    last
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::FieldDimensions;
+    use crate::geometry::{EulerZyx, Offset, PoseRecord};
+    use crate::sim::{render_field, Materials, Rng};
+
+    /// The fine stage alone, started 0.4° from the truth, must land within a few hundredths
+    /// of a degree on clean renders: catches biased stripe centres and wrong residual signs.
+    #[test]
+    fn fine_fit_recovers_the_offset_from_a_nearby_start() {
+        let model = FieldModel::new(FieldDimensions::preset("spl2020").unwrap());
+        let intrinsics = Intrinsics::nao_v6_upper(640, 480);
+        let mut rng = Rng::new(3);
+        let layout = Layout {
+            translation: false,
+            placement: false,
+        };
+        let mut errors = Vec::new();
+        for _ in 0..3 {
+            let truth = PoseRecord {
+                x_mm: rng.uniform(-3400.0, -2600.0),
+                y_mm: rng.uniform(-800.0, 800.0),
+                z_mm: 505.0,
+                yaw_deg: 180.0 + rng.uniform(-25.0, 25.0),
+                pitch_deg: rng.uniform(16.0, 22.0),
+                roll_deg: 0.0,
+            }
+            .to_isometry();
+            let offset = Offset {
+                yaw_deg: rng.uniform(-5.0, 5.0),
+                pitch_deg: rng.uniform(-5.0, 5.0),
+                roll_deg: rng.uniform(-5.0, 5.0),
+                translation_mm: [0.0; 3],
+            };
+            let nominal = truth * offset.to_isometry().inverse();
+            let frame = render_field(&model, &CameraView::new(intrinsics, truth), &Materials::default());
+            let near = offset.to_isometry()
+                * Isometry::rotation(EulerZyx::from_degrees(0.3, -0.2, 0.2).rotation());
+            let start = layout.from_offset(&near);
+            let r = refine(
+                &[FrameSampler::new(&frame)],
+                &intrinsics,
+                &model,
+                &[nominal],
+                &layout,
+                &start,
+                &MeasureParams::default(),
+                &FitParams::default(),
+            )
+            .expect("enough stripe points");
+            let fitted = layout.offset(&r.fit.theta);
+            let err = (fitted.inner.rotation.inverse() * offset.to_isometry().inner.rotation)
+                .angle()
+                .to_degrees();
+            eprintln!(
+                "err {err:.4}° rms {:.3} px, {} points, design effect {:.1}, sigma {:.4}°",
+                r.fit.rms_px,
+                r.observations.len(),
+                r.fit.design_effect,
+                (r.fit.covariance[(0, 0)] + r.fit.covariance[(1, 1)] + r.fit.covariance[(2, 2)]).sqrt().to_degrees()
+            );
+            let mut feats: Vec<_> = r.observations.iter().map(|o| format!("{:?}", o.point.feature)).collect(); feats.dedup(); eprintln!("features {feats:?}");
+            errors.push(err);
+        }
+        assert!(errors.iter().all(|&e| e < 0.05), "errors {errors:?}");
+    }
+}
