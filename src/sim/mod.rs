@@ -1,8 +1,43 @@
 //! Simulation: rendered frames of a field from a known true pose, with the truth beside them.
 //! Used by `render`, the demo and the tests; the core never imports it.
 
+mod cli;
+mod dressing;
+mod lens;
+mod options;
+mod paint;
+mod placement;
+mod props;
 mod render;
 mod rng;
+mod scenario;
+#[cfg(test)]
+mod scenario_tests;
+mod sensor;
+mod shapes;
+mod suite;
+mod texture;
+mod tracer;
+mod visibility;
+mod write;
 
-pub use render::{render_field, Materials, SUPERSAMPLE};
+pub use cli::{run_render, RenderArgs};
+pub use dressing::{EffectLevel, MAX_HIDDEN_FRACTION};
+pub use options::{Materials, RenderOptions};
+pub use placement::Site;
+pub use props::{BallProp, BoardProp, Props, RobotProp, BALL_RADIUS_MM};
+pub use render::{render_field, render_frame};
 pub use rng::Rng;
+pub use scenario::{
+    nominal_from_truth, plan_scenario, render_scenario, Scenario, ScenarioParams, ScenarioPlan,
+    ScenarioView,
+};
+pub use suite::accuracy_suite;
+pub use visibility::{is_calibratable, visible_lines, DirectionVisibility};
+pub use write::{
+    frame_name, read_truth, write_scenario, FieldRecord, FitRecord, SceneFile, SceneView,
+    TruthFile, TruthView,
+};
+
+#[cfg(test)]
+mod render_tests;

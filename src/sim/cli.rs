@@ -1,0 +1,193 @@
+//! The `render` command: writes scenarios with known truth as scene directories that
+//! `nao-camcal calibrate` reads, one scene or a numbered series, or the whole accuracy suite.
+
+use super::dressing::EffectLevel;
+use super::scenario::{render_scenario, ScenarioParams};
+use super::suite::accuracy_suite;
+use super::write::write_scenario;
+use crate::calibration::Freedom;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `nao-camcal render`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RenderArgs {
+    /// Directory to write into (scene.toml, frames, truth.toml; or scene-000/, ...).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seed of the first scene; scene k gets seed + k.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Number of scenes.
+    #[arg(long, default_value_t = 1)]
+    pub count: usize,
+    /// Field preset.
+    #[arg(long, default_value = "spl2020", value_parser = ["spl2020", "spl2019"])]
+    pub preset: String,
+    /// Frame width in pixels (height is three quarters of it).
+    #[arg(long, default_value_t = 640, value_parser = parse_width)]
+    pub width: u32,
+    /// Views per scene: 1, or 4 at head yaws spread over about ±35°.
+    #[arg(long, default_value_t = 1, value_parser = parse_views)]
+    pub views: usize,
+    /// Whether the hidden offset has a translation: fixed (rotation only) or free.
+    #[arg(long, default_value = "fixed", value_parser = parse_freedom)]
+    pub translation: Freedom,
+    /// Whether the robot stands off its nominal placement: fixed or free.
+    #[arg(long, default_value = "fixed", value_parser = parse_freedom)]
+    pub placement: Freedom,
+    /// No effects and no occluders: exact geometry on a plain background.
+    #[arg(long)]
+    pub clean: bool,
+    /// Strong effects (more blur, noise, vignetting, bent lines) instead of mild ones.
+    #[arg(long, conflicts_with = "clean")]
+    pub strong: bool,
+    /// Give the lens distortion.
+    #[arg(long)]
+    pub distortion: bool,
+    /// Robots standing in view.
+    #[arg(long, default_value_t = 1)]
+    pub robots: usize,
+    /// Balls lying in view.
+    #[arg(long, default_value_t = 1)]
+    pub balls: usize,
+    /// Largest offset angle, each of yaw, pitch, roll (deg).
+    #[arg(long, default_value_t = 5.0)]
+    pub max_rotation_deg: f64,
+    /// Write the whole accuracy suite into OUT/<name>/ instead (other scene options ignored).
+    #[arg(long)]
+    pub suite: bool,
+}
+
+fn parse_width(s: &str) -> Result<u32, String> {
+    match s {
+        "640" => Ok(640),
+        "1280" => Ok(1280),
+        _ => Err(format!("width {s}: expected 640 or 1280")),
+    }
+}
+
+fn parse_views(s: &str) -> Result<usize, String> {
+    match s {
+        "1" => Ok(1),
+        "4" => Ok(4),
+        _ => Err(format!("views {s}: expected 1 or 4")),
+    }
+}
+
+fn parse_freedom(s: &str) -> Result<Freedom, String> {
+    match s {
+        "fixed" => Ok(Freedom::Fixed),
+        "free" => Ok(Freedom::Free),
+        _ => Err(format!("{s}: expected \"fixed\" or \"free\"")),
+    }
+}
+
+impl RenderArgs {
+    /// The scenario params these arguments ask for.
+    pub fn params(&self) -> ScenarioParams {
+        ScenarioParams {
+            preset: self.preset.clone(),
+            width_px: self.width,
+            views: self.views,
+            translation: self.translation,
+            placement: self.placement,
+            max_rotation_deg: self.max_rotation_deg,
+            effects: if self.clean {
+                EffectLevel::Clean
+            } else if self.strong {
+                EffectLevel::Strong
+            } else {
+                EffectLevel::Mild
+            },
+            distortion: self.distortion,
+            clutter: !self.clean,
+            robots: if self.clean { 0 } else { self.robots },
+            balls: if self.clean { 0 } else { self.balls },
+            ..ScenarioParams::default()
+        }
+    }
+}
+
+/// Renders and writes the scenes; returns the written `scene.toml` paths in order.
+pub fn run_render(args: &RenderArgs) -> Result<Vec<PathBuf>, String> {
+    if args.suite {
+        return accuracy_suite()
+            .iter()
+            .map(|(name, seed, params)| write_one(&args.out.join(name), *seed, params))
+            .collect();
+    }
+    if args.count == 0 {
+        return Err("--count 0: nothing to render, expected at least 1".to_string());
+    }
+    let params = args.params();
+    (0..args.count)
+        .map(|k| {
+            let dir = if args.count == 1 {
+                args.out.clone()
+            } else {
+                args.out.join(format!("scene-{k:03}"))
+            };
+            write_one(&dir, args.seed.wrapping_add(k as u64), &params)
+        })
+        .collect()
+}
+
+fn write_one(dir: &Path, seed: u64, params: &ScenarioParams) -> Result<PathBuf, String> {
+    let scenario = render_scenario(seed, params).map_err(|e| e.to_string())?;
+    write_scenario(dir, &scenario)
+        .map_err(|e| format!("cannot write scene into {}: {e}", dir.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        render: RenderArgs,
+    }
+
+    /// Catches a broken numbering or seed series and arguments that clap would misread.
+    #[test]
+    fn two_scenes_go_to_numbered_directories_with_consecutive_seeds() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let cli = Cli::try_parse_from([
+            "render",
+            "--out",
+            out,
+            "--seed",
+            "7",
+            "--count",
+            "2",
+            "--preset",
+            "spl2019",
+            "--clean",
+            "--translation",
+            "free",
+        ])
+        .unwrap();
+        let paths = run_render(&cli.render).unwrap();
+        assert_eq!(
+            paths,
+            vec![
+                dir.path().join("scene-000/scene.toml"),
+                dir.path().join("scene-001/scene.toml")
+            ]
+        );
+        for (k, path) in paths.iter().enumerate() {
+            let truth = super::super::read_truth(&path.with_file_name("truth.toml")).unwrap();
+            assert_eq!(truth.seed, 7 + k as u64);
+            assert_eq!(truth.params.preset, "spl2019");
+            let text = std::fs::read_to_string(path).unwrap();
+            assert!(
+                text.contains("translation = \"free\"") && text.contains("image = \"frame.png\""),
+                "{text}"
+            );
+        }
+        assert!(Cli::try_parse_from(["render", "--out", out, "--width", "800"]).is_err());
+        assert!(Cli::try_parse_from(["render", "--out", out, "--views", "2"]).is_err());
+    }
+}

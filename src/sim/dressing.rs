@@ -1,0 +1,207 @@
+//! Set dressing of a scenario, drawn from its seed: the effect strengths of the frames, the
+//! boards around the field, and robots and balls that stand in the view without hiding most
+//! of its lines.
+
+use super::options::{Materials, RenderOptions};
+use super::props::{BallProp, BoardProp, Props, RobotProp};
+use super::rng::Rng;
+use super::visibility::{is_calibratable, visible_lines, DirectionVisibility};
+use crate::field::FieldModel;
+use crate::geometry::CameraView;
+use nalgebra::Point2;
+use serde::{Deserialize, Serialize};
+
+/// How strong the camera and field imperfections are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EffectLevel {
+    /// Exact geometry, uniform materials, no blur or noise.
+    Clean,
+    /// A well-lit competition field.
+    #[default]
+    Mild,
+    /// A dim lab: more blur, noise and vignetting, worn paint, bent lines.
+    Strong,
+}
+
+/// Occluders may hide at most this fraction of a view's visible line length.
+pub const MAX_HIDDEN_FRACTION: f64 = 0.3;
+/// Attempts at placing occluders before trying with one fewer.
+const OCCLUDER_ATTEMPTS: usize = 25;
+
+/// Render options for a level; blur scales with the resolution (the same optics binned).
+pub fn draw_render_options(level: EffectLevel, width_px: u32, rng: &mut Rng) -> RenderOptions {
+    let scale = width_px as f64 / 640.0;
+    let materials = Materials {
+        carpet: rng.uniform(70.0, 100.0),
+        paint: rng.uniform(185.0, 225.0),
+        background: 120.0,
+    };
+    let mut o = RenderOptions::clean(materials);
+    let (blur, noise, vignetting, gain, field, bend) = match level {
+        EffectLevel::Clean => return RenderOptions::clean(Materials::default()),
+        EffectLevel::Mild => (
+            (0.4, 0.8),
+            (1.0, 3.0),
+            (0.05, 0.25),
+            (0.9, 1.1),
+            0.5,
+            (1.0, 3.0),
+        ),
+        EffectLevel::Strong => (
+            (0.8, 1.3),
+            (3.0, 6.0),
+            (0.2, 0.4),
+            (0.75, 1.3),
+            1.0,
+            (3.0, 6.0),
+        ),
+    };
+    o.blur_sigma_px = rng.uniform(blur.0, blur.1) * scale;
+    o.noise_sigma_luma = rng.uniform(noise.0, noise.1);
+    o.vignetting_fraction = rng.uniform(vignetting.0, vignetting.1);
+    o.exposure_gain = rng.uniform(gain.0, gain.1);
+    o.carpet_variation_fraction = 0.12 * field;
+    o.carpet_texture_fraction = 0.06 * field;
+    o.paint_variation_fraction = 0.1 * field;
+    o.line_bend_mm = rng.uniform(bend.0, bend.1);
+    o.line_bend_wavelength_mm = rng.uniform(1200.0, 3000.0);
+    o
+}
+
+/// White boards, adverts and panels beyond the carpet edge, on every side.
+pub fn draw_boards(model: &FieldModel, rng: &mut Rng) -> Vec<BoardProp> {
+    let d = &model.dimensions;
+    let (ex, ey) = (
+        d.length_mm / 2.0 + d.border_strip_width_mm,
+        d.width_mm / 2.0 + d.border_strip_width_mm,
+    );
+    let mut boards = Vec::new();
+    for _ in 0..rng.below(5) + 6 {
+        let gap = rng.uniform(100.0, 1000.0);
+        let length = rng.uniform(800.0, 3000.0);
+        let (from, to) = match rng.below(4) {
+            0 | 1 => {
+                let x = if rng.unit() < 0.5 {
+                    -ex - gap
+                } else {
+                    ex + gap
+                };
+                let y = rng.uniform(-ey, ey - length);
+                ([x, y], [x, y + length])
+            }
+            _ => {
+                let y = if rng.unit() < 0.5 {
+                    -ey - gap
+                } else {
+                    ey + gap
+                };
+                let x = rng.uniform(-ex, ex - length);
+                ([x, y], [x + length, y])
+            }
+        };
+        let bottom_mm = if rng.unit() < 0.5 {
+            0.0
+        } else {
+            rng.uniform(50.0, 400.0)
+        };
+        boards.push(BoardProp {
+            from_mm: from,
+            to_mm: to,
+            bottom_mm,
+            top_mm: bottom_mm + rng.uniform(400.0, 1400.0),
+            luma: rng.uniform(170.0, 245.0),
+            lettering: rng.unit() < 0.5,
+        });
+    }
+    boards
+}
+
+/// Places robots and balls on the field in front of the cameras, keeping every view
+/// calibratable and hiding at most [`MAX_HIDDEN_FRACTION`] of its visible line length.
+/// Returns the props with occluders and each view's visibility with them.
+pub fn place_occluders(
+    model: &FieldModel,
+    views: &[CameraView],
+    own: Point2<f64>,
+    base: Props,
+    counts: (usize, usize),
+    rng: &mut Rng,
+) -> (Props, Vec<Vec<DirectionVisibility>>) {
+    let clear: Vec<_> = views
+        .iter()
+        .map(|v| visible_lines(model, v, &base))
+        .collect();
+    let width = views.first().map_or(640, |v| v.intrinsics.width);
+    let (mut robots, mut balls) = counts;
+    loop {
+        for _ in 0..OCCLUDER_ATTEMPTS {
+            let mut props = base.clone();
+            let mut taken = vec![own];
+            for i in 0..robots + balls {
+                let Some(p) = spot_in_view(model, views, &taken, rng) else {
+                    break;
+                };
+                taken.push(p);
+                if i < robots {
+                    props.robots.push(RobotProp {
+                        x_mm: p.x,
+                        y_mm: p.y,
+                        heading_deg: rng.uniform(-180.0, 180.0),
+                    });
+                } else {
+                    props.balls.push(BallProp {
+                        x_mm: p.x,
+                        y_mm: p.y,
+                        spin_deg: rng.uniform(0.0, 360.0),
+                    });
+                }
+            }
+            let seen: Vec<_> = views
+                .iter()
+                .map(|v| visible_lines(model, v, &props))
+                .collect();
+            let acceptable = seen.iter().zip(&clear).all(|(with, without)| {
+                let total = |v: &[DirectionVisibility]| v.iter().map(|d| d.length_mm).sum::<f64>();
+                is_calibratable(with, width)
+                    && total(with) >= (1.0 - MAX_HIDDEN_FRACTION) * total(without)
+            });
+            if acceptable {
+                return (props, seen);
+            }
+        }
+        // Too crowded for these views: one fewer occluder (ends at none, always acceptable
+        // because the views were chosen calibratable without occluders).
+        if balls > 0 {
+            balls -= 1;
+        } else if robots > 0 {
+            robots -= 1;
+        } else {
+            return (base, clear);
+        }
+    }
+}
+
+/// A free spot on the field 0.6-4 m in front of a random view, away from taken spots.
+fn spot_in_view(
+    model: &FieldModel,
+    views: &[CameraView],
+    taken: &[Point2<f64>],
+    rng: &mut Rng,
+) -> Option<Point2<f64>> {
+    let d = &model.dimensions;
+    for _ in 0..50 {
+        let view = &views[rng.below(views.len())];
+        let axis = view.world_from_camera.inner.rotation * nalgebra::Vector3::x();
+        let bearing = axis.y.atan2(axis.x) + rng.uniform(-0.45, 0.45);
+        let range = rng.uniform(600.0, 4000.0);
+        let c = view.centre().inner;
+        let p = Point2::new(c.x + range * bearing.cos(), c.y + range * bearing.sin());
+        let inside =
+            p.x.abs() <= d.length_mm / 2.0 + 300.0 && p.y.abs() <= d.width_mm / 2.0 + 300.0;
+        if inside && taken.iter().all(|t| (t - p).norm() > 450.0) {
+            return Some(p);
+        }
+    }
+    None
+}

@@ -1,0 +1,91 @@
+//! What a rendered frame looks like besides its geometry: material brightness, the optics and
+//! sensor effects of a NAO camera, and the imperfections of a real field.
+
+use serde::{Deserialize, Serialize};
+
+/// Brightness of the scene's materials (0-255 luma).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Materials {
+    /// Green carpet.
+    pub carpet: f64,
+    /// White paint.
+    pub paint: f64,
+    /// Whatever is beyond the carpet or above the horizon when the room is not drawn.
+    pub background: f64,
+}
+
+impl Default for Materials {
+    fn default() -> Self {
+        Self {
+            carpet: 85.0,
+            paint: 205.0,
+            background: 120.0,
+        }
+    }
+}
+
+/// Effects applied while rendering a frame. [`RenderOptions::clean`] turns all of them off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RenderOptions {
+    /// Material brightness before exposure.
+    pub materials: Materials,
+    /// Rays per pixel side where a pixel needs supersampling (edges, paint, props).
+    pub supersample_per_side: usize,
+    /// σ of the Gaussian optics blur (px).
+    pub blur_sigma_px: f64,
+    /// σ of the sensor noise at mid-grey (luma levels); brighter pixels get a little more.
+    pub noise_sigma_luma: f64,
+    /// Brightness lost at the image corners to vignetting (fraction, 0 = none).
+    pub vignetting_fraction: f64,
+    /// Exposure/brightness gain on every pixel (1 = as the materials say).
+    pub exposure_gain: f64,
+    /// Amplitude of the carpet's low-frequency brightness variation (fraction).
+    pub carpet_variation_fraction: f64,
+    /// Amplitude of the carpet's fine fibre texture (fraction).
+    pub carpet_texture_fraction: f64,
+    /// Amplitude of the paint's wear and unevenness (fraction).
+    pub paint_variation_fraction: f64,
+    /// Amplitude of the lateral displacement that bends painted lines (mm).
+    pub line_bend_mm: f64,
+    /// Wavelength of that displacement along the ground (mm).
+    pub line_bend_wavelength_mm: f64,
+}
+
+impl RenderOptions {
+    /// No effects: exact geometry, uniform materials, no blur, no noise.
+    pub fn clean(materials: Materials) -> Self {
+        Self {
+            materials,
+            supersample_per_side: 4,
+            blur_sigma_px: 0.0,
+            noise_sigma_luma: 0.0,
+            vignetting_fraction: 0.0,
+            exposure_gain: 1.0,
+            carpet_variation_fraction: 0.0,
+            carpet_texture_fraction: 0.0,
+            paint_variation_fraction: 0.0,
+            line_bend_mm: 0.0,
+            line_bend_wavelength_mm: 2000.0,
+        }
+    }
+
+    /// What a NAO camera typically shows on a competition field (640×480 pixel units).
+    pub fn typical() -> Self {
+        Self {
+            blur_sigma_px: 0.7,
+            noise_sigma_luma: 3.0,
+            vignetting_fraction: 0.25,
+            carpet_variation_fraction: 0.08,
+            carpet_texture_fraction: 0.04,
+            paint_variation_fraction: 0.06,
+            line_bend_mm: 3.0,
+            ..Self::clean(Materials::default())
+        }
+    }
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self::clean(Materials::default())
+    }
+}

@@ -1,0 +1,308 @@
+//! The renderer against the truth it was given: paint where the model projects it, occlusion
+//! by depth, distortion, determinism.
+
+use super::*;
+use crate::field::{FieldDimensions, FieldModel};
+use crate::geometry::{CameraView, Intrinsics, Pixel, Point, PoseRecord, World};
+use nalgebra::Vector3;
+
+fn model(preset: &str) -> FieldModel {
+    FieldModel::new(FieldDimensions::preset(preset).unwrap())
+}
+
+fn penalty_view(width: u32, distortion: [f64; 5]) -> CameraView {
+    let pose = PoseRecord {
+        x_mm: -2600.0,
+        y_mm: 600.0,
+        z_mm: 480.0,
+        yaw_deg: 160.0,
+        pitch_deg: 18.0,
+        roll_deg: 0.0,
+    };
+    let intrinsics = Intrinsics {
+        distortion,
+        ..Intrinsics::nao_v6_upper(width, width * 3 / 4)
+    };
+    CameraView::new(intrinsics, pose.to_isometry())
+}
+
+fn busy_props() -> Props {
+    Props {
+        goals: true,
+        room: true,
+        robots: vec![RobotProp {
+            x_mm: -3300.0,
+            y_mm: 200.0,
+            heading_deg: 20.0,
+        }],
+        balls: vec![BallProp {
+            x_mm: -3100.0,
+            y_mm: 900.0,
+            spin_deg: 10.0,
+        }],
+        boards: vec![BoardProp {
+            from_mm: [-5400.0, -2000.0],
+            to_mm: [-5400.0, 2000.0],
+            bottom_mm: 0.0,
+            top_mm: 900.0,
+            luma: 230.0,
+            lettering: true,
+        }],
+    }
+}
+
+/// Classifies every pixel from the model alone and checks the frame agrees: pixels whose
+/// corners and centre are all on paint read paint, pixels whose footprint is farther from
+/// paint than its own size read carpet. Returns (paint pixels, carpet pixels) checked.
+fn check_against_model(
+    m: &FieldModel,
+    view: &CameraView,
+    frame: &image::GrayImage,
+) -> (usize, usize) {
+    let index = super::paint::PaintIndex::new(m);
+    let (mut paint, mut carpet) = (0, 0);
+    for y in 0..frame.height() {
+        for x in 0..frame.width() {
+            let probes = [
+                (-0.5, -0.5),
+                (0.5, -0.5),
+                (-0.5, 0.5),
+                (0.5, 0.5),
+                (0.0, 0.0),
+            ];
+            let grounds: Option<Vec<_>> = probes
+                .iter()
+                .map(|(dx, dy)| view.ground_point(&Pixel::new(x as f64 + dx, y as f64 + dy), 1e5))
+                .collect();
+            let Some(g) = grounds else { continue };
+            if !g.iter().all(|p| m.on_carpet(p)) {
+                continue;
+            }
+            let size = (0..4)
+                .flat_map(|i| (0..4).map(move |j| (i, j)))
+                .map(|(i, j)| (g[i] - g[j]).norm())
+                .fold(0.0, f64::max);
+            let value = frame.get_pixel(x, y).0[0];
+            if g.iter().all(|p| m.is_painted(p)) {
+                assert!(value >= 180, "pixel ({x},{y}) on paint reads {value}");
+                paint += 1;
+            } else if g.iter().all(|p| index.distance_mm(p) > size + 1.0) {
+                assert_eq!(value, 85, "pixel ({x},{y}) on carpet reads {value}");
+                carpet += 1;
+            }
+        }
+    }
+    (paint, carpet)
+}
+
+/// Catches paint drawn in the wrong place, a supersampling decision that misses paint, and a
+/// camera frame or sign error between the renderer and `CameraView::project`.
+#[test]
+fn paint_and_carpet_appear_where_the_model_projects_them() {
+    let m = model("spl2020");
+    let view = penalty_view(320, [0.0; 5]);
+    let frame = render_field(&m, &view, &Materials::default());
+    let (paint, carpet) = check_against_model(&m, &view, &frame);
+    assert!(
+        paint > 300 && carpet > 20_000,
+        "{paint} paint, {carpet} carpet pixels"
+    );
+    // The goal area's front line centre projects onto bright pixels, 200 mm beside it is carpet.
+    let on = view
+        .project(&Point::<World>::new(-3900.0, 1000.0, 0.0))
+        .unwrap();
+    let off = view
+        .project(&Point::<World>::new(-3700.0, 1000.0, 0.0))
+        .unwrap();
+    let at = |p: Pixel| frame.get_pixel(p.x.round() as u32, p.y.round() as u32).0[0];
+    assert!(
+        at(on) > 190 && at(off) == 85,
+        "on {} off {}",
+        at(on),
+        at(off)
+    );
+}
+
+/// Catches distortion applied with the wrong sign or not at all: the frame must agree with
+/// the distorted model, and the distortion must move the lines by several pixels.
+#[test]
+fn distortion_moves_lines_where_the_lens_model_says() {
+    let m = model("spl2020");
+    let distorted = penalty_view(320, [-0.1, 0.02, 0.001, -0.001, 0.0]);
+    let pinhole = penalty_view(320, [0.0; 5]);
+    let frame = render_field(&m, &distorted, &Materials::default());
+    let (paint, carpet) = check_against_model(&m, &distorted, &frame);
+    assert!(
+        paint > 300 && carpet > 20_000,
+        "{paint} paint, {carpet} carpet pixels"
+    );
+    // A ground point near the lower left image corner moves inward by several pixels.
+    let near_corner = Pixel::new(10.0, 230.0);
+    let g = pinhole.ground_point(&near_corner, 1e5).unwrap();
+    let moved = distorted
+        .project(&Point::<World>::new(g.x, g.y, 0.0))
+        .unwrap();
+    assert!(
+        moved.x > near_corner.x + 3.0 && moved.y < near_corner.y - 2.0,
+        "barrel distortion moved {near_corner:?} to {moved:?}"
+    );
+}
+
+/// Catches occluders drawn without depth: the post in front hides the goal line behind it,
+/// and a line in front of a robot stays visible.
+#[test]
+fn a_goal_post_hides_the_goal_line_behind_it() {
+    let m = model("spl2020");
+    let materials = Materials {
+        carpet: 40.0,
+        paint: 250.0,
+        background: 120.0,
+    };
+    let options = RenderOptions::clean(materials);
+    // Camera behind the goal line beside the net, looking past the post at (4575, 800) at
+    // the goal line point (4500, 518) behind it.
+    let centre = Vector3::new(5000.0, 2400.0, 500.0);
+    let target = Point::<World>::new(4500.0, 518.0, 0.0);
+    let look = target.inner.coords - centre;
+    let yaw = look.y.atan2(look.x).to_degrees();
+    let pitch = (-look.z).atan2(look.xy().norm()).to_degrees();
+    let pose = PoseRecord {
+        x_mm: centre.x,
+        y_mm: centre.y,
+        z_mm: centre.z,
+        yaw_deg: yaw,
+        pitch_deg: pitch,
+        roll_deg: 0.0,
+    };
+    let view = CameraView::new(Intrinsics::nao_v6_upper(320, 240), pose.to_isometry());
+    let px = view.project(&target).unwrap();
+    let at = |f: &image::GrayImage| f.get_pixel(px.x.round() as u32, px.y.round() as u32).0[0];
+    let open = render_frame(&m, &view, &Props::default(), &options, 1);
+    let goals = Props {
+        goals: true,
+        ..Props::default()
+    };
+    let hidden = render_frame(&m, &view, &goals, &options, 1);
+    assert_eq!(at(&open), 250, "the goal line must show without the goal");
+    assert!(
+        (130..=225).contains(&at(&hidden)),
+        "post expected, read {}",
+        at(&hidden)
+    );
+    // A robot standing behind the halfway line does not hide the line in front of it.
+    let pose = PoseRecord {
+        x_mm: -1500.0,
+        y_mm: 0.0,
+        z_mm: 500.0,
+        yaw_deg: 0.0,
+        pitch_deg: 18.0,
+        roll_deg: 0.0,
+    };
+    let view = CameraView::new(Intrinsics::nao_v6_upper(320, 240), pose.to_isometry());
+    let robot = Props {
+        robots: vec![RobotProp {
+            x_mm: 150.0,
+            y_mm: 0.0,
+            heading_deg: 180.0,
+        }],
+        ..Props::default()
+    };
+    let frame = render_frame(&m, &view, &robot, &options, 1);
+    let line = view.project(&Point::<World>::new(0.0, 0.0, 0.0)).unwrap();
+    let body = view
+        .project(&Point::<World>::new(150.0, 0.0, 400.0))
+        .unwrap();
+    let at = |p: Pixel| frame.get_pixel(p.x.round() as u32, p.y.round() as u32).0[0];
+    assert_eq!(at(line), 250, "halfway line in front of the robot");
+    assert!(
+        (100..=225).contains(&at(body)),
+        "robot torso expected, read {}",
+        at(body)
+    );
+}
+
+/// Catches hidden non-determinism (threads, unseeded noise): one seed, one frame.
+#[test]
+fn the_same_seed_gives_the_same_bytes() {
+    let m = model("spl2019");
+    let view = penalty_view(160, [-0.05, 0.0, 0.0, 0.0, 0.0]);
+    let options = RenderOptions::typical();
+    let a = render_frame(&m, &view, &busy_props(), &options, 42);
+    let b = render_frame(&m, &view, &busy_props(), &options, 42);
+    let c = render_frame(&m, &view, &busy_props(), &options, 43);
+    assert_eq!(a.as_raw(), b.as_raw());
+    assert_ne!(a.as_raw(), c.as_raw());
+}
+
+/// Fastest of three runs (ms): the machine is shared.
+fn best_ms(f: impl Fn()) -> f64 {
+    (0..3)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            f();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .fold(f64::MAX, f64::min)
+}
+
+/// Prints render timings; run with `--ignored --nocapture` in release.
+#[test]
+#[ignore]
+fn render_timings() {
+    let m = model("spl2020");
+    for width in [640, 1280] {
+        for distortion in [[0.0; 5], [-0.08, 0.01, 0.001, -0.001, 0.0]] {
+            let view = penalty_view(width, distortion);
+            let options = RenderOptions {
+                blur_sigma_px: 0.7 * width as f64 / 640.0,
+                ..RenderOptions::typical()
+            };
+            let plain = best_ms(|| drop(render_field(&m, &view, &Materials::default())));
+            let effects = best_ms(|| drop(render_frame(&m, &view, &Props::default(), &options, 5)));
+            let props = best_ms(|| {
+                drop(render_frame(
+                    &m,
+                    &view,
+                    &busy_props(),
+                    &RenderOptions::default(),
+                    5,
+                ))
+            });
+            let all = best_ms(|| drop(render_frame(&m, &view, &busy_props(), &options, 5)));
+            println!(
+                "{width} distortion {}: plain {plain:.1} ms, effects {effects:.1}, props {props:.1}, all {all:.1}",
+                distortion[0] != 0.0
+            );
+        }
+    }
+}
+
+/// Writes the accuracy suite to /tmp/nao-camcal-suite for a look; run with `--ignored`.
+#[test]
+#[ignore]
+fn write_the_suite_for_inspection() {
+    let start = std::time::Instant::now();
+    let args = RenderArgs {
+        out: std::path::PathBuf::from("/tmp/nao-camcal-suite"),
+        seed: 1,
+        count: 1,
+        preset: "spl2020".into(),
+        width: 640,
+        views: 1,
+        translation: crate::calibration::Freedom::Fixed,
+        placement: crate::calibration::Freedom::Fixed,
+        clean: false,
+        strong: false,
+        distortion: false,
+        robots: 1,
+        balls: 1,
+        max_rotation_deg: 5.0,
+        suite: true,
+    };
+    let paths = run_render(&args).unwrap();
+    println!(
+        "{} scenes in {:.1} s",
+        paths.len(),
+        start.elapsed().as_secs_f64()
+    );
+}

@@ -1,0 +1,383 @@
+//! Scenarios with known truth: a robot placed where a team would calibrate, a hidden camera
+//! offset (and placement error), one or four views rendered from the true camera, and the
+//! nominal poses the kinematics would report. Everything follows from the seed and params.
+//!
+//! Definitions (CONVENTIONS): `T_true = Translate(dx, dy, 0) · T_nominal · T_offset`, where
+//! (dx, dy) is the placement error: the robot stands at its nominal placement plus (dx, dy).
+
+use super::dressing::{draw_boards, draw_render_options, place_occluders, EffectLevel};
+use super::options::RenderOptions;
+use super::placement::{draw_stance, head_yaws_deg, on_field, Site, Stance};
+use super::props::Props;
+use super::render::render_frame;
+use super::rng::Rng;
+use super::visibility::{is_calibratable, visible_lines, DirectionVisibility};
+use crate::calibration::{FitOptions, Freedom};
+use crate::field::{FieldDimensions, FieldModel, UnknownPreset};
+use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, Offset, World};
+use crate::kinematics::{world_from_camera, BodyState, CameraName, Placement};
+use image::GrayImage;
+use nalgebra::Point2;
+use serde::{Deserialize, Serialize};
+
+/// Stance draws before falling back to the documented default stance.
+const STANCE_ATTEMPTS: usize = 400;
+/// The true robot position keeps this far inside the outer lines (mm).
+const FIELD_MARGIN_MM: f64 = 150.0;
+
+/// What a scenario contains; the seed decides the rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioParams {
+    /// Field preset, "spl2020" or "spl2019".
+    pub preset: String,
+    /// Frame width (px): 640 or 1280; the height is three quarters of it.
+    pub width_px: u32,
+    /// Views of the same placement: 1, or 4 at head yaws spread over about ±35°.
+    pub views: usize,
+    /// Whether the offset has a translation (`free`) or is a rotation (`fixed`).
+    pub translation: Freedom,
+    /// Whether the robot stands off its nominal placement (`free`).
+    pub placement: Freedom,
+    /// Largest offset angle, each of yaw, pitch, roll (deg).
+    pub max_rotation_deg: f64,
+    /// Largest offset translation component when translation is free (mm).
+    pub max_translation_mm: f64,
+    /// Largest placement error in x and y when placement is free (mm).
+    pub max_placement_error_mm: f64,
+    /// Camera and field imperfections.
+    pub effects: EffectLevel,
+    /// Whether the lens has distortion (k1 in [-0.1, 0.05], small k2, p1, p2).
+    pub distortion: bool,
+    /// Goals, the room and boards beyond the carpet.
+    pub clutter: bool,
+    /// Robots standing in view.
+    pub robots: usize,
+    /// Balls lying in view.
+    pub balls: usize,
+    /// Where the robot stands; random when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub site: Option<Site>,
+}
+
+impl Default for ScenarioParams {
+    fn default() -> Self {
+        Self {
+            preset: "spl2020".to_string(),
+            width_px: 640,
+            views: 1,
+            translation: Freedom::Fixed,
+            placement: Freedom::Fixed,
+            max_rotation_deg: 5.0,
+            max_translation_mm: 20.0,
+            max_placement_error_mm: 100.0,
+            effects: EffectLevel::Mild,
+            distortion: false,
+            clutter: true,
+            robots: 1,
+            balls: 1,
+            site: None,
+        }
+    }
+}
+
+/// One rendered view with its truth.
+#[derive(Debug, Clone)]
+pub struct ScenarioView {
+    /// The frame the true camera sees.
+    pub frame: GrayImage,
+    /// The camera's true `world_from_camera`.
+    pub true_pose: Isometry<World, Camera>,
+    /// What the kinematics report for it (the scene file's pose).
+    pub nominal_pose: Isometry<World, Camera>,
+    /// HeadYaw joint (deg).
+    pub head_yaw_deg: f64,
+    /// HeadPitch joint (deg).
+    pub head_pitch_deg: f64,
+    /// Visible line length per direction from the true camera, occluders included.
+    pub visibility: Vec<DirectionVisibility>,
+}
+
+/// A scenario: frames, nominal poses and the hidden truth.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The seed it came from.
+    pub seed: u64,
+    /// The params it came from.
+    pub params: ScenarioParams,
+    /// Intrinsics of the frames (known to the calibration).
+    pub intrinsics: Intrinsics,
+    /// Field preset name.
+    pub preset: String,
+    /// What the calibration should fit.
+    pub fit: FitOptions,
+    /// The hidden camera offset.
+    pub offset: Offset,
+    /// The hidden placement error (dx, dy) (mm); zero when placement is fixed.
+    pub placement_error_mm: [f64; 2],
+    /// Where the robot stands.
+    pub site: Site,
+    /// The robot's nominal placement (its true one is this plus the placement error).
+    pub placement: Placement,
+    /// What stands in the scene.
+    pub props: Props,
+    /// The views, in head-yaw order.
+    pub views: Vec<ScenarioView>,
+}
+
+/// Everything about a scenario except its frames: cheap to compute, so the suite's checks
+/// need not render.
+#[derive(Debug, Clone)]
+pub struct ScenarioPlan {
+    /// Intrinsics of the frames.
+    pub intrinsics: Intrinsics,
+    /// The hidden camera offset.
+    pub offset: Offset,
+    /// The hidden placement error (mm).
+    pub placement_error_mm: [f64; 2],
+    /// Where the robot stands.
+    pub site: Site,
+    /// The robot's nominal placement.
+    pub placement: Placement,
+    /// HeadPitch joint of every view (deg).
+    pub head_pitch_deg: f64,
+    /// HeadYaw joint per view (deg).
+    pub head_yaws_deg: Vec<f64>,
+    /// Nominal `world_from_camera` per view.
+    pub nominal_poses: Vec<Isometry<World, Camera>>,
+    /// True `world_from_camera` per view.
+    pub true_poses: Vec<Isometry<World, Camera>>,
+    /// What stands in the scene.
+    pub props: Props,
+    /// Render options per view (exposure differs a little between views).
+    pub options: Vec<RenderOptions>,
+    /// Visible line length per direction per view, from the true camera with the props.
+    pub visibility: Vec<Vec<DirectionVisibility>>,
+}
+
+/// Plans the scenario of a seed: truth, stance, props and options. Fails only for an unknown
+/// preset.
+pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan, UnknownPreset> {
+    let dimensions = FieldDimensions::preset(&params.preset)?;
+    let model = FieldModel::new(dimensions);
+    let mut rng = Rng::new(seed);
+    // 1. Intrinsics and the hidden truth.
+    let width = if params.width_px >= 1280 { 1280 } else { 640 };
+    let intrinsics = draw_intrinsics(width, params.distortion, &mut rng);
+    let offset = draw_offset(params, &mut rng);
+    let placement_error_mm = match params.placement {
+        Freedom::Free => {
+            let e = params.max_placement_error_mm.abs();
+            [rng.uniform(-e, e), rng.uniform(-e, e)]
+        }
+        Freedom::Fixed => [0.0; 2],
+    };
+    // 2. A stance whose every true view sees two line directions.
+    let base = Props {
+        goals: params.clutter,
+        room: params.clutter,
+        boards: if params.clutter {
+            draw_boards(&model, &mut rng)
+        } else {
+            Vec::new()
+        },
+        ..Props::default()
+    };
+    let views = if params.views >= 4 { 4 } else { 1 };
+    let (site, stance, poses) = draw_views(
+        &model,
+        params,
+        views,
+        &intrinsics,
+        &offset,
+        placement_error_mm,
+        &base,
+        &mut rng,
+    );
+    // 3. Occluders that leave the lines mostly visible.
+    let cameras: Vec<_> = poses
+        .iter()
+        .map(|p| CameraView::new(intrinsics, p.1))
+        .collect();
+    let own = Point2::new(
+        stance.placement.x_mm + placement_error_mm[0],
+        stance.placement.y_mm + placement_error_mm[1],
+    );
+    let counts = if params.clutter {
+        (params.robots, params.balls)
+    } else {
+        (0, 0)
+    };
+    let (props, visibility) = place_occluders(&model, &cameras, own, base, counts, &mut rng);
+    // 4. Effects, each view with its own slight exposure change.
+    let options = draw_render_options(params.effects, width, &mut rng);
+    let options = (0..views)
+        .map(|_| {
+            let mut o = options;
+            if params.effects != EffectLevel::Clean {
+                o.exposure_gain *= rng.uniform(0.95, 1.05);
+            }
+            o
+        })
+        .collect();
+    Ok(ScenarioPlan {
+        intrinsics,
+        offset,
+        placement_error_mm,
+        site,
+        placement: stance.placement,
+        head_pitch_deg: stance.head_pitch_deg,
+        head_yaws_deg: poses.iter().map(|p| p.2).collect(),
+        nominal_poses: poses.iter().map(|p| p.0).collect(),
+        true_poses: poses.iter().map(|p| p.1).collect(),
+        props,
+        options,
+        visibility,
+    })
+}
+
+/// Renders the scenario of a seed. Fails only for an unknown preset.
+pub fn render_scenario(seed: u64, params: &ScenarioParams) -> Result<Scenario, UnknownPreset> {
+    let plan = plan_scenario(seed, params)?;
+    let model = FieldModel::new(FieldDimensions::preset(&params.preset)?);
+    let views = (0..plan.true_poses.len())
+        .map(|i| {
+            let camera = CameraView::new(plan.intrinsics, plan.true_poses[i]);
+            let frame_seed = seed.wrapping_mul(0x9E37_79B9).wrapping_add(i as u64);
+            ScenarioView {
+                frame: render_frame(&model, &camera, &plan.props, &plan.options[i], frame_seed),
+                true_pose: plan.true_poses[i],
+                nominal_pose: plan.nominal_poses[i],
+                head_yaw_deg: plan.head_yaws_deg[i],
+                head_pitch_deg: plan.head_pitch_deg,
+                visibility: plan.visibility[i].clone(),
+            }
+        })
+        .collect();
+    Ok(Scenario {
+        seed,
+        params: params.clone(),
+        intrinsics: plan.intrinsics,
+        preset: params.preset.clone(),
+        fit: FitOptions {
+            translation: params.translation,
+            placement: params.placement,
+        },
+        offset: plan.offset,
+        placement_error_mm: plan.placement_error_mm,
+        site: plan.site,
+        placement: plan.placement,
+        props: plan.props,
+        views,
+    })
+}
+
+/// NAO V6 upper-camera intrinsics with the spread between robots, and optional distortion.
+fn draw_intrinsics(width: u32, distortion: bool, rng: &mut Rng) -> Intrinsics {
+    let s = width as f64 / 640.0;
+    let fx = rng.uniform(600.0, 620.0);
+    let mut k = Intrinsics {
+        fx: fx * s,
+        fy: fx * rng.uniform(0.995, 1.0) * s,
+        cx: (320.0 + rng.uniform(-4.0, 4.0)) * s,
+        cy: (240.0 + rng.uniform(-4.0, 4.0)) * s,
+        ..Intrinsics::nao_v6_upper(width, width * 3 / 4)
+    };
+    if distortion {
+        k.distortion = [
+            rng.uniform(-0.1, 0.05),
+            rng.uniform(-0.02, 0.02),
+            rng.uniform(-0.001, 0.001),
+            rng.uniform(-0.001, 0.001),
+            0.0,
+        ];
+    }
+    k
+}
+
+/// The hidden offset: each angle within ±max, translation only when free.
+fn draw_offset(params: &ScenarioParams, rng: &mut Rng) -> Offset {
+    let r = params.max_rotation_deg.abs();
+    let t = match params.translation {
+        Freedom::Free => params.max_translation_mm.abs(),
+        Freedom::Fixed => 0.0,
+    };
+    Offset {
+        yaw_deg: rng.uniform(-r, r),
+        pitch_deg: rng.uniform(-r, r),
+        roll_deg: rng.uniform(-r, r),
+        translation_mm: [rng.uniform(-t, t), rng.uniform(-t, t), rng.uniform(-t, t)],
+    }
+}
+
+/// (nominal, true, head yaw) of every view.
+type ViewPoses = Vec<(Isometry<World, Camera>, Isometry<World, Camera>, f64)>;
+
+/// Draws stances until every view's true camera sees enough lines.
+#[allow(clippy::too_many_arguments)]
+fn draw_views(
+    model: &FieldModel,
+    params: &ScenarioParams,
+    views: usize,
+    intrinsics: &Intrinsics,
+    offset: &Offset,
+    error_mm: [f64; 2],
+    base: &Props,
+    rng: &mut Rng,
+) -> (Site, Stance, ViewPoses) {
+    let d = &model.dimensions;
+    let shift: Isometry<World, World> = Isometry::translation(error_mm[0], error_mm[1], 0.0);
+    let poses_of = |stance: &Stance| -> ViewPoses {
+        head_yaws_deg(stance, views)
+            .into_iter()
+            .map(|yaw| {
+                let body = BodyState::standing(yaw, stance.head_pitch_deg);
+                let nominal = world_from_camera(&stance.placement, &body, CameraName::Top);
+                (nominal, shift * offset.apply(&nominal), yaw)
+            })
+            .collect()
+    };
+    for _ in 0..STANCE_ATTEMPTS {
+        let site = params.site.unwrap_or_else(|| Site::draw(rng));
+        let stance = draw_stance(site, d, views, rng);
+        let truly_at = Point2::new(
+            stance.placement.x_mm + error_mm[0],
+            stance.placement.y_mm + error_mm[1],
+        );
+        if !on_field(d, &truly_at, FIELD_MARGIN_MM) {
+            continue;
+        }
+        let poses = poses_of(&stance);
+        let all_see_lines = poses.iter().all(|(_, truth, _)| {
+            let view = CameraView::new(*intrinsics, *truth);
+            is_calibratable(&visible_lines(model, &view, base), intrinsics.width)
+        });
+        if all_see_lines {
+            return (site, stance, poses);
+        }
+    }
+    // Fallback, reached only if hundreds of draws failed: the thesis stance, 1.4 m in front
+    // of the own goal looking at it, which sees the goal line and the box lines.
+    let stance = Stance {
+        placement: Placement {
+            x_mm: -d.length_mm / 2.0 + d.penalty_area_length_mm + 800.0 - error_mm[0],
+            y_mm: -error_mm[1],
+            theta_deg: 180.0,
+        },
+        head_pitch_deg: 20.0 - crate::kinematics::TOP_CAMERA_PITCH_DEG,
+        centre_yaw_deg: 0.0,
+    };
+    let poses = poses_of(&stance);
+    (Site::PenaltyArea, stance, poses)
+}
+
+/// The nominal pose that a true pose, offset and placement error imply:
+/// `T_nominal = Translate(-dx, -dy, 0) · T_true · T_offset⁻¹`.
+pub fn nominal_from_truth(
+    true_pose: &Isometry<World, Camera>,
+    offset: &Offset,
+    error_mm: [f64; 2],
+) -> Isometry<World, Camera> {
+    let unshift: Isometry<World, World> = Isometry::translation(-error_mm[0], -error_mm[1], 0.0);
+    unshift * *true_pose * offset.to_isometry().inverse()
+}

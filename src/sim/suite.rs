@@ -1,0 +1,112 @@
+//! The accuracy suite: fixed seeds and params spanning both field presets, both resolutions,
+//! clean to strong effects, distortion, clutter and occluders, rotation-only and 6-DoF
+//! offsets, one and four views, and scenes where the robot's placement is also unknown.
+//! Changing an entry changes the suite's numbers; add entries rather than edit them.
+
+use super::dressing::EffectLevel;
+use super::placement::Site;
+use super::scenario::ScenarioParams;
+use crate::calibration::Freedom;
+
+/// One kind of scene in the suite.
+struct Kind {
+    /// Name prefix.
+    name: &'static str,
+    /// How many scenes of the kind.
+    count: usize,
+    /// Views per scene.
+    views: usize,
+    /// Offset translation fitted.
+    translation: Freedom,
+    /// Placement fitted.
+    placement: Freedom,
+}
+
+const KINDS: [Kind; 5] = [
+    Kind {
+        name: "rot",
+        count: 28,
+        views: 1,
+        translation: Freedom::Fixed,
+        placement: Freedom::Fixed,
+    },
+    Kind {
+        name: "6dof",
+        count: 14,
+        views: 1,
+        translation: Freedom::Free,
+        placement: Freedom::Fixed,
+    },
+    Kind {
+        name: "6dof4",
+        count: 12,
+        views: 4,
+        translation: Freedom::Free,
+        placement: Freedom::Fixed,
+    },
+    Kind {
+        name: "rot4",
+        count: 6,
+        views: 4,
+        translation: Freedom::Fixed,
+        placement: Freedom::Fixed,
+    },
+    Kind {
+        name: "place4",
+        count: 6,
+        views: 4,
+        translation: Freedom::Free,
+        placement: Freedom::Free,
+    },
+];
+
+/// The suite: (readable name, seed, params), 66 scenes.
+pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
+    let mut out = Vec::new();
+    let mut index = 0u64;
+    for kind in &KINDS {
+        for i in 0..kind.count {
+            // Cycle the dimensions with co-prime periods so combinations mix.
+            let preset = if i % 2 == 0 { "spl2020" } else { "spl2019" };
+            let width_px = if i % 3 == 2 { 1280 } else { 640 };
+            let effects = [
+                EffectLevel::Mild,
+                EffectLevel::Strong,
+                EffectLevel::Mild,
+                EffectLevel::Clean,
+            ][i % 4];
+            let distortion = i % 5 == 1 || i % 5 == 3;
+            let clutter = effects != EffectLevel::Clean || i % 8 == 3;
+            // The thesis case (2019 field, in front of its penalty area) every fourth scene.
+            let site = if i % 4 == 1 {
+                Some(Site::PenaltyArea)
+            } else {
+                None
+            };
+            let seed = 1000 + 17 * index;
+            index += 1;
+            let params = ScenarioParams {
+                preset: preset.to_string(),
+                width_px,
+                views: kind.views,
+                translation: kind.translation,
+                placement: kind.placement,
+                max_rotation_deg: 5.0,
+                max_translation_mm: 20.0,
+                max_placement_error_mm: 100.0,
+                effects,
+                distortion,
+                clutter,
+                robots: if clutter { i % 3 } else { 0 },
+                balls: if clutter { (i + 1) % 2 } else { 0 },
+                site,
+            };
+            out.push((
+                format!("{}-{preset}-{width_px}-s{seed}", kind.name),
+                seed,
+                params,
+            ));
+        }
+    }
+    out
+}

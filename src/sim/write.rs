@@ -1,0 +1,176 @@
+//! A scenario on disk: `scene.toml` exactly in the CONVENTIONS scene format (what
+//! `nao-camcal calibrate` reads, nominal poses only), the frames as PNG, and `truth.toml`
+//! beside them with what the calibration must find:
+//!
+//! ```toml
+//! seed = 17
+//! site = "penalty-area"
+//! placement_mm = [12.5, -40.0]      # the robot truly stands here off its nominal placement
+//! [offset]                          # hidden T_offset (CONVENTIONS)
+//! yaw_deg = 1.2
+//! pitch_deg = -0.4
+//! roll_deg = 0.3
+//! translation_mm = [0.0, 0.0, 0.0]
+//! [params]                          # the ScenarioParams it was rendered from
+//! [[view]]                          # per view: image, true and nominal pose, joints
+//! ```
+
+use super::placement::Site;
+use super::props::Props;
+use super::scenario::{Scenario, ScenarioParams};
+use crate::calibration::Freedom;
+use crate::geometry::{Intrinsics, Offset, PoseRecord};
+use serde::{Deserialize, Serialize};
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// `scene.toml` as CONVENTIONS defines it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneFile {
+    /// Pinhole intrinsics and distortion of the frames.
+    pub camera: Intrinsics,
+    /// The field preset.
+    pub field: FieldRecord,
+    /// What the calibration may change.
+    pub fit: FitRecord,
+    /// One entry per frame.
+    pub view: Vec<SceneView>,
+}
+
+/// `[field]` of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FieldRecord {
+    /// "spl2020" or "spl2019".
+    pub preset: String,
+}
+
+/// `[fit]` of a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FitRecord {
+    /// "fixed" or "free".
+    pub translation: Freedom,
+    /// "fixed" or "free".
+    pub placement: Freedom,
+}
+
+/// One `[[view]]` of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneView {
+    /// Frame file, relative to the scene file.
+    pub image: String,
+    /// Nominal `world_from_camera`.
+    pub pose: PoseRecord,
+}
+
+/// `truth.toml`: the hidden answer of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthFile {
+    /// The seed the scene came from.
+    pub seed: u64,
+    /// Where the robot stood.
+    pub site: Site,
+    /// The robot's true position minus its nominal one (mm).
+    pub placement_mm: [f64; 2],
+    /// The hidden offset (CONVENTIONS).
+    pub offset: Offset,
+    /// The params the scene was rendered from.
+    pub params: ScenarioParams,
+    /// Props in the scene.
+    pub props: Props,
+    /// One entry per view, in the scene's order.
+    pub view: Vec<TruthView>,
+}
+
+/// One view's truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthView {
+    /// Frame file, as in the scene.
+    pub image: String,
+    /// The camera's true `world_from_camera`.
+    pub true_pose: PoseRecord,
+    /// The nominal pose written in the scene.
+    pub nominal_pose: PoseRecord,
+    /// HeadYaw joint (deg).
+    pub head_yaw_deg: f64,
+    /// HeadPitch joint (deg).
+    pub head_pitch_deg: f64,
+}
+
+/// Frame file name of view `i` of `n`: `frame.png` alone, else `frame-0.png`, ...
+pub fn frame_name(i: usize, n: usize) -> String {
+    if n == 1 {
+        "frame.png".to_string()
+    } else {
+        format!("frame-{i}.png")
+    }
+}
+
+/// Writes `scene.toml`, the frames and `truth.toml` into `dir` (created if missing) and
+/// returns the path of `scene.toml`.
+pub fn write_scenario(dir: &Path, scenario: &Scenario) -> io::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let n = scenario.views.len();
+    // 1. Frames.
+    for (i, view) in scenario.views.iter().enumerate() {
+        view.frame
+            .save(dir.join(frame_name(i, n)))
+            .map_err(|e| io::Error::other(format!("cannot write frame {i}: {e}")))?;
+    }
+    // 2. The scene, with nominal poses only.
+    let scene = SceneFile {
+        camera: scenario.intrinsics,
+        field: FieldRecord {
+            preset: scenario.preset.clone(),
+        },
+        fit: FitRecord {
+            translation: scenario.fit.translation,
+            placement: scenario.fit.placement,
+        },
+        view: (0..n)
+            .map(|i| SceneView {
+                image: frame_name(i, n),
+                pose: PoseRecord::of(&scenario.views[i].nominal_pose),
+            })
+            .collect(),
+    };
+    // 3. The truth beside it.
+    let truth = TruthFile {
+        seed: scenario.seed,
+        site: scenario.site,
+        placement_mm: scenario.placement_error_mm,
+        offset: scenario.offset,
+        params: scenario.params.clone(),
+        props: scenario.props.clone(),
+        view: scenario
+            .views
+            .iter()
+            .enumerate()
+            .map(|(i, v)| TruthView {
+                image: frame_name(i, n),
+                true_pose: PoseRecord::of(&v.true_pose),
+                nominal_pose: PoseRecord::of(&v.nominal_pose),
+                head_yaw_deg: v.head_yaw_deg,
+                head_pitch_deg: v.head_pitch_deg,
+            })
+            .collect(),
+    };
+    let scene_path = dir.join("scene.toml");
+    std::fs::write(&scene_path, to_toml(&scene)?)?;
+    std::fs::write(dir.join("truth.toml"), to_toml(&truth)?)?;
+    Ok(scene_path)
+}
+
+/// Reads the `truth.toml` written beside a scene.
+pub fn read_truth(path: &Path) -> io::Result<TruthFile> {
+    let text = std::fs::read_to_string(path)?;
+    toml::from_str(&text).map_err(|e| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{}: not a truth file: {e}", path.display()),
+        )
+    })
+}
+
+fn to_toml<T: Serialize>(value: &T) -> io::Result<String> {
+    toml::to_string_pretty(value).map_err(io::Error::other)
+}
