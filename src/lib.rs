@@ -3,10 +3,14 @@
 #![deny(missing_docs)]
 
 pub mod calibration;
+pub mod cli;
 pub mod cv;
 pub mod debug;
 pub mod field;
 pub mod geometry;
 pub mod kinematics;
 pub mod pipeline;
+pub mod report;
+pub mod scene;
 pub mod sim;
+pub mod store;

@@ -1,1 +1,33 @@
-fn main() {}
+//! `nao-camcal`: parses the arguments and runs one subcommand.
+
+use clap::{ArgAction, Parser, Subcommand};
+use nao_camcal::cli::{init_logging, run_calibrate, usage_error, CalibrateArgs};
+use std::process::ExitCode;
+
+/// Calibrates the NAO V6 upper camera from the white lines of an SPL field.
+#[derive(Debug, Parser)]
+#[command(name = "nao-camcal", version, about)]
+struct Cli {
+    /// More log output on stderr (-v info, -vv debug, -vvv trace); RUST_LOG overrides.
+    #[arg(short, long, action = ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Measure the camera offset from the frames and poses of a scene file.
+    Calibrate(CalibrateArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(e),
+    };
+    init_logging(cli.verbose);
+    match cli.command {
+        Command::Calibrate(args) => run_calibrate(&args),
+    }
+}

@@ -63,7 +63,11 @@ impl Layout {
     }
 
     /// The true pose of a view under the parameters.
-    pub fn pose(&self, theta: &DVector<f64>, nominal: &Isometry<World, Camera>) -> Isometry<World, Camera> {
+    pub fn pose(
+        &self,
+        theta: &DVector<f64>,
+        nominal: &Isometry<World, Camera>,
+    ) -> Isometry<World, Camera> {
         let [dx, dy] = self.placement(theta);
         let shift: Isometry<World, World> = Isometry::translation(dx, dy, 0.0);
         shift * *nominal * self.offset(theta)
@@ -75,7 +79,9 @@ impl Layout {
         let w = offset.inner.rotation.scaled_axis();
         theta.rows_mut(0, 3).copy_from(&w);
         if self.translation {
-            theta.rows_mut(3, 3).copy_from(&offset.inner.translation.vector);
+            theta
+                .rows_mut(3, 3)
+                .copy_from(&offset.inner.translation.vector);
         }
         theta
     }
@@ -178,7 +184,9 @@ fn residuals(
         .collect();
     DVector::from_iterator(
         observations.len(),
-        observations.iter().map(|o| residual(&views[o.view], &o.point)),
+        observations
+            .iter()
+            .map(|o| residual(&views[o.view], &o.point)),
     )
 }
 
@@ -256,7 +264,12 @@ pub fn fit(
     let w = weights(&r, params);
     let j = jacobian(&theta);
     let (covariance, design_effect) = covariance(&j, &r, &w, observations, n);
-    let accepted: Vec<f64> = r.iter().zip(&w).filter(|(_, w)| **w > 0.0).map(|(x, _)| *x).collect();
+    let accepted: Vec<f64> = r
+        .iter()
+        .zip(&w)
+        .filter(|(_, w)| **w > 0.0)
+        .map(|(x, _)| *x)
+        .collect();
     let rms_px = if accepted.is_empty() {
         f64::INFINITY
     } else {

@@ -1,8 +1,18 @@
 //! Calibration: from views (frames with nominal poses) to the camera offset, its 1σ and a
 //! quality report, through the pipeline stages and the gate.
 
+mod frame_check;
+
+pub use frame_check::{
+    check_frame, check_sees_ground, ground_percent, FrameProblem, PoseProblem, GROUND_RANGE_MM,
+    MIN_GROUND_PERCENT,
+};
+
 pub mod fit;
+pub mod gate;
 pub mod refine;
+mod solve;
+pub mod view;
 
 use crate::debug::DebugSink;
 use crate::field::FieldModel;
@@ -170,12 +180,7 @@ pub enum CalibrationError {
 /// Measures the camera offset from the views.
 pub fn calibrate(
     input: &CalibrationInput,
-    _debug: &mut dyn DebugSink,
+    debug: &mut dyn DebugSink,
 ) -> Result<Calibration, CalibrationError> {
-    if input.views.is_empty() {
-        return Err(CalibrationError::NoViews);
-    }
-    Err(CalibrationError::NoUsableView {
-        reasons: vec!["the fitting stages are not built yet".to_string()],
-    })
+    solve::run(input, debug)
 }

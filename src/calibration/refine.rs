@@ -65,6 +65,38 @@ pub fn refine(
     last
 }
 
+/// The frame with the model projected before (nominal, red) and after the fit (green) and
+/// the measured stripe centres (yellow), for review on a laptop.
+pub fn draw_fit(
+    frame: &image::GrayImage,
+    model: &FieldModel,
+    before: &CameraView,
+    after: &CameraView,
+    points: &[crate::pipeline::measure::StripePoint],
+) -> image::RgbImage {
+    let mut img = crate::debug::to_rgb(frame);
+    for (view, colour) in [(before, [230, 40, 40]), (after, [40, 230, 60])] {
+        for line in &model.lines {
+            let n = (line.length() / 50.0).ceil() as usize;
+            let mut last: Option<crate::geometry::Pixel> = None;
+            for k in 0..=n {
+                let g = line.start + (line.end - line.start) * (k as f64 / n as f64);
+                let p = view.project(&crate::geometry::Point::new(g.x, g.y, 0.0));
+                if let (Some(a), Some(b)) = (last, p) {
+                    if view.intrinsics.contains(&a, -50.0) && view.intrinsics.contains(&b, -50.0) {
+                        crate::debug::draw_segment(&mut img, (a.x, a.y), (b.x, b.y), colour);
+                    }
+                }
+                last = p;
+            }
+        }
+    }
+    for p in points {
+        crate::debug::draw_dot(&mut img, (p.pixel.x, p.pixel.y), 1, [255, 220, 0]);
+    }
+    img
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,7 +133,11 @@ mod tests {
                 translation_mm: [0.0; 3],
             };
             let nominal = truth * offset.to_isometry().inverse();
-            let frame = render_field(&model, &CameraView::new(intrinsics, truth), &Materials::default());
+            let frame = render_field(
+                &model,
+                &CameraView::new(intrinsics, truth),
+                &Materials::default(),
+            );
             let near = offset.to_isometry()
                 * Isometry::rotation(EulerZyx::from_degrees(0.3, -0.2, 0.2).rotation());
             let start = layout.from_offset(&near);
@@ -125,11 +161,21 @@ mod tests {
                 r.fit.rms_px,
                 r.observations.len(),
                 r.fit.design_effect,
-                (r.fit.covariance[(0, 0)] + r.fit.covariance[(1, 1)] + r.fit.covariance[(2, 2)]).sqrt().to_degrees()
+                (r.fit.covariance[(0, 0)] + r.fit.covariance[(1, 1)] + r.fit.covariance[(2, 2)])
+                    .sqrt()
+                    .to_degrees()
             );
-            let mut feats: Vec<_> = r.observations.iter().map(|o| format!("{:?}", o.point.feature)).collect(); feats.dedup(); eprintln!("features {feats:?}");
-            errors.push(err);
+            // Lines of one direction only leave the rotation ill-posed; the gate refuses those.
+            let [nx, ny] = crate::calibration::gate::points_per_direction(
+                &model,
+                &r.observations,
+                &r.fit.weights,
+            );
+            if nx.min(ny) >= 12.0 {
+                errors.push(err);
+            }
         }
+        assert!(errors.len() >= 2, "too few well-posed views: {errors:?}");
         assert!(errors.iter().all(|&e| e < 0.05), "errors {errors:?}");
     }
 }

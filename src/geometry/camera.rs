@@ -173,8 +173,15 @@ impl CameraView {
     pub fn ground_homography(&self) -> Matrix3<f64> {
         let m = self.cv_from_world.inner.to_homogeneous();
         Matrix3::new(
-            m[(0, 0)], m[(0, 1)], m[(0, 3)], m[(1, 0)], m[(1, 1)], m[(1, 3)], m[(2, 0)],
-            m[(2, 1)], m[(2, 3)],
+            m[(0, 0)],
+            m[(0, 1)],
+            m[(0, 3)],
+            m[(1, 0)],
+            m[(1, 1)],
+            m[(1, 3)],
+            m[(2, 0)],
+            m[(2, 1)],
+            m[(2, 3)],
         )
     }
 

@@ -5,6 +5,12 @@
 //! centre) stands [`DEFAULT_HIP_HEIGHT_MM`] above it unless leg joints say otherwise, turned
 //! by the IMU roll and pitch about the hip centre.
 
+mod legs;
+
+pub use legs::{
+    posture_over_sole, torso_from_sole, LegJoints, LegPosture, LegSide, HIP_OFFSET_Y_MM,
+};
+
 use crate::geometry::{Camera, EulerZyx, Head, Isometry, Robot, Torso, World};
 use nalgebra::{UnitQuaternion, Vector3};
 

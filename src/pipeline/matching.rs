@@ -119,42 +119,20 @@ pub struct ProjectedEdge {
 const NEAR_DEPTH_MM: f64 = 150.0;
 /// How far into the paint the side of an edge is probed, in the model (mm).
 const PAINT_PROBE_MM: f64 = 20.0;
-/// How far beside a detected line its two sides are sampled (bird's-eye px).
-const SIDE_PROBE_PX: f64 = 3.0;
-
-/// A detected line with the side its paint is on, read from the bird's-eye image.
+/// A detected line with the side its paint is on.
 #[derive(Debug, Clone, Copy)]
 struct SidedLine {
     line: DetectedLine,
-    /// Unit normal toward the brighter side, if the sides differ clearly.
+    /// Unit normal toward the paint: an edge has white on one side only, so this tells the
+    /// two edges of one painted line apart.
     bright_side: Option<Vector2<f64>>,
 }
 
-/// Which side of the line is brighter: an edge of paint has white on one side only, so this
-/// tells the two edges of one painted line apart.
-fn sided(line: &DetectedLine, birds_eye: &BirdsEye) -> SidedLine {
-    let [a, b] = line.segment;
-    let dir = (b - a).normalize();
-    let normal = Vector2::new(-dir.y, dir.x);
-    let (w, h) = birds_eye.size();
-    let read = |p: Point2<f64>| -> Option<f64> {
-        let (x, y) = (p.x.round(), p.y.round());
-        (x >= 0.0 && y >= 0.0 && x < w as f64 && y < h as f64)
-            .then(|| birds_eye.image.get_pixel(x as u32, y as u32).0[0] as f64)
-    };
-    let mut diff = 0.0;
-    let mut n = 0usize;
-    for k in 1..16 {
-        let p = a + (b - a) * (k as f64 / 16.0);
-        if let (Some(plus), Some(minus)) = (read(p + normal * SIDE_PROBE_PX), read(p - normal * SIDE_PROBE_PX)) {
-            diff += plus - minus;
-            n += 1;
-        }
-    }
-    let mean = if n > 0 { diff / n as f64 } else { 0.0 };
+fn sided(line: &DetectedLine) -> SidedLine {
+    let n = line.polar.normal();
     SidedLine {
         line: *line,
-        bright_side: (mean.abs() > 8.0).then_some(if mean > 0.0 { normal } else { -normal }),
+        bright_side: Some(if line.paint_toward_normal { n } else { -n }),
     }
 }
 
@@ -171,7 +149,7 @@ pub fn match_lines(
             required: 2,
         });
     }
-    let lines: Vec<SidedLine> = lines.iter().map(|l| sided(l, birds_eye)).collect();
+    let lines: Vec<SidedLine> = lines.iter().map(sided).collect();
     let lines = &lines[..];
     let base = birds_eye.view.world_from_camera;
     let max_depth = birds_eye.size().0.max(birds_eye.size().1) as f64 * birds_eye.mm_per_px * 1.5;
@@ -199,10 +177,9 @@ pub fn match_lines(
         if tried.len() >= params.refine_candidates {
             break;
         }
-        if tried
-            .iter()
-            .any(|t| (t.inner.rotation.inverse() * pose.inner.rotation).angle() < 1.2f64.to_radians())
-        {
+        if tried.iter().any(|t| {
+            (t.inner.rotation.inverse() * pose.inner.rotation).angle() < 1.2f64.to_radians()
+        }) {
             continue;
         }
         tried.push(pose);
@@ -287,7 +264,11 @@ pub fn project_edges(
             {
                 let dir = (pb - pa).normalize();
                 let normal = Vector2::new(-dir.y, dir.x);
-                let paint_side = if (pi - pa).dot(&normal) >= 0.0 { normal } else { -normal };
+                let paint_side = if (pi - pa).dot(&normal) >= 0.0 {
+                    normal
+                } else {
+                    -normal
+                };
                 out.push(ProjectedEdge {
                     edge: index,
                     ground: [ga, gb],
@@ -307,7 +288,8 @@ fn birds_eye_homography<'a>(
     view: &CameraView,
 ) -> impl Fn(&Point2<f64>) -> Option<Point2<f64>> + 'a {
     let h_be = birds_eye.view.ground_homography();
-    let h: Matrix3<f64> = h_be.try_inverse().unwrap_or_else(Matrix3::zeros) * view.ground_homography();
+    let h: Matrix3<f64> =
+        h_be.try_inverse().unwrap_or_else(Matrix3::zeros) * view.ground_homography();
     move |g: &Point2<f64>| {
         let v = h * Vector3::new(g.x, g.y, 1.0);
         // The normalised point must hit the bird's-eye view's ground in front of its camera.
@@ -376,7 +358,10 @@ impl Frustum {
 
 /// Distance of a detected line from a projected edge, if they may be the same (px).
 fn line_distance(line: &SidedLine, edge: &ProjectedEdge, params: &MatchParams) -> Option<f64> {
-    if line.bright_side.is_some_and(|s| s.dot(&edge.paint_side) < 0.0) {
+    if line
+        .bright_side
+        .is_some_and(|s| s.dot(&edge.paint_side) < 0.0)
+    {
         return None;
     }
     let line = &line.line;
@@ -489,7 +474,11 @@ fn gauss_newton(
             let normal = Vector2::new(-dir.y, dir.x);
             for end in lines[i].line.segment {
                 // Huber-like clamp keeps one wrong pair from dragging the pose.
-                r.push((end - c).dot(&normal).clamp(-params.cost_cap_px, params.cost_cap_px));
+                r.push(
+                    (end - c)
+                        .dot(&normal)
+                        .clamp(-params.cost_cap_px, params.cost_cap_px),
+                );
             }
         }
         let rot_sigma = params.rotation_prior_deg.to_radians();
@@ -552,21 +541,26 @@ mod tests {
         project_edges(edges, birds_eye, truth, 7000.0)
             .into_iter()
             .filter(|p| {
-                let inside = |q: &Point2<f64>| q.x >= 0.0 && q.y >= 0.0 && q.x < w as f64 && q.y < h as f64;
+                let inside =
+                    |q: &Point2<f64>| q.x >= 0.0 && q.y >= 0.0 && q.x < w as f64 && q.y < h as f64;
                 inside(&p.px[0]) && inside(&p.px[1]) && (p.px[1] - p.px[0]).norm() > 20.0
             })
             .map(|p| {
-                let jitter = |q: Point2<f64>, rng: &mut Rng| q + Vector2::new(rng.normal(), rng.normal()) * 0.5;
+                let jitter = |q: Point2<f64>, rng: &mut Rng| {
+                    q + Vector2::new(rng.normal(), rng.normal()) * 0.5
+                };
                 let segment = [jitter(p.px[0], rng), jitter(p.px[1], rng)];
                 let d = segment[1] - segment[0];
                 let theta = (-d.x).atan2(d.y).rem_euclid(std::f64::consts::PI);
                 let rho = segment[0].x * theta.cos() + segment[0].y * theta.sin();
+                let polar = PolarLine { rho, theta };
                 (
                     p.edge,
                     DetectedLine {
-                        polar: PolarLine { rho, theta },
+                        polar,
                         segment,
                         edge_distance_px: 0.5,
+                        paint_toward_normal: polar.normal().dot(&p.paint_side) > 0.0,
                     },
                 )
             })
@@ -615,7 +609,18 @@ mod tests {
             }
             let lines: Vec<DetectedLine> = truth_lines.iter().map(|(_, l)| *l).collect();
             let m = match_lines(&lines, &birds_eye, &edges, &MatchParams::default()).unwrap();
-            eprintln!("case {case}: score {:.2} matches {:?} truth {:?} err {:.3}", m.score_px, m.matches.iter().map(|x| (x.detected, x.edge, (x.distance_px*10.0).round()/10.0)).collect::<Vec<_>>(), truth_lines.iter().map(|t| t.0).collect::<Vec<_>>(), (m.pose.inner.rotation.inverse() * truth.inner.rotation).angle().to_degrees());
+            eprintln!(
+                "case {case}: score {:.2} matches {:?} truth {:?} err {:.3}",
+                m.score_px,
+                m.matches
+                    .iter()
+                    .map(|x| (x.detected, x.edge, (x.distance_px * 10.0).round() / 10.0))
+                    .collect::<Vec<_>>(),
+                truth_lines.iter().map(|t| t.0).collect::<Vec<_>>(),
+                (m.pose.inner.rotation.inverse() * truth.inner.rotation)
+                    .angle()
+                    .to_degrees()
+            );
             for lm in &m.matches {
                 assert_eq!(
                     lm.edge, truth_lines[lm.detected].0,
@@ -629,7 +634,9 @@ mod tests {
                 m.matches.len(),
                 lines.len()
             );
-            let err = (m.pose.inner.rotation.inverse() * truth.inner.rotation).angle().to_degrees();
+            let err = (m.pose.inner.rotation.inverse() * truth.inner.rotation)
+                .angle()
+                .to_degrees();
             assert!(err < 1.0, "case {case}: matching pose off by {err:.2}°");
         }
     }

@@ -118,7 +118,26 @@ pub fn measure_stripes(
 ) -> Vec<StripePoint> {
     let mut out = Vec::new();
     for stretch in stretches(model, params) {
-        sample_stretch(frame, model, view, params, &stretch, &mut out);
+        sample_stretch(model, view, params, &stretch, &mut out, |local, window| {
+            find_stripe(frame, local, window, params.min_gradient)
+        });
+    }
+    out
+}
+
+/// The same samples as [`measure_stripes`], placed exactly where `view` projects the model:
+/// what a perfect measurement would give if `view` were true. Used to carry a pose over into
+/// the fitted parameters.
+pub fn model_points(
+    model: &FieldModel,
+    view: &CameraView,
+    params: &MeasureParams,
+) -> Vec<StripePoint> {
+    let mut out = Vec::new();
+    for stretch in stretches(model, params) {
+        sample_stretch(model, view, params, &stretch, &mut out, |_, _| {
+            Some((0.0, 0.0))
+        });
     }
     out
 }
@@ -131,7 +150,9 @@ fn centre_line(model: &FieldModel, feature: Feature, s: f64) -> (Point2<f64>, Ve
             (l.start + l.direction() * s, l.direction())
         }
         Feature::Circle => {
-            let c = model.circle.expect("circle stretches exist only with a circle");
+            let c = model
+                .circle
+                .expect("circle stretches exist only with a circle");
             let a = s / c.radius_mm;
             (
                 c.centre + Vector2::new(a.cos(), a.sin()) * c.radius_mm,
@@ -206,12 +227,12 @@ fn stretches(model: &FieldModel, params: &MeasureParams) -> Vec<Stretch> {
 
 /// Samples one stretch at about `spacing_px` in the image.
 fn sample_stretch(
-    frame: &FrameSampler,
     model: &FieldModel,
     view: &CameraView,
     params: &MeasureParams,
     stretch: &Stretch,
     out: &mut Vec<StripePoint>,
+    measure: impl Fn(&Local, f64) -> Option<(f64, f64)>,
 ) {
     let centre = view.centre();
     let width_mm = model.dimensions.line_width_mm;
@@ -220,17 +241,25 @@ fn sample_stretch(
         let (g, dir) = centre_line(model, stretch.feature, s);
         let step = match local_geometry(view, g, dir, width_mm) {
             Some(local) => {
-                let near = (g - Point2::new(centre.x(), centre.y())).norm() <= params.max_distance_mm;
+                let near =
+                    (g - Point2::new(centre.x(), centre.y())).norm() <= params.max_distance_mm;
                 let clear = model
                     .posts
                     .iter()
                     .all(|p| (p.centre - g).norm() > params.post_clearance_mm);
-                if near && clear && view.intrinsics.contains(&local.pixel, params.border_px + params.window_px + local.width_px) {
-                    let window = params
-                        .window_px
-                        .min(0.45 * neighbour_spacing_px(model, view, stretch.feature, g, &local) - local.width_px / 2.0);
+                if near
+                    && clear
+                    && view.intrinsics.contains(
+                        &local.pixel,
+                        params.border_px + params.window_px + local.width_px,
+                    )
+                {
+                    let window = params.window_px.min(
+                        0.45 * neighbour_spacing_px(model, view, stretch.feature, g, &local)
+                            - local.width_px / 2.0,
+                    );
                     if window >= 1.0 {
-                        if let Some((offset, gradient)) = find_stripe(frame, &local, window, params.min_gradient) {
+                        if let Some((offset, gradient)) = measure(&local, window) {
                             out.push(StripePoint {
                                 feature: stretch.feature,
                                 ground: g,
@@ -263,7 +292,12 @@ struct Local {
 /// Tangent offset used to find the image direction of a projected line (mm).
 const TANGENT_MM: f64 = 10.0;
 
-fn local_geometry(view: &CameraView, g: Point2<f64>, dir: Vector2<f64>, width_mm: f64) -> Option<Local> {
+fn local_geometry(
+    view: &CameraView,
+    g: Point2<f64>,
+    dir: Vector2<f64>,
+    width_mm: f64,
+) -> Option<Local> {
     let p = |q: Point2<f64>| view.project(&Point::new(q.x, q.y, 0.0));
     let pixel = p(g)?;
     let ahead = p(g + dir * TANGENT_MM)?;
@@ -286,7 +320,13 @@ fn local_geometry(view: &CameraView, g: Point2<f64>, dir: Vector2<f64>, width_mm
 }
 
 /// Image distance along the normal to the nearest other painted line running alongside (px).
-fn neighbour_spacing_px(model: &FieldModel, view: &CameraView, own: Feature, g: Point2<f64>, local: &Local) -> f64 {
+fn neighbour_spacing_px(
+    model: &FieldModel,
+    view: &CameraView,
+    own: Feature,
+    g: Point2<f64>,
+    local: &Local,
+) -> f64 {
     let mut best = f64::INFINITY;
     for (i, l) in model.lines.iter().enumerate() {
         if own == Feature::Line(i) {
@@ -315,7 +355,12 @@ const PROFILE_STEP_PX: f64 = 0.5;
 /// Finds the stripe along the normal: a rising edge then a falling edge about one stripe
 /// width apart; returns the midpoint's offset from the projected centre (px) and the weaker
 /// edge gradient.
-fn find_stripe(frame: &FrameSampler, local: &Local, window: f64, min_gradient: f64) -> Option<(f64, f64)> {
+fn find_stripe(
+    frame: &FrameSampler,
+    local: &Local,
+    window: f64,
+    min_gradient: f64,
+) -> Option<(f64, f64)> {
     let reach = window + local.width_px / 2.0 + 2.0;
     let n = (2.0 * reach / PROFILE_STEP_PX).ceil() as usize + 1;
     let offset = |k: usize| -reach + k as f64 * PROFILE_STEP_PX;

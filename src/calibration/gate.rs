@@ -1,0 +1,116 @@
+//! Stage k: the quality gate. A result that fails it is an error with the reason and the
+//! numbers, never an answer: a wrong offset is worse than none.
+
+use super::fit::Observation;
+use super::{GateOptions, OffsetSigma};
+use crate::field::FieldModel;
+use crate::geometry::Offset;
+use crate::pipeline::measure::Feature;
+
+/// What the gate looks at.
+#[derive(Debug, Clone, Copy)]
+pub struct GateInput<'a> {
+    /// The measured offset.
+    pub offset: &'a Offset,
+    /// Its 1σ.
+    pub sigma: &'a OffsetSigma,
+    /// RMS of the accepted residuals (px).
+    pub rms_px: f64,
+    /// Image width, to scale pixel bounds from 640 px.
+    pub width_px: u32,
+    /// The fit's accepted observations.
+    pub observations: &'a [Observation],
+    /// Robust weights of the observations (0 = rejected).
+    pub weights: &'a [f64],
+    /// Whether the translation was fitted.
+    pub translation_free: bool,
+}
+
+/// Accepted points along field x and field y (centre-circle points count half to each).
+pub fn points_per_direction(
+    model: &FieldModel,
+    observations: &[Observation],
+    weights: &[f64],
+) -> [f64; 2] {
+    let mut counts = [0.0, 0.0];
+    for (o, &w) in observations.iter().zip(weights) {
+        if w == 0.0 {
+            continue;
+        }
+        match o.point.feature {
+            Feature::Line(i) => {
+                let d = model.lines[i].direction();
+                counts[if d.x.abs() >= d.y.abs() { 0 } else { 1 }] += 1.0;
+            }
+            Feature::Circle => {
+                counts[0] += 0.5;
+                counts[1] += 0.5;
+            }
+        }
+    }
+    counts
+}
+
+/// Checks a result against the bounds; the error says what failed, with the numbers.
+pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Result<(), String> {
+    let scale = input.width_px as f64 / 640.0;
+    let max_rms = gate.max_rms_px * scale;
+    if !(input.rms_px <= max_rms) {
+        return Err(format!(
+            "reprojection RMS {:.2} px exceeds {:.2} px: the lines do not fit the field model (wrong field preset, intrinsics or placement?)",
+            input.rms_px, max_rms
+        ));
+    }
+    let [nx, ny] = points_per_direction(model, input.observations, input.weights);
+    let need = gate.min_points_per_direction as f64;
+    if nx < need || ny < need {
+        return Err(format!(
+            "only {nx:.0} points on lines along the field and {ny:.0} across it, {need:.0} needed in each: point the camera where lines of both directions are in view"
+        ));
+    }
+    let o = input.offset;
+    for (name, v) in [
+        ("yaw", o.yaw_deg),
+        ("pitch", o.pitch_deg),
+        ("roll", o.roll_deg),
+    ] {
+        if !(v.abs() <= gate.max_rotation_deg) {
+            return Err(format!(
+                "offset {name} {v:.2}° is beyond ±{:.1}°: the camera cannot sit that far off; check the robot's placement and head joints",
+                gate.max_rotation_deg
+            ));
+        }
+    }
+    for (axis, v) in ["x", "y", "z"].iter().zip(o.translation_mm) {
+        if !(v.abs() <= gate.max_translation_mm) {
+            return Err(format!(
+                "offset translation {axis} {v:.1} mm is beyond ±{:.0} mm",
+                gate.max_translation_mm
+            ));
+        }
+    }
+    let s = input.sigma;
+    for (name, v) in [
+        ("yaw", s.yaw_deg),
+        ("pitch", s.pitch_deg),
+        ("roll", s.roll_deg),
+    ] {
+        if !(v <= gate.max_sigma_rotation_deg) {
+            return Err(format!(
+                "offset {name} uncertainty {v:.3}° exceeds {:.3}°: too few or too short lines in view",
+                gate.max_sigma_rotation_deg
+            ));
+        }
+    }
+    if input.translation_free {
+        for (axis, v) in ["x", "y", "z"].iter().zip(s.translation_mm) {
+            if !(v <= gate.max_sigma_translation_mm) {
+                return Err(format!(
+                    "translation {axis} uncertainty {v:.1} mm exceeds {:.1} mm: add views at other head yaws or fit rotation only",
+                    gate.max_sigma_translation_mm
+                ));
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,297 @@
+//! The calibration from start to end: coarse pose per view, one fine fit over all views,
+//! the offset with its 1σ, the gate.
+
+use super::fit::{FitParams, Layout};
+use super::gate::{check, GateInput};
+use super::refine::{draw_fit, refine};
+use super::view::{coarse_pose, CoarseParams};
+use super::*;
+use crate::geometry::{CameraView, EulerZyx};
+use crate::pipeline::measure::{FrameSampler, MeasureParams};
+use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
+use tracing::{info, warn};
+
+/// Runs the whole calibration.
+pub fn run(
+    input: &CalibrationInput,
+    debug: &mut dyn DebugSink,
+) -> Result<Calibration, CalibrationError> {
+    if input.views.is_empty() {
+        return Err(CalibrationError::NoViews);
+    }
+    let layout = Layout {
+        translation: input.fit.translation == Freedom::Free,
+        placement: input.fit.placement == Freedom::Free,
+    };
+    let edges = input.field.straight_edges();
+    let mut reports: Vec<ViewReport> = input
+        .views
+        .iter()
+        .map(|v| ViewReport {
+            name: v.name.clone(),
+            nominal_pose: PoseRecord::of(&v.nominal),
+            used: false,
+            lines: 0,
+            points: 0,
+            reprojection_rms_px: None,
+            failure: None,
+        })
+        .collect();
+    // 1. The thesis pipeline, twice per view.
+    let mut usable = Vec::new();
+    for (i, v) in input.views.iter().enumerate() {
+        let coarse = check_view(input, v).and_then(|()| {
+            coarse_pose(
+                &v.frame,
+                &input.intrinsics,
+                &input.field,
+                &edges,
+                &v.nominal,
+                &CoarseParams::default(),
+                i,
+                debug,
+            )
+        });
+        match coarse {
+            Ok(c) => {
+                reports[i].lines = c.lines;
+                usable.push((i, c));
+            }
+            Err(reason) => {
+                warn!(view = %v.name, %reason, "view left out");
+                reports[i].failure = Some(reason);
+            }
+        }
+    }
+    if usable.is_empty() {
+        return Err(CalibrationError::NoUsableView {
+            reasons: reports
+                .iter()
+                .map(|r| format!("{}: {}", r.name, r.failure.clone().unwrap_or_default()))
+                .collect(),
+        });
+    }
+    // 2. Start of the fine fit: the mean of the offsets the views imply.
+    let nominals: Vec<_> = usable
+        .iter()
+        .map(|(i, _)| input.views[*i].nominal)
+        .collect();
+    let offsets: Vec<_> = usable
+        .iter()
+        .zip(&nominals)
+        .map(|((_, c), n)| n.inverse() * c.pose)
+        .collect();
+    let coarse_poses: Vec<_> = usable.iter().map(|(_, c)| c.pose).collect();
+    let start = carry_over(
+        input,
+        &layout,
+        &nominals,
+        &coarse_poses,
+        &mean_offset(&layout, &offsets),
+    );
+    let frames: Vec<FrameSampler> = usable
+        .iter()
+        .map(|(i, _)| FrameSampler::new(&input.views[*i].frame))
+        .collect();
+    let refined = refine(
+        &frames,
+        &input.intrinsics,
+        &input.field,
+        &nominals,
+        &layout,
+        &start,
+        &MeasureParams::default(),
+        &FitParams::default(),
+    )
+    .ok_or_else(|| CalibrationError::NoUsableView {
+        reasons: vec!["too few points measured on the field lines for the fine fit".to_string()],
+    })?;
+    let fit = &refined.fit;
+    if debug.enabled() {
+        for (k, (i, _)) in usable.iter().enumerate() {
+            let before = CameraView::new(input.intrinsics, nominals[k]);
+            let after = CameraView::new(input.intrinsics, layout.pose(&fit.theta, &nominals[k]));
+            let obs: Vec<_> = refined
+                .observations
+                .iter()
+                .filter(|o| o.view == k)
+                .map(|o| o.point)
+                .collect();
+            debug.save(
+                *i,
+                "i-fit",
+                &draw_fit(&input.views[*i].frame, &input.field, &before, &after, &obs),
+            );
+        }
+    }
+    // 3. Per-view figures.
+    for (k, (i, _)) in usable.iter().enumerate() {
+        let (mut n, mut sum) = (0usize, 0.0);
+        for ((o, r), w) in refined
+            .observations
+            .iter()
+            .zip(&fit.residuals)
+            .zip(&fit.weights)
+        {
+            if o.view == k && *w > 0.0 {
+                n += 1;
+                sum += r * r;
+            }
+        }
+        reports[*i].used = n > 0;
+        reports[*i].points = n;
+        reports[*i].reprojection_rms_px = (n > 0).then(|| (sum / n as f64).sqrt());
+        if n == 0 {
+            reports[*i].failure = Some("no line points fitted".to_string());
+        }
+    }
+    // 4. Offset and 1σ.
+    let offset = Offset::of(&layout.offset(&fit.theta));
+    let sigma = sigma(&layout, &fit.theta, &fit.covariance);
+    let placement = layout.placement.then(|| layout.placement(&fit.theta));
+    let placement_sigma = layout.placement.then(|| {
+        let i = fit.theta.len() - 2;
+        [
+            fit.covariance[(i, i)].sqrt(),
+            fit.covariance[(i + 1, i + 1)].sqrt(),
+        ]
+    });
+    let points = fit.weights.iter().filter(|w| **w > 0.0).count();
+    let quality = Quality {
+        reprojection_rms_px: fit.rms_px,
+        points,
+        views_used: reports.iter().filter(|r| r.used).count(),
+    };
+    info!(
+        yaw_deg = offset.yaw_deg,
+        pitch_deg = offset.pitch_deg,
+        roll_deg = offset.roll_deg,
+        rms_px = fit.rms_px,
+        points,
+        design_effect = fit.design_effect,
+        "fine fit"
+    );
+    // 5. The gate.
+    let gate_input = GateInput {
+        offset: &offset,
+        sigma: &sigma,
+        rms_px: fit.rms_px,
+        width_px: input.intrinsics.width,
+        observations: &refined.observations,
+        weights: &fit.weights,
+        translation_free: layout.translation,
+    };
+    if let Err(reason) = check(&input.field, &gate_input, &input.gate) {
+        return Err(CalibrationError::Gate {
+            reason,
+            views: reports,
+        });
+    }
+    Ok(Calibration {
+        offset,
+        sigma,
+        placement_mm: placement,
+        placement_sigma_mm: placement_sigma,
+        quality,
+        views: reports,
+    })
+}
+
+/// The fitted parameters whose poses project the model where the coarse poses do: the
+/// coarse stages move all six degrees of freedom, the fit may move only some, and the fine
+/// stage's small windows need the model drawn where the lines are, not just the right angles.
+fn carry_over(
+    input: &CalibrationInput,
+    layout: &Layout,
+    nominals: &[Isometry<World, Camera>],
+    coarse: &[Isometry<World, Camera>],
+    start: &DVector<f64>,
+) -> DVector<f64> {
+    let params = MeasureParams::default();
+    let observations: Vec<_> = coarse
+        .iter()
+        .enumerate()
+        .flat_map(|(v, pose)| {
+            let view = CameraView::new(input.intrinsics, *pose);
+            crate::pipeline::measure::model_points(&input.field, &view, &params)
+                .into_iter()
+                .map(move |point| super::fit::Observation { view: v, point })
+        })
+        .collect();
+    if observations.len() < layout.len() * 4 {
+        return start.clone();
+    }
+    let loose = FitParams {
+        huber_px: 1e3,
+        reject_scales: 1e3,
+        ..FitParams::default()
+    };
+    super::fit::fit(
+        &input.intrinsics,
+        nominals,
+        &observations,
+        layout,
+        start,
+        &loose,
+    )
+    .theta
+}
+
+/// A view's frame must match the intrinsics.
+fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {
+    let (w, h) = v.frame.dimensions();
+    if (w, h) != (input.intrinsics.width, input.intrinsics.height) {
+        return Err(format!(
+            "frame is {w}×{h} px but the camera is {}×{} px",
+            input.intrinsics.width, input.intrinsics.height
+        ));
+    }
+    Ok(())
+}
+
+/// The parameters at the mean of several offsets (rotation by averaging rotation vectors
+/// about the first, fine for the small spread between views).
+fn mean_offset(layout: &Layout, offsets: &[Isometry<Camera, Camera>]) -> DVector<f64> {
+    let first = offsets[0].inner.rotation;
+    let mut w = Vector3::zeros();
+    let mut t = Vector3::zeros();
+    for o in offsets {
+        w += (first.inverse() * o.inner.rotation).scaled_axis();
+        t += o.inner.translation.vector;
+    }
+    let n = offsets.len() as f64;
+    let rotation = first * UnitQuaternion::from_scaled_axis(w / n);
+    layout.from_offset(&Isometry::from_parts(t / n, rotation))
+}
+
+/// 1σ of yaw, pitch, roll (through the Jacobian of the Euler angles) and translation.
+fn sigma(layout: &Layout, theta: &DVector<f64>, cov: &DMatrix<f64>) -> OffsetSigma {
+    let euler = |w: &Vector3<f64>| {
+        let e = EulerZyx::of(&UnitQuaternion::from_scaled_axis(*w));
+        Vector3::new(e.yaw, e.pitch, e.roll)
+    };
+    let w0 = Vector3::new(theta[0], theta[1], theta[2]);
+    let mut a = Matrix3::zeros();
+    let h = 1e-7;
+    for k in 0..3 {
+        let mut wp = w0;
+        let mut wm = w0;
+        wp[k] += h;
+        wm[k] -= h;
+        a.set_column(k, &((euler(&wp) - euler(&wm)) / (2.0 * h)));
+    }
+    let c_rot = cov.fixed_view::<3, 3>(0, 0).into_owned();
+    let c_e = a * c_rot * a.transpose();
+    let deg = |v: f64| v.max(0.0).sqrt().to_degrees();
+    let translation_mm = if layout.translation {
+        [cov[(3, 3)].sqrt(), cov[(4, 4)].sqrt(), cov[(5, 5)].sqrt()]
+    } else {
+        [0.0; 3]
+    };
+    OffsetSigma {
+        yaw_deg: deg(c_e[(0, 0)]),
+        pitch_deg: deg(c_e[(1, 1)]),
+        roll_deg: deg(c_e[(2, 2)]),
+        translation_mm,
+    }
+}

@@ -1,0 +1,186 @@
+//! The thesis' inner pipeline for one view, run twice (thesis §4.4): warp with the current
+//! pose, find lines, match them to the model, intersect them, solve PnP; the second pass
+//! warps with the first pass' pose, so the bird's-eye view is nearly true and the lines and
+//! corners sharper. Its result only has to be close enough for the fine stage.
+
+use crate::debug::DebugSink;
+use crate::field::{FieldModel, ModelEdge};
+use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, World};
+use crate::pipeline::corners::{correspondences, draw_correspondences, CornerParams};
+use crate::pipeline::expected::expected_edges;
+use crate::pipeline::lines::{find_lines, LineParams};
+use crate::pipeline::matching::{match_lines, MatchParams};
+use crate::pipeline::pnp::{solve_pnp, PnpParams};
+use crate::pipeline::warp::{draw_birds_eye, warp_to_birds_eye, BirdsEyeParams};
+use image::GrayImage;
+use tracing::{debug, info};
+
+/// Settings of all coarse stages.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CoarseParams {
+    /// Stage a.
+    pub birds_eye: BirdsEyeParams,
+    /// Stages b-e.
+    pub lines: LineParams,
+    /// Stage f.
+    pub matching: MatchParams,
+    /// Stage g, corners.
+    pub corners: CornerParams,
+    /// Stage g, PnP.
+    pub pnp: PnpParams,
+}
+
+/// What the coarse stages made of one view.
+#[derive(Debug, Clone, Copy)]
+pub struct CoarseView {
+    /// The camera pose they arrived at.
+    pub pose: Isometry<World, Camera>,
+    /// Lines matched to the model in the last pass.
+    pub lines: usize,
+    /// Correspondences of the last pass.
+    pub corners: usize,
+}
+
+/// Search half-width of the second pass' matching (deg): the first pass is close already.
+const SECOND_PASS_RANGE_DEG: f64 = 1.5;
+
+/// Runs both passes of the inner pipeline on one view.
+pub fn coarse_pose(
+    frame: &GrayImage,
+    intrinsics: &Intrinsics,
+    model: &FieldModel,
+    edges: &[ModelEdge],
+    nominal: &Isometry<World, Camera>,
+    params: &CoarseParams,
+    index: usize,
+    debug: &mut dyn DebugSink,
+) -> Result<CoarseView, String> {
+    let mut pose = *nominal;
+    let mut result = None;
+    for pass in 1..=2 {
+        let mut p = *params;
+        if pass == 2 {
+            p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
+            p.matching.grid_step_deg = [0.5, 0.25, 0.5];
+        }
+        let view = CameraView::new(*intrinsics, pose);
+        let r = one_pass(frame, model, edges, &view, &p, index, pass, debug)?;
+        pose = r.pose;
+        result = Some(r);
+    }
+    result.ok_or_else(|| "no pass ran".to_string())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn one_pass(
+    frame: &GrayImage,
+    model: &FieldModel,
+    edges: &[ModelEdge],
+    view: &CameraView,
+    params: &CoarseParams,
+    index: usize,
+    pass: usize,
+    debug: &mut dyn DebugSink,
+) -> Result<CoarseView, String> {
+    let stage = |name: &str| format!("pass{pass}-{name}");
+    // a. Bird's-eye view, limited to the carpet.
+    let d = &model.dimensions;
+    let birds_eye_params = BirdsEyeParams {
+        ground_limit: Some([
+            -d.length_mm / 2.0 - d.border_strip_width_mm,
+            d.length_mm / 2.0 + d.border_strip_width_mm,
+            -d.width_mm / 2.0 - d.border_strip_width_mm,
+            d.width_mm / 2.0 + d.border_strip_width_mm,
+        ]),
+        ..params.birds_eye
+    };
+    let birds_eye = warp_to_birds_eye(frame, view, &birds_eye_params).map_err(|e| e.to_string())?;
+    if debug.enabled() {
+        debug.save(index, &stage("a-birdseye"), &draw_birds_eye(&birds_eye));
+    }
+    // b-e. Lines.
+    let expected = expected_edges(model, &birds_eye);
+    let detection = find_lines(&birds_eye, &expected, &params.lines).map_err(|e| e.to_string())?;
+    if debug.enabled() {
+        for (name, img) in crate::pipeline::lines::draw_stages(&detection, &birds_eye) {
+            debug.save(index, &stage(name), &img);
+        }
+    }
+    // f. Matching.
+    let matching = match_lines(&detection.kept, &birds_eye, edges, &params.matching)
+        .map_err(|e| e.to_string())?;
+    if !matching.unexplained.is_empty() {
+        info!(
+            view = index,
+            pass,
+            unexplained = matching.unexplained.len(),
+            "more lines survived than the model explains; kept the assignment that fits best"
+        );
+    }
+    // g. Corners and PnP.
+    let points = correspondences(
+        &detection.kept,
+        &matching.matches,
+        edges,
+        &birds_eye,
+        &params.corners,
+    );
+    if debug.enabled() {
+        debug.save(
+            index,
+            &stage("g-corners"),
+            &draw_correspondences(frame, &points),
+        );
+    }
+    let matched_view = CameraView::new(view.intrinsics, matching.pose);
+    let pose = match solve_pnp(&points, &matched_view, &params.pnp) {
+        Ok(pnp) if pnp_agrees(&pnp.pose, &matching.pose) => {
+            debug!(
+                view = index,
+                pass,
+                inliers = pnp.inliers,
+                rms_px = pnp.rms_px,
+                "pnp pose"
+            );
+            pnp.pose
+        }
+        Ok(_) => {
+            debug!(
+                view = index,
+                pass, "pnp pose disagrees with the line matching; kept the matching pose"
+            );
+            matching.pose
+        }
+        Err(e) => {
+            debug!(view = index, pass, reason = %e, "no pnp pose; kept the matching pose");
+            matching.pose
+        }
+    };
+    info!(
+        view = index,
+        pass,
+        lines = detection.kept.len(),
+        matched = matching.matches.len(),
+        corners = points.len(),
+        score_px = matching.score_px,
+        "coarse pass"
+    );
+    Ok(CoarseView {
+        pose,
+        lines: matching.matches.len(),
+        corners: points.len(),
+    })
+}
+
+/// Largest rotation (deg) and shift (mm) by which PnP may move the matching's pose: PnP on
+/// few, interpolated points can run off where the line matching is sure.
+const PNP_MAX_ROTATION_DEG: f64 = 2.0;
+const PNP_MAX_SHIFT_MM: f64 = 150.0;
+
+fn pnp_agrees(pnp: &Isometry<World, Camera>, matching: &Isometry<World, Camera>) -> bool {
+    let rot = (pnp.inner.rotation.inverse() * matching.inner.rotation)
+        .angle()
+        .to_degrees();
+    let shift = (pnp.inner.translation.vector - matching.inner.translation.vector).norm();
+    rot <= PNP_MAX_ROTATION_DEG && shift <= PNP_MAX_SHIFT_MM
+}

@@ -1,0 +1,261 @@
+//! Stage b (thesis §4.1): Canny edges of the bird's-eye view with automatic thresholds, then
+//! filtered so that mostly the edges of the paint remain.
+//!
+//! Thresholds: the thesis takes Kerry Wong's rule, mean ± one standard deviation of the
+//! *intensity*. Canny compares the *gradient magnitude*, and intensity statistics track the
+//! brightness of the carpet more than the contrast of the lines, so by default we take the
+//! statistic of the quantity Canny thresholds: mean μ and deviation σ of the L2 Sobel (3×3)
+//! gradient magnitude over the eroded valid region. High = μ + σ. On a field the magnitude
+//! is heavy-tailed (flat carpet, a few strong edges), so μ − σ is below zero; the low
+//! threshold is therefore max(μ − σ, [`EdgeParams::low_to_high`] · high). The intensity
+//! rule stays available as [`ThresholdStatistic::Intensity`].
+//!
+//! Known limits: a frame with almost no paint gives a low σ and a noisy edge image; the
+//! filters below and the line stages' length thresholds carry the load there.
+
+use crate::cv::{gray_from_mat, mat_from_gray};
+use components::remove_small_components;
+use image::GrayImage;
+use opencv::core::{Mat, Point, Size, BORDER_CONSTANT, BORDER_DEFAULT};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+mod components;
+
+/// Which statistic sets the Canny thresholds (both as mean ± one σ over the valid region).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ThresholdStatistic {
+    /// Of the L2 Sobel gradient magnitude, the quantity Canny compares (default).
+    GradientMagnitude,
+    /// Of the smoothed intensity, as the thesis and Kerry Wong state it.
+    Intensity,
+}
+
+/// How edges are found and cleaned.
+#[derive(Debug, Clone, Copy)]
+pub struct EdgeParams {
+    /// Gaussian blur before Canny (σ, px; 0 = none). Kernel side 5 px.
+    pub blur_sigma_px: f64,
+    /// How far into the valid region edges are dropped (px): the warp's step to black,
+    /// widened by the blur and Sobel kernels, must not become an edge.
+    pub border_px: u32,
+    /// Which statistic sets the thresholds.
+    pub statistic: ThresholdStatistic,
+    /// Lowest ratio of low to high threshold (OpenCV advises 1:2 to 1:3).
+    pub low_to_high: f64,
+    /// Floor of the high threshold (gradient units), so a blank view gives no noise edges.
+    pub min_high: f64,
+    /// Connected edges shorter than this are dropped (mm on the ground); below the shortest
+    /// field-line edge (a goal-area side, about 550 mm) but above carpet texture.
+    pub min_component_mm: f64,
+    /// Radius of the neighbourhood that must hold paint (px).
+    pub paint_radius_px: u32,
+    /// Paint pixels the neighbourhood must hold for its edge pixel to stay.
+    pub min_paint_px: u32,
+    /// Paint is brighter than mean + this many σ of the valid region's intensity.
+    pub paint_sigmas: f64,
+}
+
+impl Default for EdgeParams {
+    fn default() -> Self {
+        Self {
+            blur_sigma_px: 1.0,
+            border_px: 3,
+            statistic: ThresholdStatistic::GradientMagnitude,
+            low_to_high: 0.5,
+            min_high: 20.0,
+            min_component_mm: 300.0,
+            paint_radius_px: 2,
+            min_paint_px: 2,
+            paint_sigmas: 1.0,
+        }
+    }
+}
+
+/// The thresholds Canny ran with and the statistic they came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CannyThresholds {
+    /// Hysteresis low threshold (gradient units: L2 of 3×3 Sobel, at most 4·255·√2).
+    pub low: f64,
+    /// Hysteresis high threshold (gradient units).
+    pub high: f64,
+    /// Mean of the statistic over the valid region.
+    pub mean: f64,
+    /// Its standard deviation.
+    pub sigma: f64,
+}
+
+/// Edge pixels that the filters took out, by filter.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EdgeRemovals {
+    /// Within [`EdgeParams::border_px`] of the valid region's border.
+    pub border_px: usize,
+    /// Without paint in their neighbourhood (grass, background).
+    pub without_paint_px: usize,
+    /// In connected components shorter than [`EdgeParams::min_component_mm`].
+    pub short_component_px: usize,
+}
+
+/// The cleaned edge image.
+#[derive(Debug, Clone)]
+pub struct Edges {
+    /// 255 on edge pixels, 0 elsewhere.
+    pub image: GrayImage,
+    /// Gradient direction at each pixel (rad, atan2(dy, dx); toward brighter), row-major.
+    pub gradient_rad: Vec<f32>,
+    /// The thresholds used.
+    pub thresholds: CannyThresholds,
+    /// What the filters removed.
+    pub removed: EdgeRemovals,
+    /// Edge pixels kept.
+    pub count: usize,
+}
+
+/// Canny edges of `image` inside `valid`, cleaned (steps in the body).
+pub fn detect_edges(
+    image: &GrayImage,
+    valid: &GrayImage,
+    mm_per_px: f64,
+    params: &EdgeParams,
+) -> opencv::Result<Edges> {
+    let (w, h) = image.dimensions();
+    // 1. Smooth, then the Sobel gradient Canny will use.
+    let src = mat_from_gray(image)?;
+    let mut smooth = Mat::default();
+    if params.blur_sigma_px > 0.0 {
+        let k = Size::new(5, 5);
+        imgproc::gaussian_blur(
+            &src,
+            &mut smooth,
+            k,
+            params.blur_sigma_px,
+            0.0,
+            BORDER_DEFAULT,
+        )?;
+    } else {
+        smooth = src;
+    }
+    let (mut dx, mut dy) = (Mat::default(), Mat::default());
+    imgproc::spatial_gradient(&smooth, &mut dx, &mut dy, 3, BORDER_DEFAULT)?;
+    // 2. The valid region shrunk by the border.
+    let inner = erode(valid, params.border_px)?;
+    // 3. Thresholds from the statistic over the inner region.
+    let (gx, gy) = (dx.data_typed::<i16>()?, dy.data_typed::<i16>()?);
+    let smooth_px = smooth.data_bytes()?;
+    let magnitude = |i: usize| ((gx[i] as f32).powi(2) + (gy[i] as f32).powi(2)).sqrt() as f64;
+    let n = w as usize * h as usize;
+    let stat_px = || {
+        (0..n)
+            .step_by(STAT_STRIDE)
+            .filter(|&i| inner.as_raw()[i] > 0)
+    };
+    let grad_stats = mean_sigma(stat_px().map(magnitude));
+    let int_stats = mean_sigma(stat_px().map(|i| smooth_px[i] as f64));
+    let (mean, sigma) = match params.statistic {
+        ThresholdStatistic::GradientMagnitude => grad_stats,
+        ThresholdStatistic::Intensity => int_stats,
+    };
+    let high = (mean + sigma).max(params.min_high);
+    let low = (mean - sigma).max(params.low_to_high * high).min(high);
+    let thresholds = CannyThresholds {
+        low,
+        high,
+        mean,
+        sigma,
+    };
+    // 4. Canny on our gradient, so the statistic and the thresholds share a scale.
+    let mut canny = Mat::default();
+    imgproc::canny_derivative(&dx, &dy, &mut canny, low, high, true)?;
+    let mut edges = gray_from_mat(&canny)?;
+    let mut removed = EdgeRemovals::default();
+    // 5. Drop the border of the valid region.
+    for (e, m) in edges.as_mut().iter_mut().zip(inner.as_raw()) {
+        if *e > 0 && *m == 0 {
+            *e = 0;
+            removed.border_px += 1;
+        }
+    }
+    // 6. Drop edge pixels with no paint near them (thesis: "checked for white pixels").
+    let paint_level = int_stats.0 + params.paint_sigmas * int_stats.1;
+    let (wi, hi, r) = (w as i64, h as i64, params.paint_radius_px as i64);
+    // Counted at edge pixels only (about 1 % of the view).
+    let paint_near = |x: i64, y: i64| {
+        let ys = (y - r).max(0)..=(y + r).min(hi - 1);
+        ys.flat_map(|py| ((x - r).max(0)..=(x + r).min(wi - 1)).map(move |px| py * wi + px))
+            .filter(|&j| smooth_px[j as usize] as f64 > paint_level)
+            .count() as u32
+    };
+    for i in 0..n {
+        if edges.as_raw()[i] > 0 && paint_near(i as i64 % wi, i as i64 / wi) < params.min_paint_px {
+            edges.as_mut()[i] = 0;
+            removed.without_paint_px += 1;
+        }
+    }
+    // 7. Drop short connected components (8-connected; pixel count ≈ length in px).
+    let min_px = (params.min_component_mm / mm_per_px).round() as usize;
+    removed.short_component_px = remove_small_components(&mut edges, min_px);
+    let count = edges.as_raw().iter().filter(|&&e| e > 0).count();
+    let on = edges.as_raw();
+    let gradient_rad = (0..n)
+        .map(|i| match on[i] {
+            0 => 0.0,
+            _ => (gy[i] as f32).atan2(gx[i] as f32),
+        })
+        .collect();
+    Ok(Edges {
+        image: edges,
+        gradient_rad,
+        thresholds,
+        removed,
+        count,
+    })
+}
+
+/// Every how many pixels (row-major) the statistic samples: plenty for a mean and a σ.
+const STAT_STRIDE: usize = 3;
+
+/// Mean and standard deviation; (0, 0) when empty.
+fn mean_sigma(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut n, mut s, mut s2) = (0.0, 0.0, 0.0);
+    for v in values {
+        n += 1.0;
+        s += v;
+        s2 += v * v;
+    }
+    if n == 0.0 {
+        return (0.0, 0.0);
+    }
+    let mean = s / n;
+    (mean, (s2 / n - mean * mean).max(0.0).sqrt())
+}
+
+/// The mask eroded by a square of half-side `r`; outside the image counts as invalid.
+fn erode(mask: &GrayImage, r: u32) -> opencv::Result<GrayImage> {
+    let side = 2 * r as i32 + 1;
+    let kernel = imgproc::get_structuring_element(
+        imgproc::MORPH_RECT,
+        Size::new(side, side),
+        Point::new(-1, -1),
+    )?;
+    let mut out = Mat::default();
+    let zero = opencv::core::Scalar::all(0.0);
+    let src = mat_from_gray(mask)?;
+    imgproc::erode(
+        &src,
+        &mut out,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        BORDER_CONSTANT,
+        zero,
+    )?;
+    gray_from_mat(&out)
+}
+
+/// The edge image in white on black (thesis figure 5.2b).
+pub fn draw_edges(edges: &Edges) -> image::RgbImage {
+    crate::debug::to_rgb(&edges.image)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,102 @@
+//! Tests of the edges stage.
+use super::*;
+use crate::pipeline::detected::distance_to_segment;
+use crate::pipeline::scenes;
+use image::Luma;
+
+/// Largest L2 Sobel 3×3 magnitude of an 8-bit image.
+const MAX_GRADIENT: f64 = 4.0 * 255.0 * std::f64::consts::SQRT_2;
+
+/// Share of edge pixels within `tol_px` of a truth edge piece.
+fn share_on_truth(s: &scenes::Scene, e: &Edges, tol_px: f64) -> f64 {
+    let (w, _) = e.image.dimensions();
+    let on: Vec<_> = (0..e.image.as_raw().len())
+        .filter(|&i| e.image.as_raw()[i] > 0)
+        .map(|i| nalgebra::Point2::new((i % w as usize) as f64, (i / w as usize) as f64))
+        .collect();
+    let near = on.iter().filter(|p| {
+        s.truth
+            .iter()
+            .flat_map(|t| &t.pieces)
+            .any(|seg| distance_to_segment(p, seg) <= tol_px)
+    });
+    near.count() as f64 / on.len() as f64
+}
+
+/// Catches thresholds on the wrong scale or inverted, and edges off the paint: on every
+/// realistic view, 0 < low < high < the gradient's range, and at least 90 % of the edge
+/// pixels lie within 2 px of a model edge (the rest are the penalty mark's rim).
+#[test]
+fn auto_thresholds_are_sensible_and_edges_lie_on_the_model_edges() {
+    for statistic in [
+        ThresholdStatistic::GradientMagnitude,
+        ThresholdStatistic::Intensity,
+    ] {
+        for (label, preset, pose) in scenes::views() {
+            let s = scenes::scene(preset, pose, pose);
+            let b = &s.birds_eye;
+            let params = EdgeParams {
+                statistic,
+                ..EdgeParams::default()
+            };
+            let e = detect_edges(&b.image, &b.valid, b.mm_per_px, &params).unwrap();
+            let t = e.thresholds;
+            assert!(
+                0.0 < t.low && t.low < t.high && t.high < MAX_GRADIENT,
+                "{label}: {t:?}"
+            );
+            let share = share_on_truth(&s, &e, 2.0);
+            assert!(
+                share >= 0.9,
+                "{label} {statistic:?}: {share:.2} of edges on the model"
+            );
+            assert!(
+                e.removed.border_px > 0,
+                "{label}: the warp's border made no edges?"
+            );
+        }
+    }
+}
+
+/// Catches the warp's step to black becoming an edge: no edge pixel lies within the
+/// border of the valid region.
+#[test]
+fn no_edge_lies_on_the_border_of_the_valid_region() {
+    let s = scenes::own_goal();
+    let b = &s.birds_eye;
+    let p = EdgeParams::default();
+    let e = detect_edges(&b.image, &b.valid, b.mm_per_px, &p).unwrap();
+    let inner = erode(&b.valid, p.border_px).unwrap();
+    let stray = e
+        .image
+        .as_raw()
+        .iter()
+        .zip(inner.as_raw())
+        .filter(|(e, m)| **e > 0 && **m == 0)
+        .count();
+    assert_eq!(stray, 0);
+}
+
+/// Catches the two cleaning filters doing nothing: a speck of paint (short component)
+/// and a dark patch (edges with no paint near) go, the long bar's edges stay.
+#[test]
+fn specks_and_edges_without_paint_are_removed_and_counted() {
+    let img = GrayImage::from_fn(300, 120, |x, y| {
+        let bar = (20..280).contains(&x) && (50..55).contains(&y);
+        let speck = (40..43).contains(&x) && (20..23).contains(&y);
+        let dark = (200..260).contains(&x) && (80..110).contains(&y);
+        Luma([match (bar || speck, dark) {
+            (true, _) => 205,
+            (_, true) => 30,
+            _ => 85,
+        }])
+    });
+    let valid = GrayImage::from_pixel(300, 120, Luma([255]));
+    let e = detect_edges(&img, &valid, 10.0, &EdgeParams::default()).unwrap();
+    assert!(e.removed.short_component_px > 0, "{:?}", e.removed);
+    assert!(e.removed.without_paint_px > 0, "{:?}", e.removed);
+    let at = |x, y| e.image.get_pixel(x, y).0[0] > 0;
+    assert!((15..30).all(|y| !at(41, y)), "the speck left edges");
+    assert!((75..115).all(|y| !at(230, y)), "the dark patch left edges");
+    assert!((45..60).any(|y| at(150, y)), "the bar lost its edges");
+}

@@ -1,0 +1,358 @@
+//! What `calibrate` tells: the JSON of CONVENTIONS ("Output of `nao-camcal calibrate`") for
+//! tools, and a short summary for a person at the field.
+//!
+//! Keys and their meaning are a contract: `offsets`, `sigma`, `quality`, `views` always;
+//! `placement_mm` and `placement_sigma_mm` only with placement free; `{"error": ...}` on
+//! failure. Per view, `failure` is added when a view was left out, and `reprojection_rms_px`
+//! is `null` for a view that never got that far.
+
+use crate::calibration::{
+    Calibration, CalibrationError, FitOptions, Freedom, OffsetSigma, Quality, ViewReport,
+};
+use crate::geometry::{Offset, PoseRecord};
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// An offset or its 1σ as the JSON writes it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OffsetJson {
+    /// Yaw (deg).
+    pub yaw_deg: f64,
+    /// Pitch (deg).
+    pub pitch_deg: f64,
+    /// Roll (deg).
+    pub roll_deg: f64,
+    /// Translation in the nominal camera frame (mm).
+    pub translation_mm: [f64; 3],
+}
+
+impl OffsetJson {
+    /// The record of an offset.
+    pub fn of_offset(o: &Offset) -> Self {
+        Self {
+            yaw_deg: o.yaw_deg,
+            pitch_deg: o.pitch_deg,
+            roll_deg: o.roll_deg,
+            translation_mm: o.translation_mm,
+        }
+    }
+
+    /// The record of an offset's 1σ.
+    pub fn of_sigma(s: &OffsetSigma) -> Self {
+        Self {
+            yaw_deg: s.yaw_deg,
+            pitch_deg: s.pitch_deg,
+            roll_deg: s.roll_deg,
+            translation_mm: s.translation_mm,
+        }
+    }
+}
+
+/// `quality` in the JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct QualityJson {
+    /// RMS of the final residuals (px).
+    pub reprojection_rms_px: f64,
+    /// Edge points in the final fit.
+    pub points: usize,
+    /// Views that contributed.
+    pub views_used: usize,
+}
+
+impl QualityJson {
+    /// The record of a quality.
+    pub fn of(q: &Quality) -> Self {
+        Self {
+            reprojection_rms_px: q.reprojection_rms_px,
+            points: q.points,
+            views_used: q.views_used,
+        }
+    }
+}
+
+/// One entry of `views`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ViewJson {
+    /// The image as the scene names it.
+    pub image: String,
+    /// Whether it contributed.
+    pub used: bool,
+    /// The nominal `world_from_camera` it used.
+    pub nominal_pose: PoseRecord,
+    /// Lines matched to the model.
+    pub lines: usize,
+    /// Edge points in the final fit.
+    pub points: usize,
+    /// RMS of its residuals (px); `null` if it never got that far.
+    pub reprojection_rms_px: Option<f64>,
+    /// Why it was left out.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+}
+
+impl ViewJson {
+    /// The record of a view report.
+    pub fn of(v: &ViewReport) -> Self {
+        Self {
+            image: v.name.clone(),
+            used: v.used,
+            nominal_pose: v.nominal_pose,
+            lines: v.lines,
+            points: v.points,
+            reprojection_rms_px: v.reprojection_rms_px,
+            failure: v.failure.clone(),
+        }
+    }
+}
+
+/// The success object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibrationJson {
+    /// The offset.
+    pub offsets: OffsetJson,
+    /// Its 1σ.
+    pub sigma: OffsetJson,
+    /// Fit quality.
+    pub quality: QualityJson,
+    /// One entry per input view, in input order.
+    pub views: Vec<ViewJson>,
+    /// Ground-plane correction of the robot (mm), with placement free.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placement_mm: Option<[f64; 2]>,
+    /// Its 1σ (mm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placement_sigma_mm: Option<[f64; 2]>,
+}
+
+impl CalibrationJson {
+    /// The record of an accepted calibration.
+    pub fn of(c: &Calibration) -> Self {
+        Self {
+            offsets: OffsetJson::of_offset(&c.offset),
+            sigma: OffsetJson::of_sigma(&c.sigma),
+            quality: QualityJson::of(&c.quality),
+            views: c.views.iter().map(ViewJson::of).collect(),
+            placement_mm: c.placement_mm,
+            placement_sigma_mm: c.placement_sigma_mm.or(c.placement_mm.map(|_| [0.0; 2])),
+        }
+    }
+}
+
+/// The failure object: `error` always, `views` when the calibration got far enough to
+/// report on them (a gate rejection).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ErrorJson {
+    /// The one-line message, as on stderr without the `error: ` prefix.
+    pub error: String,
+    /// Per-view reports, when there are any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub views: Option<Vec<ViewJson>>,
+}
+
+impl ErrorJson {
+    /// A failure with only a message.
+    pub fn message(error: impl Into<String>) -> Self {
+        Self {
+            error: error.into(),
+            views: None,
+        }
+    }
+
+    /// A calibration failure, with the per-view reports it carries.
+    pub fn of_calibration(message: impl Into<String>, e: &CalibrationError) -> Self {
+        let views = match e {
+            CalibrationError::Gate { views, .. } => Some(views.iter().map(ViewJson::of).collect()),
+            _ => None,
+        };
+        Self {
+            error: message.into(),
+            views,
+        }
+    }
+}
+
+/// Serialises a report object on one line.
+pub fn to_json_line<T: Serialize>(value: &T) -> String {
+    // Our records hold only numbers, strings and arrays: serialising cannot fail. Fall back to
+    // a valid error object all the same rather than panic.
+    serde_json::to_string(value)
+        .unwrap_or_else(|e| format!("{{\"error\":\"cannot format the report: {e}\"}}"))
+}
+
+/// A summary for a person: offsets with ±1σ, quality, and one line per view.
+pub fn human_summary(c: &Calibration, fit: &FitOptions) -> String {
+    let mut s = String::new();
+    let o = &c.offset;
+    let g = &c.sigma;
+    let _ = writeln!(s, "camera offset (nominal → true camera):");
+    let _ = writeln!(s, "  yaw    {:+8.3}° ± {:.3}°", o.yaw_deg, g.yaw_deg);
+    let _ = writeln!(s, "  pitch  {:+8.3}° ± {:.3}°", o.pitch_deg, g.pitch_deg);
+    let _ = writeln!(s, "  roll   {:+8.3}° ± {:.3}°", o.roll_deg, g.roll_deg);
+    match fit.translation {
+        Freedom::Fixed => {
+            let _ = writeln!(s, "  translation fixed at the nominal camera position");
+        }
+        Freedom::Free => {
+            let [x, y, z] = o.translation_mm;
+            let [sx, sy, sz] = g.translation_mm;
+            let _ = writeln!(
+                s,
+                "  translation x {x:+.1} ± {sx:.1} mm, y {y:+.1} ± {sy:.1} mm, z {z:+.1} ± {sz:.1} mm"
+            );
+        }
+    }
+    if let Some([dx, dy]) = c.placement_mm {
+        let [sx, sy] = c.placement_sigma_mm.unwrap_or([0.0; 2]);
+        let _ = writeln!(
+            s,
+            "  robot placement shift dx {dx:+.1} ± {sx:.1} mm, dy {dy:+.1} ± {sy:.1} mm"
+        );
+    }
+    let q = &c.quality;
+    let _ = writeln!(
+        s,
+        "quality: reprojection RMS {:.2} px over {} points, {} of {} views used",
+        q.reprojection_rms_px,
+        q.points,
+        q.views_used,
+        c.views.len()
+    );
+    for (i, v) in c.views.iter().enumerate() {
+        let _ = writeln!(s, "  view {} {}", i + 1, view_line(v));
+    }
+    s
+}
+
+fn view_line(v: &ViewReport) -> String {
+    let rms = v
+        .reprojection_rms_px
+        .map(|r| format!(", RMS {r:.2} px"))
+        .unwrap_or_default();
+    if v.used {
+        format!(
+            "{}: used, {} lines, {} points{rms}",
+            v.name, v.lines, v.points
+        )
+    } else {
+        let why = v.failure.as_deref().unwrap_or("no reason given");
+        format!("{}: not used ({why})", v.name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Offset;
+    use serde_json::Value;
+
+    fn sample(placement: bool) -> Calibration {
+        let pose = PoseRecord {
+            x_mm: -1500.0,
+            y_mm: 0.0,
+            z_mm: 480.0,
+            yaw_deg: 180.0,
+            pitch_deg: 20.0,
+            roll_deg: 0.0,
+        };
+        Calibration {
+            offset: Offset {
+                yaw_deg: 0.9,
+                pitch_deg: -1.2,
+                roll_deg: 0.3,
+                translation_mm: [0.0; 3],
+            },
+            sigma: OffsetSigma {
+                yaw_deg: 0.02,
+                pitch_deg: 0.01,
+                roll_deg: 0.02,
+                translation_mm: [0.0; 3],
+            },
+            placement_mm: placement.then_some([12.0, -3.0]),
+            placement_sigma_mm: placement.then_some([2.0, 2.5]),
+            quality: Quality {
+                reprojection_rms_px: 0.31,
+                points: 48,
+                views_used: 1,
+            },
+            views: vec![
+                ViewReport {
+                    name: "frame.png".into(),
+                    nominal_pose: pose,
+                    used: true,
+                    lines: 9,
+                    points: 48,
+                    reprojection_rms_px: Some(0.31),
+                    failure: None,
+                },
+                ViewReport {
+                    name: "frame-2.png".into(),
+                    nominal_pose: pose,
+                    used: false,
+                    lines: 1,
+                    points: 0,
+                    reprojection_rms_px: None,
+                    failure: Some("too few lines: 1, need 2 directions".into()),
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn json_has_exactly_the_conventions_keys() {
+        let v: Value =
+            serde_json::from_str(&to_json_line(&CalibrationJson::of(&sample(false)))).unwrap();
+        let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+        assert_eq!(keys, ["offsets", "quality", "sigma", "views"]);
+        assert_eq!(v["offsets"]["pitch_deg"], -1.2);
+        assert_eq!(
+            v["offsets"]["translation_mm"],
+            serde_json::json!([0.0, 0.0, 0.0])
+        );
+        assert_eq!(v["sigma"]["yaw_deg"], 0.02);
+        assert_eq!(v["quality"]["points"], 48);
+        assert_eq!(v["quality"]["views_used"], 1);
+        let view = &v["views"][0];
+        assert_eq!(view["image"], "frame.png");
+        assert_eq!(view["used"], true);
+        assert_eq!(view["nominal_pose"]["z_mm"], 480.0);
+        assert_eq!(view["nominal_pose"]["pitch_deg"], 20.0);
+        assert_eq!(
+            (view["lines"].clone(), view["points"].clone()),
+            (9.into(), 48.into())
+        );
+        assert!(view.get("failure").is_none());
+        assert!(v["views"][1]["reprojection_rms_px"].is_null());
+        assert!(v["views"][1]["failure"]
+            .as_str()
+            .unwrap()
+            .contains("too few lines"));
+    }
+
+    #[test]
+    fn placement_appears_only_when_fitted() {
+        let v: Value =
+            serde_json::from_str(&to_json_line(&CalibrationJson::of(&sample(true)))).unwrap();
+        assert_eq!(v["placement_mm"], serde_json::json!([12.0, -3.0]));
+        assert_eq!(v["placement_sigma_mm"], serde_json::json!([2.0, 2.5]));
+    }
+
+    #[test]
+    fn errors_are_an_object_with_an_error_string() {
+        let v: Value = serde_json::from_str(&to_json_line(&ErrorJson::message("boom"))).unwrap();
+        assert_eq!(v, serde_json::json!({"error": "boom"}));
+    }
+
+    #[test]
+    fn summary_shows_offsets_with_sigma_and_one_line_per_view() {
+        let s = human_summary(&sample(false), &FitOptions::default());
+        assert!(s.contains("pitch    -1.200° ± 0.010°"), "{s}");
+        assert!(
+            s.contains("reprojection RMS 0.31 px over 48 points, 1 of 2 views used"),
+            "{s}"
+        );
+        assert!(
+            s.contains("view 2 frame-2.png: not used (too few lines"),
+            "{s}"
+        );
+    }
+}

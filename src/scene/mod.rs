@@ -1,0 +1,136 @@
+//! The offline scene file (CONVENTIONS "Offline scene file"): camera intrinsics, the field,
+//! what to fit, optional gate bounds and one or more views, each an image with its nominal
+//! pose given directly or through the NAO V6 kinematics.
+//!
+//! Two steps, like every config here: [`raw`] mirrors the TOML with spans, [`Scene::parse`]
+//! validates it into typed values, naming the file, the line and the expected form of the
+//! first wrong value. [`Scene::load_input`] then reads the images (relative to the scene
+//! file), turns them to luma and checks them, so that every input error arrives before any
+//! calibration work.
+//!
+//! ```no_run
+//! let scene = nao_camcal::scene::Scene::from_file("samples/penalty-area/scene.toml".as_ref())?;
+//! let input = scene.load_input()?;
+//! assert_eq!(input.views.len(), scene.views.len());
+//! # Ok::<(), nao_camcal::scene::SceneError>(())
+//! ```
+
+mod error;
+mod images;
+mod raw;
+mod validate;
+mod views;
+
+pub use error::{ImageProblem, SceneError, SceneProblem};
+pub use images::load_luma;
+
+use crate::calibration::{check_frame, CalibrationInput, FitOptions, GateOptions, ViewInput};
+use crate::field::{FieldDimensions, FieldModel};
+use crate::geometry::{Intrinsics, PoseRecord};
+use crate::kinematics::{BodyState, CameraName, LegJoints, Placement};
+use std::path::{Path, PathBuf};
+
+/// A validated scene: everything but the pixels.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The scene file, as given.
+    pub file: PathBuf,
+    /// Intrinsics of every frame.
+    pub intrinsics: Intrinsics,
+    /// The field's dimensions (a preset, possibly with overrides).
+    pub field: FieldDimensions,
+    /// What the calibration may change.
+    pub fit: FitOptions,
+    /// Gate bounds: the defaults with `[gate]` overrides.
+    pub gate: GateOptions,
+    /// The views, in file order.
+    pub views: Vec<SceneView>,
+}
+
+/// One validated view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneView {
+    /// The image as the scene names it (relative to the scene file), also the view's name.
+    pub image: String,
+    /// Where the image is read from.
+    pub image_path: PathBuf,
+    /// Line of the `image` key in the scene file.
+    pub line: usize,
+    /// Nominal `world_from_camera`.
+    pub nominal: PoseRecord,
+    /// Where the nominal pose came from.
+    pub source: PoseSource,
+}
+
+/// How a view gives its nominal pose.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PoseSource {
+    /// `[view.pose]`, directly.
+    Pose,
+    /// `[view.robot]` and `[view.joints]`, through the NAO V6 kinematics.
+    Kinematics {
+        /// Where the robot stands.
+        placement: Placement,
+        /// Torso tilt, head joints and hip height used.
+        body: BodyState,
+        /// Which camera.
+        camera: CameraName,
+        /// Leg joints, when the scene gives them (left, right).
+        legs: Option<(LegJoints, LegJoints)>,
+    },
+}
+
+impl Scene {
+    /// Reads and validates a scene file.
+    pub fn from_file(file: &Path) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(file).map_err(|cause| SceneError {
+            file: file.to_path_buf(),
+            line: None,
+            problem: match cause.kind() {
+                std::io::ErrorKind::NotFound => SceneProblem::NotFound {
+                    looked_in: std::path::absolute(file).unwrap_or_else(|_| file.to_path_buf()),
+                },
+                _ => SceneProblem::Unreadable { cause },
+            },
+        })?;
+        Self::parse(&text, file)
+    }
+
+    /// Validates scene text; `file` names it in errors and anchors relative image paths.
+    pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
+        validate::scene(text, file)
+    }
+
+    /// Reads every view's image, checks it and builds the calibration's input.
+    pub fn load_input(&self) -> Result<CalibrationInput, SceneError> {
+        let mut views = Vec::with_capacity(self.views.len());
+        for (i, view) in self.views.iter().enumerate() {
+            let image_error = |problem| SceneError {
+                file: self.file.clone(),
+                line: Some(view.line),
+                problem: SceneProblem::Image {
+                    view: i + 1,
+                    image: view.image.clone(),
+                    problem,
+                },
+            };
+            let frame = load_luma(&view.image_path, &self.intrinsics).map_err(image_error)?;
+            check_frame(&frame).map_err(|p| image_error(ImageProblem::Frame(p)))?;
+            views.push(ViewInput {
+                name: view.image.clone(),
+                frame,
+                nominal: view.nominal.to_isometry(),
+            });
+        }
+        Ok(CalibrationInput {
+            intrinsics: self.intrinsics,
+            field: FieldModel::new(self.field),
+            fit: self.fit,
+            gate: self.gate,
+            views,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;
