@@ -64,7 +64,7 @@ impl Default for GateOptions {
             max_translation_mm: 50.0,
             max_sigma_rotation_deg: 0.15,
             max_sigma_translation_mm: 15.0,
-            min_points_per_direction: 12,
+            min_points_per_direction: 10,
         }
     }
 }

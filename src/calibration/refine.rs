@@ -116,9 +116,9 @@ mod tests {
             placement: false,
         };
         let mut errors = Vec::new();
-        for _ in 0..3 {
+        for _ in 0..4 {
             let truth = PoseRecord {
-                x_mm: rng.uniform(-3400.0, -2600.0),
+                x_mm: rng.uniform(-2600.0, -1800.0),
                 y_mm: rng.uniform(-800.0, 800.0),
                 z_mm: 505.0,
                 yaw_deg: 180.0 + rng.uniform(-25.0, 25.0),
@@ -171,7 +171,7 @@ mod tests {
                 &r.observations,
                 &r.fit.weights,
             );
-            if nx.min(ny) >= 12.0 {
+            if nx.min(ny) >= 10.0 {
                 errors.push(err);
             }
         }

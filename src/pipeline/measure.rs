@@ -36,7 +36,7 @@ pub struct MeasureParams {
 impl Default for MeasureParams {
     fn default() -> Self {
         Self {
-            spacing_px: 6.0,
+            spacing_px: 4.0,
             window_px: 6.0,
             junction_clearance_mm: 120.0,
             post_clearance_mm: 250.0,
