@@ -2,6 +2,7 @@
 
 use clap::{ArgAction, Parser, Subcommand};
 use nao_camcal::cli::{init_logging, run_calibrate, usage_error, CalibrateArgs};
+use nao_camcal::sim::{run_render, RenderArgs};
 use std::process::ExitCode;
 
 /// Calibrates the NAO V6 upper camera from the white lines of an SPL field.
@@ -19,6 +20,8 @@ struct Cli {
 enum Command {
     /// Measure the camera offset from the frames and poses of a scene file.
     Calibrate(CalibrateArgs),
+    /// Render scenes with a hidden, known offset (frames, scene.toml, truth.toml).
+    Render(RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -29,5 +32,17 @@ fn main() -> ExitCode {
     init_logging(cli.verbose);
     match cli.command {
         Command::Calibrate(args) => run_calibrate(&args),
+        Command::Render(args) => match run_render(&args) {
+            Ok(scenes) => {
+                for scene in scenes {
+                    println!("{}", scene.display());
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
     }
 }

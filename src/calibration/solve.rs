@@ -107,6 +107,17 @@ pub fn run(
         reasons: vec!["too few points measured on the field lines for the fine fit".to_string()],
     })?;
     let fit = &refined.fit;
+    let moved = (layout.offset(&start).inner.rotation.inverse()
+        * layout.offset(&fit.theta).inner.rotation)
+        .angle()
+        .to_degrees();
+    if moved > MAX_FINE_MOVE_DEG {
+        return Err(CalibrationError::NoUsableView {
+            reasons: vec![format!(
+                "the fine fit moved {moved:.1}° away from the line matching (at most {MAX_FINE_MOVE_DEG}° expected): the lines were not matched reliably"
+            )],
+        });
+    }
     if debug.enabled() {
         for (k, (i, _)) in usable.iter().enumerate() {
             let before = CameraView::new(input.intrinsics, nominals[k]);
@@ -236,6 +247,10 @@ fn carry_over(
     )
     .theta
 }
+
+/// How far the fine fit may turn the camera from where the coarse stages left it (deg): its
+/// windows span well under a degree, so a larger move means it followed something else.
+const MAX_FINE_MOVE_DEG: f64 = 1.5;
 
 /// A view's frame must match the intrinsics.
 fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {

@@ -5,7 +5,7 @@
 
 use crate::debug::DebugSink;
 use crate::field::{FieldModel, ModelEdge};
-use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, World};
+use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, World};
 use crate::pipeline::corners::{correspondences, draw_correspondences, CornerParams};
 use crate::pipeline::expected::expected_edges;
 use crate::pipeline::lines::{find_lines, LineParams};
@@ -39,7 +39,17 @@ pub struct CoarseView {
     pub lines: usize,
     /// Correspondences of the last pass.
     pub corners: usize,
+    /// The matching's score of the last pass (px; lower fits better).
+    pub score_px: f64,
 }
+
+/// How far beyond the field lines the first pass' bird's-eye view reaches (mm).
+const FIRST_PASS_MARGIN_MM: f64 = 2500.0;
+/// How far from the camera the first pass' bird's-eye view reaches (mm).
+const FIRST_PASS_REACH_MM: f64 = 12000.0;
+
+/// Fewest matched lines for a view to go on to the fine stage.
+const MIN_MATCHED_LINES: usize = 3;
 
 /// Search half-width of the second pass' matching (deg): the first pass is close already.
 const SECOND_PASS_RANGE_DEG: f64 = 1.5;
@@ -55,20 +65,54 @@ pub fn coarse_pose(
     index: usize,
     debug: &mut dyn DebugSink,
 ) -> Result<CoarseView, String> {
-    let mut pose = *nominal;
-    let mut result = None;
-    for pass in 1..=2 {
-        let mut p = *params;
-        if pass == 2 {
-            p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
-            p.matching.grid_step_deg = [0.5, 0.25, 0.5];
+    // Pass 1, from the nominal pose and, if that matches poorly, from the nominal pose
+    // tilted: a nominal pitch a few degrees too high maps far lines beyond any bird's-eye
+    // view, so no search around it can find them.
+    let mut best: Option<CoarseView> = None;
+    let mut first_error = None;
+    for tilt in FIRST_PASS_TILTS_DEG {
+        let start =
+            *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
+        let view = CameraView::new(*intrinsics, start);
+        match one_pass(frame, model, edges, &view, params, index, 1, debug) {
+            Ok(r) => {
+                if best.as_ref().is_none_or(|b| r.better_than(b)) {
+                    best = Some(r);
+                }
+                if best.as_ref().is_some_and(CoarseView::confident) {
+                    break;
+                }
+            }
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
         }
-        let view = CameraView::new(*intrinsics, pose);
-        let r = one_pass(frame, model, edges, &view, &p, index, pass, debug)?;
-        pose = r.pose;
-        result = Some(r);
     }
-    result.ok_or_else(|| "no pass ran".to_string())
+    let first = match best {
+        Some(b) => b,
+        None => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
+    };
+    // Pass 2, from pass 1's pose with a narrow search.
+    let mut p = *params;
+    p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
+    p.matching.grid_step_deg = [0.5, 0.25, 0.5];
+    let view = CameraView::new(*intrinsics, first.pose);
+    one_pass(frame, model, edges, &view, &p, index, 2, debug)
+}
+
+/// Pitch tilts tried for pass 1, in order, until one matches confidently (deg).
+const FIRST_PASS_TILTS_DEG: [f64; 3] = [0.0, 3.5, -3.5];
+/// A pass is confident with this many matched lines at this mean distance (px) or better.
+const CONFIDENT_LINES: usize = 4;
+const CONFIDENT_SCORE_PX: f64 = 2.0;
+
+impl CoarseView {
+    fn confident(&self) -> bool {
+        self.lines >= CONFIDENT_LINES && self.score_px <= CONFIDENT_SCORE_PX
+    }
+    fn better_than(&self, other: &CoarseView) -> bool {
+        (self.lines, -self.score_px) > (other.lines, -other.score_px)
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -83,15 +127,22 @@ fn one_pass(
     debug: &mut dyn DebugSink,
 ) -> Result<CoarseView, String> {
     let stage = |name: &str| format!("pass{pass}-{name}");
-    // a. Bird's-eye view, limited to the carpet.
+    // a. Bird's-eye view, limited to the carpet. The first pass reaches farther: with the
+    // nominal pitch a few degrees too high, far lines map far beyond where they lie.
     let d = &model.dimensions;
+    let (margin, reach) = if pass == 1 {
+        (FIRST_PASS_MARGIN_MM, FIRST_PASS_REACH_MM)
+    } else {
+        (d.border_strip_width_mm, params.birds_eye.max_distance_mm)
+    };
     let birds_eye_params = BirdsEyeParams {
         ground_limit: Some([
-            -d.length_mm / 2.0 - d.border_strip_width_mm,
-            d.length_mm / 2.0 + d.border_strip_width_mm,
-            -d.width_mm / 2.0 - d.border_strip_width_mm,
-            d.width_mm / 2.0 + d.border_strip_width_mm,
+            -d.length_mm / 2.0 - margin,
+            d.length_mm / 2.0 + margin,
+            -d.width_mm / 2.0 - margin,
+            d.width_mm / 2.0 + margin,
         ]),
+        max_distance_mm: reach,
         ..params.birds_eye
     };
     let birds_eye = warp_to_birds_eye(frame, view, &birds_eye_params).map_err(|e| e.to_string())?;
@@ -109,6 +160,11 @@ fn one_pass(
     // f. Matching.
     let matching = match_lines(&detection.kept, &birds_eye, edges, &params.matching)
         .map_err(|e| e.to_string())?;
+    if debug.enabled() {
+        let img =
+            crate::pipeline::matching::draw_matching(&birds_eye, &detection.kept, edges, &matching);
+        debug.save(index, &stage("f-matching"), &img);
+    }
     if !matching.unexplained.is_empty() {
         info!(
             view = index,
@@ -116,6 +172,13 @@ fn one_pass(
             unexplained = matching.unexplained.len(),
             "more lines survived than the model explains; kept the assignment that fits best"
         );
+    }
+    if matching.matches.len() < MIN_MATCHED_LINES {
+        return Err(format!(
+            "only {} of {} detected lines match the field model (pass {pass}): the view shows too few field lines, or the nominal pose is off by more than the search covers",
+            matching.matches.len(),
+            detection.kept.len()
+        ));
     }
     // g. Corners and PnP.
     let points = correspondences(
@@ -169,6 +232,7 @@ fn one_pass(
         pose,
         lines: matching.matches.len(),
         corners: points.len(),
+        score_px: matching.score_px,
     })
 }
 

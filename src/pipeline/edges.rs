@@ -54,6 +54,11 @@ pub struct EdgeParams {
     pub min_paint_px: u32,
     /// Paint is brighter than mean + this many σ of the valid region's intensity.
     pub paint_sigmas: f64,
+    /// Bright areas wider than this in both directions are taken out before Canny by a white
+    /// top-hat (mm on the ground; 0 = off): boards, walls and lit patches are wide, painted
+    /// lines (even far ones, smeared in depth by the warp) are not, and their strong edges
+    /// would otherwise set thresholds that faint far lines cannot pass.
+    pub tophat_width_mm: f64,
 }
 
 impl Default for EdgeParams {
@@ -68,6 +73,7 @@ impl Default for EdgeParams {
             paint_radius_px: 2,
             min_paint_px: 2,
             paint_sigmas: 1.0,
+            tophat_width_mm: 500.0,
         }
     }
 }
@@ -134,6 +140,26 @@ pub fn detect_edges(
         )?;
     } else {
         smooth = src;
+    }
+    if params.tophat_width_mm > 0.0 {
+        let side = ((params.tophat_width_mm / mm_per_px).round() as i32).max(5) | 1;
+        let kernel = imgproc::get_structuring_element(
+            imgproc::MORPH_RECT,
+            Size::new(side, side),
+            Point::new(-1, -1),
+        )?;
+        let mut tophat = Mat::default();
+        imgproc::morphology_ex(
+            &smooth,
+            &mut tophat,
+            imgproc::MORPH_TOPHAT,
+            &kernel,
+            Point::new(-1, -1),
+            1,
+            BORDER_DEFAULT,
+            imgproc::morphology_default_border_value()?,
+        )?;
+        smooth = tophat;
     }
     let (mut dx, mut dy) = (Mat::default(), Mat::default());
     imgproc::spatial_gradient(&smooth, &mut dx, &mut dy, 3, BORDER_DEFAULT)?;

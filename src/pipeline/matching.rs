@@ -641,3 +641,34 @@ mod tests {
         }
     }
 }
+
+/// The bird's-eye view with the model edges projected by the matched pose (blue), the
+/// detected lines that matched (green) and those the model did not explain (red).
+pub fn draw_matching(
+    birds_eye: &BirdsEye,
+    lines: &[DetectedLine],
+    edges: &[ModelEdge],
+    matching: &Matching,
+) -> image::RgbImage {
+    let mut img = crate::debug::to_rgb(&birds_eye.image);
+    let max_depth = birds_eye.size().0.max(birds_eye.size().1) as f64 * birds_eye.mm_per_px * 1.5;
+    for p in project_edges(edges, birds_eye, &matching.pose, max_depth) {
+        crate::debug::draw_segment(
+            &mut img,
+            (p.px[0].x, p.px[0].y),
+            (p.px[1].x, p.px[1].y),
+            [60, 120, 255],
+        );
+    }
+    for (i, l) in lines.iter().enumerate() {
+        let matched = matching.matches.iter().any(|m| m.detected == i);
+        let colour = if matched {
+            [40, 230, 60]
+        } else {
+            [240, 40, 40]
+        };
+        let [a, b] = l.segment;
+        crate::debug::draw_segment(&mut img, (a.x, a.y), (b.x, b.y), colour);
+    }
+    img
+}

@@ -55,7 +55,7 @@ const KINDS: [Kind; 5] = [
         name: "place4",
         count: 6,
         views: 4,
-        translation: Freedom::Free,
+        translation: Freedom::Fixed,
         placement: Freedom::Free,
     },
 ];
