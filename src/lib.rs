@@ -2,6 +2,7 @@
 //! an SPL field.
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod calibration;
 pub mod cli;
 pub mod cv;

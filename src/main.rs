@@ -22,6 +22,12 @@ enum Command {
     Calibrate(CalibrateArgs),
     /// Render scenes with a hidden, known offset (frames, scene.toml, truth.toml).
     Render(RenderArgs),
+    /// Time each stage and the whole calibration on rendered frames.
+    Bench {
+        /// Repetitions per measurement (the median is printed).
+        #[arg(long, default_value_t = 15)]
+        runs: usize,
+    },
 }
 
 fn main() -> ExitCode {
@@ -32,6 +38,16 @@ fn main() -> ExitCode {
     init_logging(cli.verbose);
     match cli.command {
         Command::Calibrate(args) => run_calibrate(&args),
+        Command::Bench { runs } => match nao_camcal::bench::run(runs.max(1)) {
+            Ok(report) => {
+                print!("{report}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            }
+        },
         Command::Render(args) => match run_render(&args) {
             Ok(scenes) => {
                 for scene in scenes {

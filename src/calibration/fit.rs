@@ -134,6 +134,11 @@ pub struct FitParams {
     pub reject_scales: f64,
     /// Levenberg-Marquardt iterations.
     pub iterations: usize,
+    /// How far a painted line may sit from where the field model draws it (1σ, mm); hand-
+    /// painted and taped lines are off by this much and bend, which no sample count averages.
+    pub line_shift_mm: f64,
+    /// How much a painted line may turn against the model (1σ, mm per m of line).
+    pub line_tilt_mm_per_m: f64,
 }
 
 impl Default for FitParams {
@@ -142,6 +147,8 @@ impl Default for FitParams {
             huber_px: 0.75,
             reject_scales: 5.0,
             iterations: 12,
+            line_shift_mm: 2.0,
+            line_tilt_mm_per_m: 1.0,
         }
     }
 }
@@ -263,7 +270,12 @@ pub fn fit(
     }
     let w = weights(&r, params);
     let j = jacobian(&theta);
-    let (covariance, design_effect) = covariance(&j, &r, &w, observations, n);
+    let (statistical, design_effect) = covariance(&j, &r, &w, observations, n);
+    let views: Vec<CameraView> = nominals
+        .iter()
+        .map(|nominal| CameraView::new(*intrinsics, layout.pose(&theta, nominal)))
+        .collect();
+    let covariance = statistical + field_tolerance(&j, &w, observations, &views, params);
     let accepted: Vec<f64> = r
         .iter()
         .zip(&w)
@@ -299,6 +311,69 @@ fn normal_equations(j: &DMatrix<f64>, r: &DVector<f64>, w: &[f64]) -> (DMatrix<f
         g += row.transpose() * (wi * r[i]);
     }
     (a, g)
+}
+
+/// The covariance the painted field's own tolerance adds: each line may sit
+/// [`FitParams::line_shift_mm`] off its drawn place and turn by [`FitParams::line_tilt_mm_per_m`],
+/// one error for all its samples. Without this term a view of three long lines reports a
+/// σ of a few thousandths of a degree, which no real field supports.
+fn field_tolerance(
+    j: &DMatrix<f64>,
+    w: &[f64],
+    observations: &[Observation],
+    views: &[CameraView],
+    params: &FitParams,
+) -> DMatrix<f64> {
+    let n = j.ncols();
+    let mut a = DMatrix::zeros(n, n);
+    for (i, &wi) in w.iter().enumerate() {
+        if wi > 0.0 {
+            let row = j.row(i);
+            a += row.transpose() * row * wi;
+        }
+    }
+    let Some(a_inv) = a.try_inverse() else {
+        return DMatrix::zeros(n, n);
+    };
+    // Per feature: Σ Jᵢᵀ wᵢ sᵢ for a shift, and the same weighted by position for a tilt.
+    let mut groups: Vec<((usize, Feature), DVector<f64>, Vec<(f64, DVector<f64>)>)> = Vec::new();
+    for (i, o) in observations.iter().enumerate() {
+        if w[i] == 0.0 {
+            continue;
+        }
+        let p = &o.point;
+        // Image displacement of the residual per mm of sideways ground shift of the line.
+        let side = Vector2::new(-p.direction.y, p.direction.x);
+        let shifted = StripePoint {
+            ground: p.ground + side,
+            ..*p
+        };
+        let view = &views[o.view];
+        let s_i = residual(view, p) - residual(view, &shifted);
+        let contribution = j.row(i).transpose() * (w[i] * s_i);
+        let along = p.ground.coords.dot(&p.direction);
+        let key = (o.view, p.feature);
+        match groups.iter_mut().find(|(k, _, _)| *k == key) {
+            Some((_, g, t)) => {
+                *g += &contribution;
+                t.push((along, contribution));
+            }
+            None => groups.push((key, contribution.clone(), vec![(along, contribution)])),
+        }
+    }
+    let mut meat = DMatrix::zeros(n, n);
+    let shift2 = params.line_shift_mm.powi(2);
+    let tilt2 = (params.line_tilt_mm_per_m / 1000.0).powi(2);
+    for (_, g, parts) in &groups {
+        meat += g * g.transpose() * shift2;
+        let mean = parts.iter().map(|(s, _)| s).sum::<f64>() / parts.len() as f64;
+        let mut h = DVector::zeros(n);
+        for (s, c) in parts {
+            h += c * (s - mean);
+        }
+        meat += &h * h.transpose() * tilt2;
+    }
+    &a_inv * meat * &a_inv
 }
 
 /// s²(JᵀWJ)⁻¹ inflated by the line-clustered sandwich ratio.

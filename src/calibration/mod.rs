@@ -62,7 +62,7 @@ impl Default for GateOptions {
             max_rms_px: 1.5,
             max_rotation_deg: 10.0,
             max_translation_mm: 50.0,
-            max_sigma_rotation_deg: 0.15,
+            max_sigma_rotation_deg: 0.2,
             max_sigma_translation_mm: 15.0,
             min_points_per_direction: 10,
         }

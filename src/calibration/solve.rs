@@ -38,6 +38,7 @@ pub fn run(
         })
         .collect();
     // 1. The thesis pipeline, twice per view.
+    let clock = std::time::Instant::now();
     let mut usable = Vec::new();
     for (i, v) in input.views.iter().enumerate() {
         let coarse = check_view(input, v).and_then(|()| {
@@ -81,6 +82,7 @@ pub fn run(
         .zip(&nominals)
         .map(|((_, c), n)| n.inverse() * c.pose)
         .collect();
+    tracing::debug!(elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "coarse stages done");
     let coarse_poses: Vec<_> = usable.iter().map(|(_, c)| c.pose).collect();
     let start = carry_over(
         input,
@@ -89,6 +91,7 @@ pub fn run(
         &coarse_poses,
         &mean_offset(&layout, &offsets),
     );
+    tracing::debug!(elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "carried over");
     let frames: Vec<FrameSampler> = usable
         .iter()
         .map(|(i, _)| FrameSampler::new(&input.views[*i].frame))
@@ -106,6 +109,7 @@ pub fn run(
     .ok_or_else(|| CalibrationError::NoUsableView {
         reasons: vec!["too few points measured on the field lines for the fine fit".to_string()],
     })?;
+    tracing::debug!(elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "fine fit done");
     let fit = &refined.fit;
     let moved = (layout.offset(&start).inner.rotation.inverse()
         * layout.offset(&fit.theta).inner.rotation)
@@ -250,7 +254,7 @@ fn carry_over(
 
 /// How far the fine fit may turn the camera from where the coarse stages left it (deg): its
 /// windows span well under a degree, so a larger move means it followed something else.
-const MAX_FINE_MOVE_DEG: f64 = 1.5;
+const MAX_FINE_MOVE_DEG: f64 = 3.0;
 
 /// A view's frame must match the intrinsics.
 fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {

@@ -6,6 +6,7 @@
 use crate::debug::DebugSink;
 use crate::field::{FieldModel, ModelEdge};
 use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, World};
+use crate::pipeline::align::{align, AlignParams};
 use crate::pipeline::corners::{correspondences, draw_correspondences, CornerParams};
 use crate::pipeline::expected::expected_edges;
 use crate::pipeline::lines::{find_lines, LineParams};
@@ -18,6 +19,8 @@ use tracing::{debug, info};
 /// Settings of all coarse stages.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CoarseParams {
+    /// Stage 0 (our addition).
+    pub align: AlignParams,
     /// Stage a.
     pub birds_eye: BirdsEyeParams,
     /// Stages b-e.
@@ -41,6 +44,8 @@ pub struct CoarseView {
     pub corners: usize,
     /// The matching's score of the last pass (px; lower fits better).
     pub score_px: f64,
+    /// Mean distance of the matched lines from their model edges (px).
+    pub matched_px: f64,
 }
 
 /// How far beyond the field lines the first pass' bird's-eye view reaches (mm).
@@ -65,16 +70,36 @@ pub fn coarse_pose(
     index: usize,
     debug: &mut dyn DebugSink,
 ) -> Result<CoarseView, String> {
-    // Pass 1, from the nominal pose and, if that matches poorly, from the nominal pose
-    // tilted: a nominal pitch a few degrees too high maps far lines beyond any bird's-eye
-    // view, so no search around it can find them.
+    // Stage 0: lay the whole model onto the frame's edges around the nominal pose.
+    let nominal_view = CameraView::new(*intrinsics, *nominal);
+    let aligned = match align(frame, model, &nominal_view, &params.align) {
+        Ok(Some(a)) => {
+            debug!(view = index, score_px = a.score_px, points = a.points, "aligned");
+            Some(a.pose)
+        }
+        Ok(None) => None,
+        Err(e) => return Err(format!("edge alignment failed in OpenCV: {e}")),
+    };
+    // Pass 1 from the aligned pose with a narrow search; if that matches poorly, from the
+    // nominal pose and from it tilted: a nominal pitch a few degrees too high maps far lines
+    // beyond any bird's-eye view, so no search around it can find them.
+    let mut starts: Vec<(String, Isometry<World, Camera>, MatchParams)> = Vec::new();
+    if let Some(pose) = aligned {
+        let mut m = params.matching;
+        m.rotation_range_deg = ALIGNED_RANGE_DEG;
+        m.grid_step_deg = [0.5, 0.25, 0.5];
+        starts.push(("1".to_string(), pose, m));
+    }
+    for tilt in FIRST_PASS_TILTS_DEG {
+        let pose = *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
+        starts.push((format!("1nominal{tilt:+}"), pose, params.matching));
+    }
     let mut best: Option<CoarseView> = None;
     let mut first_error = None;
-    for tilt in FIRST_PASS_TILTS_DEG {
-        let start =
-            *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
+    for (label, start, matching) in starts {
         let view = CameraView::new(*intrinsics, start);
-        match one_pass(frame, model, edges, &view, params, index, 1, debug) {
+        let p = CoarseParams { matching, ..*params };
+        match one_pass(frame, model, edges, &view, &p, index, &label, debug) {
             Ok(r) => {
                 if best.as_ref().is_none_or(|b| r.better_than(b)) {
                     best = Some(r);
@@ -97,10 +122,14 @@ pub fn coarse_pose(
     p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
     p.matching.grid_step_deg = [0.5, 0.25, 0.5];
     let view = CameraView::new(*intrinsics, first.pose);
-    one_pass(frame, model, edges, &view, &p, index, 2, debug)
+    one_pass(frame, model, edges, &view, &p, index, "2", debug)
 }
 
-/// Pitch tilts tried for pass 1, in order, until one matches confidently (deg).
+/// Search half-width of pass 1's matching after the alignment (deg).
+const ALIGNED_RANGE_DEG: f64 = 2.0;
+
+/// Pitch tilts of the nominal pose tried for pass 1 when the aligned start does not match
+/// confidently, in order (deg).
 const FIRST_PASS_TILTS_DEG: [f64; 3] = [0.0, 3.5, -3.5];
 /// A pass is confident with this many matched lines at this mean distance (px) or better.
 const CONFIDENT_LINES: usize = 4;
@@ -108,7 +137,7 @@ const CONFIDENT_SCORE_PX: f64 = 2.0;
 
 impl CoarseView {
     fn confident(&self) -> bool {
-        self.lines >= CONFIDENT_LINES && self.score_px <= CONFIDENT_SCORE_PX
+        self.lines >= CONFIDENT_LINES && self.matched_px <= CONFIDENT_SCORE_PX
     }
     fn better_than(&self, other: &CoarseView) -> bool {
         (self.lines, -self.score_px) > (other.lines, -other.score_px)
@@ -123,14 +152,16 @@ fn one_pass(
     view: &CameraView,
     params: &CoarseParams,
     index: usize,
-    pass: usize,
+    pass: &str,
     debug: &mut dyn DebugSink,
 ) -> Result<CoarseView, String> {
     let stage = |name: &str| format!("pass{pass}-{name}");
+    let clock = std::time::Instant::now();
+    let lap = |what: &str| debug!(view = index, pass, elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "{what}");
     // a. Bird's-eye view, limited to the carpet. The first pass reaches farther: with the
     // nominal pitch a few degrees too high, far lines map far beyond where they lie.
     let d = &model.dimensions;
-    let (margin, reach) = if pass == 1 {
+    let (margin, reach) = if pass.starts_with('1') {
         (FIRST_PASS_MARGIN_MM, FIRST_PASS_REACH_MM)
     } else {
         (d.border_strip_width_mm, params.birds_eye.max_distance_mm)
@@ -149,6 +180,7 @@ fn one_pass(
     if debug.enabled() {
         debug.save(index, &stage("a-birdseye"), &draw_birds_eye(&birds_eye));
     }
+    lap("warped");
     // b-e. Lines.
     let expected = expected_edges(model, &birds_eye);
     let detection = find_lines(&birds_eye, &expected, &params.lines).map_err(|e| e.to_string())?;
@@ -157,6 +189,7 @@ fn one_pass(
             debug.save(index, &stage(name), &img);
         }
     }
+    lap("lines found");
     // f. Matching.
     let matching = match_lines(&detection.kept, &birds_eye, edges, &params.matching)
         .map_err(|e| e.to_string())?;
@@ -233,6 +266,8 @@ fn one_pass(
         lines: matching.matches.len(),
         corners: points.len(),
         score_px: matching.score_px,
+        matched_px: matching.matches.iter().map(|m| m.distance_px).sum::<f64>()
+            / matching.matches.len().max(1) as f64,
     })
 }
 

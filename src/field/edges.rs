@@ -85,8 +85,9 @@ const EDGE_PROBE_STEP_MM: f64 = 1.0;
 const EDGE_PROBE_OUTSET_MM: f64 = 1.0;
 
 impl FieldModel {
-    /// The two straight edges of every painted line, cut where other paint covers them.
-    pub fn straight_edges(&self) -> Vec<ModelEdge> {
+    /// Derives the straight edges by probing every line's sides for cover (done once, by
+    /// [`FieldModel::new`]).
+    pub(super) fn derive_straight_edges(&self) -> Vec<ModelEdge> {
         let mut edges = Vec::new();
         for (index, line) in self.lines.iter().enumerate() {
             for side in [Side::Left, Side::Right] {

@@ -86,6 +86,8 @@ pub struct FieldModel {
     pub marks: Vec<PaintedLine>,
     /// The four goal posts.
     pub posts: Vec<GoalPost>,
+    /// The straight edges of the lines, derived once (see [`FieldModel::straight_edges`]).
+    edges: Vec<super::edges::ModelEdge>,
 }
 
 impl FieldModel {
@@ -163,13 +165,21 @@ impl FieldModel {
             radius_mm: d.center_circle_diameter_mm / 2.0,
             width_mm: w,
         });
-        Self {
+        let mut model = Self {
             dimensions: d,
             lines,
             circle,
             marks,
             posts,
-        }
+            edges: Vec::new(),
+        };
+        model.edges = model.derive_straight_edges();
+        model
+    }
+
+    /// The two straight edges of every painted line, cut where other paint covers them.
+    pub fn straight_edges(&self) -> &[super::edges::ModelEdge] {
+        &self.edges
     }
 
     /// Whether a ground point is painted white.

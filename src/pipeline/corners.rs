@@ -46,7 +46,7 @@ impl Default for CornerParams {
     fn default() -> Self {
         Self {
             min_angle_deg: 30.0,
-            max_reach_px: 40.0,
+            max_reach_px: 150.0,
             between: 3,
         }
     }

@@ -43,6 +43,8 @@ pub struct EdgeParams {
     pub statistic: ThresholdStatistic,
     /// Lowest ratio of low to high threshold (OpenCV advises 1:2 to 1:3).
     pub low_to_high: f64,
+    /// The high threshold is mean + this many σ of the statistic (the thesis: one).
+    pub high_sigmas: f64,
     /// Floor of the high threshold (gradient units), so a blank view gives no noise edges.
     pub min_high: f64,
     /// Connected edges shorter than this are dropped (mm on the ground); below the shortest
@@ -68,6 +70,7 @@ impl Default for EdgeParams {
             border_px: 3,
             statistic: ThresholdStatistic::GradientMagnitude,
             low_to_high: 0.5,
+            high_sigmas: 1.0,
             min_high: 20.0,
             min_component_mm: 300.0,
             paint_radius_px: 2,
@@ -181,7 +184,7 @@ pub fn detect_edges(
         ThresholdStatistic::GradientMagnitude => grad_stats,
         ThresholdStatistic::Intensity => int_stats,
     };
-    let high = (mean + sigma).max(params.min_high);
+    let high = (mean + params.high_sigmas * sigma).max(params.min_high);
     let low = (mean - sigma).max(params.low_to_high * high).min(high);
     let thresholds = CannyThresholds {
         low,

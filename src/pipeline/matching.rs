@@ -638,6 +638,47 @@ mod tests {
                 .angle()
                 .to_degrees();
             assert!(err < 1.0, "case {case}: matching pose off by {err:.2}°");
+            // Stage g on the same lines: corners are images of model corners, as exact as the
+            // bird's-eye resolution (10 mm, several frame px up close) allows.
+            let points = crate::pipeline::corners::correspondences(
+                &lines,
+                &m.matches,
+                &edges,
+                &birds_eye,
+                &Default::default(),
+            );
+            let true_view = CameraView::new(intrinsics, truth);
+            for p in &points {
+                let q = true_view
+                    .project(&crate::geometry::Point::new(p.world.x, p.world.y, 0.0))
+                    .unwrap();
+                assert!(
+                    (q - p.pixel).norm() < 8.0,
+                    "case {case}: corner {:?} seen at {:?}, truth {q:?}",
+                    p.world,
+                    p.pixel
+                );
+            }
+            eprintln!("case {case}: {} correspondences", points.len());
+            if points.len() >= 6 {
+                let pnp = crate::pipeline::pnp::solve_pnp(
+                    &points,
+                    &CameraView::new(intrinsics, m.pose),
+                    &Default::default(),
+                )
+                .unwrap();
+                // A 6-DoF pose from one view trades rotation for shift (pitfalls §1), so judge
+                // it by where it draws the corners, which is what the next stages use.
+                let pnp_view = CameraView::new(intrinsics, pnp.pose);
+                let worst = points
+                    .iter()
+                    .map(|p| {
+                        let g = crate::geometry::Point::new(p.world.x, p.world.y, 0.0);
+                        (pnp_view.project(&g).unwrap() - true_view.project(&g).unwrap()).norm()
+                    })
+                    .fold(0.0, f64::max);
+                assert!(worst < 8.0, "case {case}: pnp draws a corner {worst:.1} px off");
+            }
         }
     }
 }

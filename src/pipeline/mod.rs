@@ -3,6 +3,7 @@
 //! matching (f), corners and pnp (g), measure (i); the fit and the gate live in
 //! `calibration`.
 
+pub mod align;
 pub mod warp;
 
 pub mod edges;

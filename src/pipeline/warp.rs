@@ -78,6 +78,10 @@ pub enum WarpError {
     OpenCv(#[from] opencv::Error),
 }
 
+/// Spacing of the nodes at which the warp map is projected exactly (bird's-eye px); the
+/// map is interpolated between them, far below a frame pixel's error.
+const MAP_NODE_STEP_PX: usize = 4;
+
 /// Frame pixels sampled per side when looking for the ground the frame sees.
 const REGION_SAMPLES: usize = 24;
 
@@ -163,27 +167,52 @@ pub fn warp_to_birds_eye(
         ((v1 - v0) / mm_per_px).ceil() as i32 + 1,
     );
     let origin = c + e_u * u0 + e_v * v0;
-    // 3. The map: each bird's-eye pixel's ground point projected into the frame.
+    // 3. The map: each bird's-eye pixel's ground point projected into the frame. The
+    // projection is smooth, so it is computed on a grid of nodes and interpolated between.
     let mut map_x = Mat::new_rows_cols_with_default(bh, bw, CV_32FC1, Scalar::all(-1.0))?;
     let mut map_y = Mat::new_rows_cols_with_default(bh, bw, CV_32FC1, Scalar::all(-1.0))?;
     let mut valid = GrayImage::new(bw as u32, bh as u32);
+    let ground = |x: f64, y: f64| origin + (e_u * x + e_v * y) * mm_per_px;
+    let (nx, ny) = (
+        (bw as usize).div_ceil(MAP_NODE_STEP_PX) + 1,
+        (bh as usize).div_ceil(MAP_NODE_STEP_PX) + 1,
+    );
+    let nodes: Vec<Option<Pixel>> = (0..ny)
+        .flat_map(|j| (0..nx).map(move |i| (i, j)))
+        .map(|(i, j)| {
+            let g = ground((i * MAP_NODE_STEP_PX) as f64, (j * MAP_NODE_STEP_PX) as f64);
+            view.project(&crate::geometry::Point::new(g.x, g.y, 0.0))
+        })
+        .collect();
     {
         let mx = map_x.data_typed_mut::<f32>()?;
         let my = map_y.data_typed_mut::<f32>()?;
-        for y in 0..bh {
-            for x in 0..bw {
-                let g = origin + (e_u * x as f64 + e_v * y as f64) * mm_per_px;
+        let step = MAP_NODE_STEP_PX as f64;
+        for y in 0..bh as usize {
+            let (j, fy) = (y / MAP_NODE_STEP_PX, (y % MAP_NODE_STEP_PX) as f64 / step);
+            for x in 0..bw as usize {
+                let g = ground(x as f64, y as f64);
                 if (g - c).norm() > params.max_distance_mm || params.clip(g) != g {
                     continue;
                 }
-                let p = crate::geometry::Point::new(g.x, g.y, 0.0);
-                if let Some(px) = view.project(&p) {
-                    if view.intrinsics.contains(&px, 0.0) {
-                        let i = (y * bw + x) as usize;
-                        mx[i] = px.x as f32;
-                        my[i] = px.y as f32;
-                        valid.put_pixel(x as u32, y as u32, image::Luma([255]));
-                    }
+                let (i, fx) = (x / MAP_NODE_STEP_PX, (x % MAP_NODE_STEP_PX) as f64 / step);
+                let corners = [
+                    nodes[j * nx + i],
+                    nodes[j * nx + i + 1],
+                    nodes[(j + 1) * nx + i],
+                    nodes[(j + 1) * nx + i + 1],
+                ];
+                let [Some(a), Some(b), Some(d), Some(e)] = corners else {
+                    continue;
+                };
+                let top = a.coords * (1.0 - fx) + b.coords * fx;
+                let bottom = d.coords * (1.0 - fx) + e.coords * fx;
+                let px = Pixel::from(top * (1.0 - fy) + bottom * fy);
+                if view.intrinsics.contains(&px, 0.0) {
+                    let k = y * bw as usize + x;
+                    mx[k] = px.x as f32;
+                    my[k] = px.y as f32;
+                    valid.put_pixel(x as u32, y as u32, image::Luma([255]));
                 }
             }
         }

@@ -1,0 +1,286 @@
+//! Stage 0, before the thesis' inner pipeline (our addition): a rough alignment of the whole
+//! field model to the frame's edges, so that the first bird's-eye view is already nearly
+//! true. The thesis warps with the nominal pose; with that pose a few degrees off, far lines
+//! land far from where they lie or beyond the view, and no search in the bird's-eye view
+//! can find them. Here every hypothesis is judged in the frame itself, where far and near
+//! lines are equally sharp.
+//!
+//! 1. Edges of the frame (stage b's Canny, without the bird's-eye specifics), sorted into
+//!    four bins by gradient orientation, and one distance transform per bin (oriented
+//!    chamfer matching: an edge only supports model edges running the same way).
+//! 2. Model edge points (about [`AlignParams::sample_spacing_px`] apart in the frame) that
+//!    the nominal pose sees, with the orientation bin of their image normal.
+//! 3. A grid over yaw, pitch and roll around the nominal pose, scored by the root mean
+//!    capped squared distance; then the best few refined by a pattern search.
+
+use super::edges::{detect_edges, EdgeParams};
+use crate::field::FieldModel;
+use crate::geometry::{Camera, CameraView, EulerZyx, Isometry, Point, World};
+use image::GrayImage;
+use nalgebra::{Point2, Vector2};
+use opencv::core::{Mat, CV_32F};
+use opencv::prelude::*;
+
+/// How the alignment searches.
+#[derive(Debug, Clone, Copy)]
+pub struct AlignParams {
+    /// Half-width of the search around the nominal pose, each angle (deg).
+    pub range_deg: f64,
+    /// Coarse grid steps for yaw, pitch, roll (deg).
+    pub coarse_step_deg: [f64; 3],
+    /// Smallest steps of the pattern search around the best coarse candidates (deg).
+    pub fine_step_deg: [f64; 3],
+    /// Coarse candidates refined.
+    pub candidates: usize,
+    /// Distances beyond this count as this (px at 640 px width).
+    pub cap_px: f64,
+    /// Spacing of the model points along their lines in the frame (px at 640 px width).
+    pub sample_spacing_px: f64,
+    /// Model points farther than this from the camera are left out (mm): far lines are
+    /// faint and crowd the frame.
+    pub max_depth_mm: f64,
+}
+
+impl Default for AlignParams {
+    fn default() -> Self {
+        Self {
+            range_deg: 5.5,
+            coarse_step_deg: [2.0, 1.0, 2.0],
+            fine_step_deg: [0.1, 0.05, 0.1],
+            candidates: 4,
+            cap_px: 10.0,
+            sample_spacing_px: 8.0,
+            max_depth_mm: 6000.0,
+        }
+    }
+}
+
+/// The rough alignment.
+#[derive(Debug, Clone, Copy)]
+pub struct Alignment {
+    /// The camera pose that lays the model best onto the frame's edges.
+    pub pose: Isometry<World, Camera>,
+    /// Its score: root mean capped squared distance of the model points (px).
+    pub score_px: f64,
+    /// Model points scored.
+    pub points: usize,
+}
+
+/// Orientation bins of edges and model normals.
+const BINS: usize = 4;
+
+/// One distance field per orientation bin, on a grid `factor` frame pixels apart: a rough
+/// alignment needs no finer, and the transforms cost a quarter or less.
+struct OrientedDistances {
+    width: usize,
+    height: usize,
+    factor: usize,
+    fields: Vec<Vec<f32>>,
+}
+
+impl OrientedDistances {
+    /// Distance (frame px) from a frame pixel to the nearest edge of the bin.
+    fn at(&self, bin: usize, p: &Point2<f64>) -> Option<f32> {
+        let f = self.factor as f64;
+        let (x, y) = ((p.x / f).floor(), (p.y / f).floor());
+        if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
+            return None;
+        }
+        Some(self.fields[bin][y as usize * self.width + x as usize] * self.factor as f32)
+    }
+}
+
+/// Frame width that the distance fields are reduced to (px).
+const FIELD_WIDTH_PX: u32 = 320;
+
+fn bin_of(normal: &Vector2<f64>) -> usize {
+    let a = normal.y.atan2(normal.x).rem_euclid(std::f64::consts::PI);
+    ((a / std::f64::consts::PI * BINS as f64).round() as usize) % BINS
+}
+
+fn oriented_distances(frame: &GrayImage) -> opencv::Result<OrientedDistances> {
+    let (w, h) = frame.dimensions();
+    let valid = GrayImage::from_pixel(w, h, image::Luma([255]));
+    // Far lines are faint beside boards and walls: a lower threshold than the bird's-eye
+    // stage, since the orientation bins keep most clutter edges from supporting the model.
+    let params = EdgeParams {
+        tophat_width_mm: 0.0,
+        min_component_mm: 20.0,
+        min_paint_px: 0,
+        high_sigmas: 0.3,
+        ..EdgeParams::default()
+    };
+    let edges = detect_edges(frame, &valid, 1.0, &params)?;
+    // Zero on edge pixels of a bin (or a neighbouring one), so the transform measures to them.
+    let factor = (w / FIELD_WIDTH_PX).max(1) as usize;
+    let (fw, fh) = (w as usize / factor, h as usize / factor);
+    let mut masks = vec![vec![255u8; fw * fh]; BINS];
+    for (i, (&e, &g)) in edges.image.as_raw().iter().zip(&edges.gradient_rad).enumerate() {
+        let (x, y) = ((i % w as usize) / factor, (i / w as usize) / factor);
+        if e > 0 && x < fw && y < fh {
+            let b = bin_of(&Vector2::new((g as f64).cos(), (g as f64).sin()));
+            for m in [b, (b + 1) % BINS, (b + BINS - 1) % BINS] {
+                masks[m][y * fw + x] = 0;
+            }
+        }
+    }
+    let mut fields = Vec::with_capacity(BINS);
+    let mut dst = Mat::default();
+    for mask in &masks {
+        let src = Mat::new_rows_cols_with_data(fh as i32, fw as i32, mask)?;
+        opencv::imgproc::distance_transform(&src, &mut dst, opencv::imgproc::DIST_L2, 3, CV_32F)?;
+        fields.push(dst.data_typed::<f32>()?.to_vec());
+    }
+    Ok(OrientedDistances {
+        width: fw,
+        height: fh,
+        factor,
+        fields,
+    })
+}
+
+/// A model edge point with the orientation bin of its image normal.
+#[derive(Clone, Copy)]
+struct Sample {
+    ground: Point2<f64>,
+    bin: usize,
+}
+
+fn samples(model: &FieldModel, view: &CameraView, params: &AlignParams) -> Vec<Sample> {
+    let mut out = Vec::new();
+    let spacing_px = params.sample_spacing_px * view.intrinsics.width as f64 / 640.0;
+    let project = |g: &Point2<f64>| view.project(&Point::new(g.x, g.y, 0.0));
+    for edge in model.straight_edges() {
+        for &(s0, s1) in &edge.visible {
+            let mut s = s0;
+            while s <= s1 {
+                let g = edge.at(s);
+                let depth = view.to_cv(&Point::new(g.x, g.y, 0.0)).z;
+                let (Some(p), Some(q)) = (project(&g), project(&(g + edge.direction * 20.0))) else {
+                    s += 200.0;
+                    continue;
+                };
+                let t = q - p;
+                // Step so that samples lie about `spacing_px` apart in the frame.
+                s += (spacing_px / (t.norm() / 20.0).max(1e-3)).clamp(20.0, 500.0);
+                if depth > params.max_depth_mm || !view.intrinsics.contains(&p, 0.0) {
+                    continue;
+                }
+                out.push(Sample {
+                    ground: g,
+                    bin: bin_of(&Vector2::new(-t.y, t.x)),
+                });
+            }
+        }
+    }
+    out
+}
+
+fn score(d: &OrientedDistances, view: &CameraView, samples: &[Sample], cap: f64) -> f64 {
+    // Through the ground homography: the same projection as `CameraView::project` for ground
+    // points, several times cheaper in this innermost loop.
+    let h = view.ground_homography();
+    let k = &view.intrinsics;
+    let distorted = k.has_distortion();
+    let mut sum = 0.0;
+    for s in samples {
+        let v = h * nalgebra::Vector3::new(s.ground.x, s.ground.y, 1.0);
+        let dist = if v.z > 1e-9 {
+            let mut n = Vector2::new(v.x / v.z, v.y / v.z);
+            if distorted {
+                n = k.distort(n);
+            }
+            d.at(s.bin, &Point2::new(k.fx * n.x + k.cx, k.fy * n.y + k.cy))
+                .map_or(cap, |x| (x as f64).min(cap))
+        } else {
+            cap
+        };
+        sum += dist * dist;
+    }
+    (sum / samples.len().max(1) as f64).sqrt()
+}
+
+/// Lays the model onto the frame around `nominal`; `None` when the nominal pose sees too
+/// little of the model to judge.
+pub fn align(
+    frame: &GrayImage,
+    model: &FieldModel,
+    view: &CameraView,
+    params: &AlignParams,
+) -> opencv::Result<Option<Alignment>> {
+    let distances = oriented_distances(frame)?;
+    let samples = samples(model, view, params);
+    if samples.len() < MIN_SAMPLES {
+        return Ok(None);
+    }
+    let scale = view.intrinsics.width as f64 / 640.0;
+    let base = view.world_from_camera;
+    let pose_at = |e: [f64; 3]| base * Isometry::rotation(EulerZyx::from_degrees(e[0], e[1], e[2]).rotation());
+    let score_at = |e: [f64; 3], samples: &[Sample], cap: f64| {
+        score(&distances, &CameraView::new(view.intrinsics, pose_at(e)), samples, cap)
+    };
+    // 1. Coarse grid on every COARSE_SUBSAMPLE-th point with a wide cap, so that a
+    //    hypothesis a grid step off still scores near its true worth.
+    let coarse_samples: Vec<Sample> = samples.iter().step_by(COARSE_SUBSAMPLE).copied().collect();
+    let coarse_cap = COARSE_CAP_FACTOR * params.cap_px * scale;
+    let [sy, sp, sr] = params.coarse_step_deg;
+    let n = |s: f64| (params.range_deg / s).round() as i32;
+    let mut coarse: Vec<(f64, [f64; 3])> = Vec::new();
+    for i in -n(sy)..=n(sy) {
+        for j in -n(sp)..=n(sp) {
+            for k in -n(sr)..=n(sr) {
+                let e = [i as f64 * sy, j as f64 * sp, k as f64 * sr];
+                coarse.push((score_at(e, &coarse_samples, coarse_cap), e));
+            }
+        }
+    }
+    coarse.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // 2. Pattern search from the best few distinct candidates, on all points.
+    let cap = params.cap_px * scale;
+    let mut best: Option<(f64, [f64; 3])> = None;
+    let mut taken: Vec<[f64; 3]> = Vec::new();
+    for (_, e) in coarse {
+        if taken.len() >= params.candidates {
+            break;
+        }
+        let near = |t: &[f64; 3]| (0..3).all(|k| (t[k] - e[k]).abs() <= params.coarse_step_deg[k] * 1.01);
+        if taken.iter().any(near) {
+            continue;
+        }
+        taken.push(e);
+        let (mut x, mut fx) = (e, score_at(e, &samples, cap));
+        let mut step = params.coarse_step_deg.map(|s| s / 2.0);
+        while step[0] >= params.fine_step_deg[0] {
+            let mut moved = false;
+            for k in 0..3 {
+                for sign in [-1.0, 1.0] {
+                    let mut y = x;
+                    y[k] += sign * step[k];
+                    let fy = score_at(y, &samples, cap);
+                    if fy < fx {
+                        (x, fx, moved) = (y, fy, true);
+                    }
+                }
+            }
+            if !moved {
+                step = step.map(|s| s / 2.0);
+            }
+        }
+        if best.is_none_or(|b| fx < b.0) {
+            best = Some((fx, x));
+        }
+    }
+    Ok(best.map(|(score_px, e)| Alignment {
+        pose: pose_at(e),
+        score_px,
+        points: samples.len(),
+    }))
+}
+
+/// The coarse grid scores every this-many-th model point.
+const COARSE_SUBSAMPLE: usize = 3;
+/// The coarse grid's cap, as a multiple of [`AlignParams::cap_px`].
+const COARSE_CAP_FACTOR: f64 = 2.5;
+
+/// Fewest model points in view for the alignment to mean anything.
+const MIN_SAMPLES: usize = 20;
