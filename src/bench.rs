@@ -7,6 +7,7 @@ use crate::calibration::{calibrate, CalibrationInput, Freedom, GateOptions, View
 use crate::debug::NoDebug;
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::CameraView;
+use crate::pipeline::align::align;
 use crate::pipeline::expected::expected_edges;
 use crate::pipeline::lines::find_lines;
 use crate::pipeline::matching::match_lines;
@@ -47,7 +48,11 @@ fn scene(width_px: u32, views: usize, seed: u64) -> Result<CalibrationInput, Str
         intrinsics: s.intrinsics,
         field,
         fit: crate::calibration::FitOptions {
-            translation: if views > 1 { Freedom::Free } else { Freedom::Fixed },
+            translation: if views > 1 {
+                Freedom::Free
+            } else {
+                Freedom::Fixed
+            },
             placement: Freedom::Fixed,
         },
         gate: GateOptions::default(),
@@ -76,12 +81,21 @@ pub fn run(runs: usize) -> Result<String, String> {
             ground_limit: Some([-5200.0, 5200.0, -3700.0, 3700.0]),
             ..BirdsEyeParams::default()
         };
-        let birds_eye = warp_to_birds_eye(&v.frame, &view, &be_params).map_err(|e| e.to_string())?;
+        let birds_eye =
+            warp_to_birds_eye(&v.frame, &view, &be_params).map_err(|e| e.to_string())?;
         let expected = expected_edges(&input.field, &birds_eye);
-        let detection = find_lines(&birds_eye, &expected, &coarse.lines).map_err(|e| e.to_string())?;
+        let detection =
+            find_lines(&birds_eye, &expected, &coarse.lines).map_err(|e| e.to_string())?;
         let edges = input.field.straight_edges();
         let sampler = FrameSampler::new(&v.frame);
-        out.push_str(&format!("single {width}×{} view (median of {runs}):\n", width * 3 / 4));
+        out.push_str(&format!(
+            "single {width}×{} view (median of {runs}):\n",
+            width * 3 / 4
+        ));
+        let t = median_time(runs, || {
+            let _ = align(&v.frame, &input.field, &view, &coarse.align);
+        });
+        out.push_str(&format!("  0   edge alignment         {}\n", ms(t)));
         let t = median_time(runs, || {
             let _ = warp_to_birds_eye(&v.frame, &view, &be_params);
         });
@@ -107,6 +121,9 @@ pub fn run(runs: usize) -> Result<String, String> {
     let t = median_time(runs.min(5), || {
         let _ = calibrate(&input, &mut NoDebug);
     });
-    out.push_str(&format!("10-view 640×480 scene, 6-DoF: end to end {}\n", ms(t)));
+    out.push_str(&format!(
+        "10-view 640×480 scene, 6-DoF: end to end {}\n",
+        ms(t)
+    ));
     Ok(out)
 }

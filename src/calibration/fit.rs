@@ -313,6 +313,10 @@ fn normal_equations(j: &DMatrix<f64>, r: &DVector<f64>, w: &[f64]) -> (DMatrix<f
     (a, g)
 }
 
+/// One feature's sums for [`field_tolerance`]: its key, Σ Jᵢᵀwᵢsᵢ, and each sample's
+/// position along the line with its contribution.
+type ToleranceGroup = ((usize, Feature), DVector<f64>, Vec<(f64, DVector<f64>)>);
+
 /// The covariance the painted field's own tolerance adds: each line may sit
 /// [`FitParams::line_shift_mm`] off its drawn place and turn by [`FitParams::line_tilt_mm_per_m`],
 /// one error for all its samples. Without this term a view of three long lines reports a
@@ -336,7 +340,7 @@ fn field_tolerance(
         return DMatrix::zeros(n, n);
     };
     // Per feature: Σ Jᵢᵀ wᵢ sᵢ for a shift, and the same weighted by position for a tilt.
-    let mut groups: Vec<((usize, Feature), DVector<f64>, Vec<(f64, DVector<f64>)>)> = Vec::new();
+    let mut groups: Vec<ToleranceGroup> = Vec::new();
     for (i, o) in observations.iter().enumerate() {
         if w[i] == 0.0 {
             continue;

@@ -51,11 +51,16 @@ pub fn points_per_direction(
     counts
 }
 
+/// Whether `value` is at most `bound`; false for NaN, so a broken number never passes.
+fn within(value: f64, bound: f64) -> bool {
+    value <= bound
+}
+
 /// Checks a result against the bounds; the error says what failed, with the numbers.
 pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Result<(), String> {
     let scale = input.width_px as f64 / 640.0;
     let max_rms = gate.max_rms_px * scale;
-    if !(input.rms_px <= max_rms) {
+    if !within(input.rms_px, max_rms) {
         return Err(format!(
             "reprojection RMS {:.2} px exceeds {:.2} px: the lines do not fit the field model (wrong field preset, intrinsics or placement?)",
             input.rms_px, max_rms
@@ -74,7 +79,7 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
         ("pitch", o.pitch_deg),
         ("roll", o.roll_deg),
     ] {
-        if !(v.abs() <= gate.max_rotation_deg) {
+        if !within(v.abs(), gate.max_rotation_deg) {
             return Err(format!(
                 "offset {name} {v:.2}° is beyond ±{:.1}°: the camera cannot sit that far off; check the robot's placement and head joints",
                 gate.max_rotation_deg
@@ -82,7 +87,7 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
         }
     }
     for (axis, v) in ["x", "y", "z"].iter().zip(o.translation_mm) {
-        if !(v.abs() <= gate.max_translation_mm) {
+        if !within(v.abs(), gate.max_translation_mm) {
             return Err(format!(
                 "offset translation {axis} {v:.1} mm is beyond ±{:.0} mm",
                 gate.max_translation_mm
@@ -95,7 +100,7 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
         ("pitch", s.pitch_deg),
         ("roll", s.roll_deg),
     ] {
-        if !(v <= gate.max_sigma_rotation_deg) {
+        if !within(v, gate.max_sigma_rotation_deg) {
             return Err(format!(
                 "offset {name} uncertainty {v:.3}° exceeds {:.3}°: too few or too short lines in view",
                 gate.max_sigma_rotation_deg
@@ -104,7 +109,7 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
     }
     if input.translation_free {
         for (axis, v) in ["x", "y", "z"].iter().zip(s.translation_mm) {
-            if !(v <= gate.max_sigma_translation_mm) {
+            if !within(v, gate.max_sigma_translation_mm) {
                 return Err(format!(
                     "translation {axis} uncertainty {v:.1} mm exceeds {:.1} mm: add views at other head yaws or fit rotation only",
                     gate.max_sigma_translation_mm

@@ -59,7 +59,7 @@ pub struct GateOptions {
 impl Default for GateOptions {
     fn default() -> Self {
         Self {
-            max_rms_px: 1.5,
+            max_rms_px: 0.8,
             max_rotation_deg: 10.0,
             max_translation_mm: 50.0,
             max_sigma_rotation_deg: 0.2,

@@ -20,6 +20,7 @@ pub struct Refined {
 }
 
 /// Runs the measure-and-fit rounds from `start`.
+#[allow(clippy::too_many_arguments)] // the views and the model of one fit, as the fit takes them
 pub fn refine(
     frames: &[FrameSampler],
     intrinsics: &Intrinsics,

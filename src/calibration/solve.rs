@@ -46,7 +46,7 @@ pub fn run(
                 &v.frame,
                 &input.intrinsics,
                 &input.field,
-                &edges,
+                edges,
                 &v.nominal,
                 &CoarseParams::default(),
                 i,
@@ -72,7 +72,10 @@ pub fn run(
                 .collect(),
         });
     }
-    // 2. Start of the fine fit: the mean of the offsets the views imply.
+    // 2. Views whose coarse pose implies an offset far from the others' went wrong: the
+    //    offset is one camera's, common to all views.
+    drop_disagreeing_views(input, &mut usable, &mut reports);
+    // Start of the fine fit: the mean of the offsets the views imply.
     let nominals: Vec<_> = usable
         .iter()
         .map(|(i, _)| input.views[*i].nominal)
@@ -82,7 +85,10 @@ pub fn run(
         .zip(&nominals)
         .map(|((_, c), n)| n.inverse() * c.pose)
         .collect();
-    tracing::debug!(elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "coarse stages done");
+    tracing::debug!(
+        elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
+        "coarse stages done"
+    );
     let coarse_poses: Vec<_> = usable.iter().map(|(_, c)| c.pose).collect();
     let start = carry_over(
         input,
@@ -91,7 +97,10 @@ pub fn run(
         &coarse_poses,
         &mean_offset(&layout, &offsets),
     );
-    tracing::debug!(elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "carried over");
+    tracing::debug!(
+        elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
+        "carried over"
+    );
     let frames: Vec<FrameSampler> = usable
         .iter()
         .map(|(i, _)| FrameSampler::new(&input.views[*i].frame))
@@ -109,7 +118,10 @@ pub fn run(
     .ok_or_else(|| CalibrationError::NoUsableView {
         reasons: vec!["too few points measured on the field lines for the fine fit".to_string()],
     })?;
-    tracing::debug!(elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "fine fit done");
+    tracing::debug!(
+        elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
+        "fine fit done"
+    );
     let fit = &refined.fit;
     let moved = (layout.offset(&start).inner.rotation.inverse()
         * layout.offset(&fit.theta).inner.rotation)
@@ -266,6 +278,48 @@ fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+/// How far a view's coarse offset may turn from the views' medoid (deg).
+const MAX_VIEW_DISAGREEMENT_DEG: f64 = 1.5;
+
+/// Leaves out views whose coarse offset is far from the medoid of all views' offsets (with
+/// three or more views; with two, neither can be told wrong).
+fn drop_disagreeing_views(
+    input: &CalibrationInput,
+    usable: &mut Vec<(usize, super::view::CoarseView)>,
+    reports: &mut [ViewReport],
+) {
+    if usable.len() < 3 {
+        return;
+    }
+    let offsets: Vec<_> = usable
+        .iter()
+        .map(|(i, c)| (input.views[*i].nominal.inverse() * c.pose).inner.rotation)
+        .collect();
+    let angle = |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| (a.inverse() * b).angle().to_degrees();
+    let medoid = offsets
+        .iter()
+        .min_by(|a, b| {
+            let sa: f64 = offsets.iter().map(|o| angle(a, o)).sum();
+            let sb: f64 = offsets.iter().map(|o| angle(b, o)).sum();
+            sa.total_cmp(&sb)
+        })
+        .copied()
+        .expect("three or more views");
+    let mut k = 0;
+    usable.retain(|(i, _)| {
+        let off = angle(&medoid, &offsets[k]);
+        k += 1;
+        if off > MAX_VIEW_DISAGREEMENT_DEG {
+            let reason = format!("its line matching disagrees with the other views by {off:.1}°");
+            warn!(view = %input.views[*i].name, %reason, "view left out");
+            reports[*i].failure = Some(reason);
+            false
+        } else {
+            true
+        }
+    });
 }
 
 /// The parameters at the mean of several offsets (rotation by averaging rotation vectors

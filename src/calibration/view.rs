@@ -60,6 +60,7 @@ const MIN_MATCHED_LINES: usize = 3;
 const SECOND_PASS_RANGE_DEG: f64 = 1.5;
 
 /// Runs both passes of the inner pipeline on one view.
+#[allow(clippy::too_many_arguments)] // one view's inputs; a struct would only rename them
 pub fn coarse_pose(
     frame: &GrayImage,
     intrinsics: &Intrinsics,
@@ -72,10 +73,15 @@ pub fn coarse_pose(
 ) -> Result<CoarseView, String> {
     // Stage 0: lay the whole model onto the frame's edges around the nominal pose.
     let nominal_view = CameraView::new(*intrinsics, *nominal);
-    let aligned = match align(frame, model, &nominal_view, &params.align) {
+    let alignment = match align(frame, model, &nominal_view, &params.align) {
         Ok(Some(a)) => {
-            debug!(view = index, score_px = a.score_px, points = a.points, "aligned");
-            Some(a.pose)
+            debug!(
+                view = index,
+                score_px = a.score_px,
+                points = a.points,
+                "aligned"
+            );
+            Some(a)
         }
         Ok(None) => None,
         Err(e) => return Err(format!("edge alignment failed in OpenCV: {e}")),
@@ -84,7 +90,7 @@ pub fn coarse_pose(
     // nominal pose and from it tilted: a nominal pitch a few degrees too high maps far lines
     // beyond any bird's-eye view, so no search around it can find them.
     let mut starts: Vec<(String, Isometry<World, Camera>, MatchParams)> = Vec::new();
-    if let Some(pose) = aligned {
+    if let Some(pose) = alignment.map(|a| a.pose) {
         let mut m = params.matching;
         m.rotation_range_deg = ALIGNED_RANGE_DEG;
         m.grid_step_deg = [0.5, 0.25, 0.5];
@@ -98,7 +104,10 @@ pub fn coarse_pose(
     let mut first_error = None;
     for (label, start, matching) in starts {
         let view = CameraView::new(*intrinsics, start);
-        let p = CoarseParams { matching, ..*params };
+        let p = CoarseParams {
+            matching,
+            ..*params
+        };
         match one_pass(frame, model, edges, &view, &p, index, &label, debug) {
             Ok(r) => {
                 if best.as_ref().is_none_or(|b| r.better_than(b)) {
@@ -113,9 +122,29 @@ pub fn coarse_pose(
             }
         }
     }
-    let first = match best {
-        Some(b) => b,
-        None => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
+    let scale = intrinsics.width as f64 / 640.0;
+    let first = match (best, alignment) {
+        (Some(b), _) => b,
+        // Too few lines for the thesis' passes, but the whole model lies well on the frame's
+        // edges: go on from there; the fine stage and the gate judge the result.
+        (None, Some(a))
+            if a.score_px <= ALIGNMENT_ACCEPT_PX * scale && a.points >= ALIGNMENT_ACCEPT_POINTS =>
+        {
+            info!(
+                view = index,
+                score_px = a.score_px,
+                reason = first_error.as_deref().unwrap_or(""),
+                "the line passes found too few lines; going on from the edge alignment"
+            );
+            return Ok(CoarseView {
+                pose: a.pose,
+                lines: 0,
+                corners: 0,
+                score_px: a.score_px,
+                matched_px: a.score_px,
+            });
+        }
+        (None, _) => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
     };
     // Pass 2, from pass 1's pose with a narrow search.
     let mut p = *params;
@@ -124,6 +153,11 @@ pub fn coarse_pose(
     let view = CameraView::new(*intrinsics, first.pose);
     one_pass(frame, model, edges, &view, &p, index, "2", debug)
 }
+
+/// An edge alignment this good (px RMS at 640 px width, over at least this many model
+/// points) is trusted as the coarse pose when the line passes fail.
+const ALIGNMENT_ACCEPT_PX: f64 = 2.5;
+const ALIGNMENT_ACCEPT_POINTS: usize = 100;
 
 /// Search half-width of pass 1's matching after the alignment (deg).
 const ALIGNED_RANGE_DEG: f64 = 2.0;
@@ -157,7 +191,14 @@ fn one_pass(
 ) -> Result<CoarseView, String> {
     let stage = |name: &str| format!("pass{pass}-{name}");
     let clock = std::time::Instant::now();
-    let lap = |what: &str| debug!(view = index, pass, elapsed_ms = clock.elapsed().as_secs_f64() * 1e3, "{what}");
+    let lap = |what: &str| {
+        debug!(
+            view = index,
+            pass,
+            elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
+            "{what}"
+        )
+    };
     // a. Bird's-eye view, limited to the carpet. The first pass reaches farther: with the
     // nominal pitch a few degrees too high, far lines map far beyond where they lie.
     let d = &model.dimensions;

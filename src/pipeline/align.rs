@@ -115,7 +115,13 @@ fn oriented_distances(frame: &GrayImage) -> opencv::Result<OrientedDistances> {
     let factor = (w / FIELD_WIDTH_PX).max(1) as usize;
     let (fw, fh) = (w as usize / factor, h as usize / factor);
     let mut masks = vec![vec![255u8; fw * fh]; BINS];
-    for (i, (&e, &g)) in edges.image.as_raw().iter().zip(&edges.gradient_rad).enumerate() {
+    for (i, (&e, &g)) in edges
+        .image
+        .as_raw()
+        .iter()
+        .zip(&edges.gradient_rad)
+        .enumerate()
+    {
         let (x, y) = ((i % w as usize) / factor, (i / w as usize) / factor);
         if e > 0 && x < fw && y < fh {
             let b = bin_of(&Vector2::new((g as f64).cos(), (g as f64).sin()));
@@ -156,7 +162,8 @@ fn samples(model: &FieldModel, view: &CameraView, params: &AlignParams) -> Vec<S
             while s <= s1 {
                 let g = edge.at(s);
                 let depth = view.to_cv(&Point::new(g.x, g.y, 0.0)).z;
-                let (Some(p), Some(q)) = (project(&g), project(&(g + edge.direction * 20.0))) else {
+                let (Some(p), Some(q)) = (project(&g), project(&(g + edge.direction * 20.0)))
+                else {
                     s += 200.0;
                     continue;
                 };
@@ -215,9 +222,16 @@ pub fn align(
     }
     let scale = view.intrinsics.width as f64 / 640.0;
     let base = view.world_from_camera;
-    let pose_at = |e: [f64; 3]| base * Isometry::rotation(EulerZyx::from_degrees(e[0], e[1], e[2]).rotation());
+    let pose_at = |e: [f64; 3]| {
+        base * Isometry::rotation(EulerZyx::from_degrees(e[0], e[1], e[2]).rotation())
+    };
     let score_at = |e: [f64; 3], samples: &[Sample], cap: f64| {
-        score(&distances, &CameraView::new(view.intrinsics, pose_at(e)), samples, cap)
+        score(
+            &distances,
+            &CameraView::new(view.intrinsics, pose_at(e)),
+            samples,
+            cap,
+        )
     };
     // 1. Coarse grid on every COARSE_SUBSAMPLE-th point with a wide cap, so that a
     //    hypothesis a grid step off still scores near its true worth.
@@ -243,7 +257,8 @@ pub fn align(
         if taken.len() >= params.candidates {
             break;
         }
-        let near = |t: &[f64; 3]| (0..3).all(|k| (t[k] - e[k]).abs() <= params.coarse_step_deg[k] * 1.01);
+        let near =
+            |t: &[f64; 3]| (0..3).all(|k| (t[k] - e[k]).abs() <= params.coarse_step_deg[k] * 1.01);
         if taken.iter().any(near) {
             continue;
         }

@@ -76,7 +76,7 @@ impl Default for EdgeParams {
             paint_radius_px: 2,
             min_paint_px: 2,
             paint_sigmas: 1.0,
-            tophat_width_mm: 500.0,
+            tophat_width_mm: 0.0,
         }
     }
 }

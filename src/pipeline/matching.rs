@@ -520,6 +520,37 @@ fn gauss_newton(
     corrected(&start, &p)
 }
 
+/// The bird's-eye view with the model edges projected by the matched pose (blue), the
+/// detected lines that matched (green) and those the model did not explain (red).
+pub fn draw_matching(
+    birds_eye: &BirdsEye,
+    lines: &[DetectedLine],
+    edges: &[ModelEdge],
+    matching: &Matching,
+) -> image::RgbImage {
+    let mut img = crate::debug::to_rgb(&birds_eye.image);
+    let max_depth = birds_eye.size().0.max(birds_eye.size().1) as f64 * birds_eye.mm_per_px * 1.5;
+    for p in project_edges(edges, birds_eye, &matching.pose, max_depth) {
+        crate::debug::draw_segment(
+            &mut img,
+            (p.px[0].x, p.px[0].y),
+            (p.px[1].x, p.px[1].y),
+            [60, 120, 255],
+        );
+    }
+    for (i, l) in lines.iter().enumerate() {
+        let matched = matching.matches.iter().any(|m| m.detected == i);
+        let colour = if matched {
+            [40, 230, 60]
+        } else {
+            [240, 40, 40]
+        };
+        let [a, b] = l.segment;
+        crate::debug::draw_segment(&mut img, (a.x, a.y), (b.x, b.y), colour);
+    }
+    img
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -603,12 +634,12 @@ mod tests {
                 ..Default::default()
             };
             let birds_eye = warp_to_birds_eye(&frame, &view, &params).unwrap();
-            let truth_lines = synthetic_lines(&edges, &birds_eye, &truth, &mut rng);
+            let truth_lines = synthetic_lines(edges, &birds_eye, &truth, &mut rng);
             if truth_lines.len() < 3 {
                 continue;
             }
             let lines: Vec<DetectedLine> = truth_lines.iter().map(|(_, l)| *l).collect();
-            let m = match_lines(&lines, &birds_eye, &edges, &MatchParams::default()).unwrap();
+            let m = match_lines(&lines, &birds_eye, edges, &MatchParams::default()).unwrap();
             eprintln!(
                 "case {case}: score {:.2} matches {:?} truth {:?} err {:.3}",
                 m.score_px,
@@ -643,7 +674,7 @@ mod tests {
             let points = crate::pipeline::corners::correspondences(
                 &lines,
                 &m.matches,
-                &edges,
+                edges,
                 &birds_eye,
                 &Default::default(),
             );
@@ -677,39 +708,11 @@ mod tests {
                         (pnp_view.project(&g).unwrap() - true_view.project(&g).unwrap()).norm()
                     })
                     .fold(0.0, f64::max);
-                assert!(worst < 8.0, "case {case}: pnp draws a corner {worst:.1} px off");
+                assert!(
+                    worst < 8.0,
+                    "case {case}: pnp draws a corner {worst:.1} px off"
+                );
             }
         }
     }
-}
-
-/// The bird's-eye view with the model edges projected by the matched pose (blue), the
-/// detected lines that matched (green) and those the model did not explain (red).
-pub fn draw_matching(
-    birds_eye: &BirdsEye,
-    lines: &[DetectedLine],
-    edges: &[ModelEdge],
-    matching: &Matching,
-) -> image::RgbImage {
-    let mut img = crate::debug::to_rgb(&birds_eye.image);
-    let max_depth = birds_eye.size().0.max(birds_eye.size().1) as f64 * birds_eye.mm_per_px * 1.5;
-    for p in project_edges(edges, birds_eye, &matching.pose, max_depth) {
-        crate::debug::draw_segment(
-            &mut img,
-            (p.px[0].x, p.px[0].y),
-            (p.px[1].x, p.px[1].y),
-            [60, 120, 255],
-        );
-    }
-    for (i, l) in lines.iter().enumerate() {
-        let matched = matching.matches.iter().any(|m| m.detected == i);
-        let colour = if matched {
-            [40, 230, 60]
-        } else {
-            [240, 40, 40]
-        };
-        let [a, b] = l.segment;
-        crate::debug::draw_segment(&mut img, (a.x, a.y), (b.x, b.y), colour);
-    }
-    img
 }
