@@ -3,9 +3,8 @@
 //! Speed is measured here, never asserted in unit tests.
 
 use crate::calibration::view::CoarseParams;
-use crate::calibration::{calibrate, CalibrationInput, Freedom, GateOptions, ViewInput};
+use crate::calibration::{calibrate, CalibrationInput, Freedom};
 use crate::debug::NoDebug;
-use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::CameraView;
 use crate::pipeline::align::align;
 use crate::pipeline::expected::expected_edges;
@@ -33,40 +32,22 @@ fn ms(d: Duration) -> String {
     format!("{:8.2} ms", d.as_secs_f64() * 1e3)
 }
 
-/// A rendered scene of the thesis case for the bench.
+/// A rendered scene of the thesis case for the bench (6-DoF when it has several views).
 fn scene(width_px: u32, views: usize, seed: u64) -> Result<CalibrationInput, String> {
     let params = ScenarioParams {
         width_px,
         views,
+        translation: if views > 1 {
+            Freedom::Free
+        } else {
+            Freedom::Fixed
+        },
         effects: EffectLevel::Mild,
         site: Some(Site::PenaltyArea),
         ..ScenarioParams::default()
     };
     let s = render_scenario(seed, &params).map_err(|e| e.to_string())?;
-    let field = FieldModel::new(FieldDimensions::preset(&s.preset).map_err(|e| e.to_string())?);
-    Ok(CalibrationInput {
-        intrinsics: s.intrinsics,
-        field,
-        fit: crate::calibration::FitOptions {
-            translation: if views > 1 {
-                Freedom::Free
-            } else {
-                Freedom::Fixed
-            },
-            placement: Freedom::Fixed,
-        },
-        gate: GateOptions::default(),
-        views: s
-            .views
-            .iter()
-            .enumerate()
-            .map(|(i, v)| ViewInput {
-                name: format!("frame-{i}.png"),
-                frame: v.frame.clone(),
-                nominal: v.nominal_pose,
-            })
-            .collect(),
-    })
+    s.calibration_input().map_err(|e| e.to_string())
 }
 
 /// Runs the bench and returns the printed report.

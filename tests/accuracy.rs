@@ -4,9 +4,8 @@
 //! truth against the bars of the core issue. The table it prints is what the README quotes:
 //! `cargo test --release --test accuracy -- --nocapture`.
 
-use nao_camcal::calibration::{calibrate, CalibrationInput, GateOptions, ViewInput};
+use nao_camcal::calibration::calibrate;
 use nao_camcal::debug::NoDebug;
-use nao_camcal::field::{FieldDimensions, FieldModel};
 use nao_camcal::sim::{accuracy_suite, render_scenario, ScenarioParams};
 use std::sync::Mutex;
 
@@ -20,23 +19,7 @@ struct Outcome {
 
 fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
     let scenario = render_scenario(seed, params).expect("suite presets exist");
-    let field = FieldModel::new(FieldDimensions::preset(&scenario.preset).expect("preset"));
-    let input = CalibrationInput {
-        intrinsics: scenario.intrinsics,
-        field,
-        fit: scenario.fit,
-        gate: GateOptions::default(),
-        views: scenario
-            .views
-            .iter()
-            .enumerate()
-            .map(|(i, v)| ViewInput {
-                name: format!("frame-{i}.png"),
-                frame: v.frame.clone(),
-                nominal: v.nominal_pose,
-            })
-            .collect(),
-    };
+    let input = scenario.calibration_input().expect("suite presets exist");
     let result = calibrate(&input, &mut NoDebug)
         .map(|c| {
             let est = c.offset.to_isometry();

@@ -297,7 +297,8 @@ fn drop_disagreeing_views(
         .iter()
         .map(|(i, c)| (input.views[*i].nominal.inverse() * c.pose).inner.rotation)
         .collect();
-    let angle = |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| (a.inverse() * b).angle().to_degrees();
+    let angle =
+        |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| (a.inverse() * b).angle().to_degrees();
     let medoid = offsets
         .iter()
         .min_by(|a, b| {

@@ -381,3 +381,26 @@ pub fn nominal_from_truth(
     let unshift: Isometry<World, World> = Isometry::translation(-error_mm[0], -error_mm[1], 0.0);
     unshift * *true_pose * offset.to_isometry().inverse()
 }
+
+impl Scenario {
+    /// What the calibration is given: the frames, nominal poses, intrinsics, field and fit,
+    /// and nothing of the truth. Views are named `frame-N.png`.
+    pub fn calibration_input(&self) -> Result<crate::calibration::CalibrationInput, UnknownPreset> {
+        Ok(crate::calibration::CalibrationInput {
+            intrinsics: self.intrinsics,
+            field: FieldModel::new(FieldDimensions::preset(&self.preset)?),
+            fit: self.fit,
+            gate: crate::calibration::GateOptions::default(),
+            views: self
+                .views
+                .iter()
+                .enumerate()
+                .map(|(i, v)| crate::calibration::ViewInput {
+                    name: format!("frame-{i}.png"),
+                    frame: v.frame.clone(),
+                    nominal: v.nominal_pose,
+                })
+                .collect(),
+        })
+    }
+}
