@@ -9,7 +9,7 @@ use super::*;
 use crate::geometry::{CameraView, EulerZyx};
 use crate::pipeline::measure::{FrameSampler, MeasureParams};
 use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
-use tracing::{info, warn};
+use tracing::info;
 
 /// Runs the whole calibration.
 pub fn run(
@@ -59,7 +59,7 @@ pub fn run(
                 usable.push((i, c));
             }
             Err(reason) => {
-                warn!(view = %v.name, %reason, "view left out");
+                info!(view = %v.name, %reason, "view left out");
                 reports[i].failure = Some(reason);
             }
         }
@@ -314,7 +314,7 @@ fn drop_disagreeing_views(
         k += 1;
         if off > MAX_VIEW_DISAGREEMENT_DEG {
             let reason = format!("its line matching disagrees with the other views by {off:.1}°");
-            warn!(view = %input.views[*i].name, %reason, "view left out");
+            info!(view = %input.views[*i].name, %reason, "view left out");
             reports[*i].failure = Some(reason);
             false
         } else {
