@@ -151,7 +151,14 @@ pub fn coarse_pose(
     p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
     p.matching.grid_step_deg = [0.5, 0.25, 0.5];
     let view = CameraView::new(*intrinsics, first.pose);
-    one_pass(frame, model, edges, &view, &p, index, "2", debug)
+    match one_pass(frame, model, edges, &view, &p, index, "2", debug) {
+        Ok(second) => Ok(second),
+        Err(reason) => {
+            // The second pass only sharpens the first; without it the first pose stands.
+            info!(view = index, %reason, "second pass failed; keeping the first pass' pose");
+            Ok(first)
+        }
+    }
 }
 
 /// An edge alignment this good (px RMS at 640 px width, over at least this many model

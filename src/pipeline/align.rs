@@ -90,6 +90,9 @@ impl OrientedDistances {
     }
 }
 
+/// Widest frame the alignment works on (px); wider frames are binned to it.
+const ALIGN_WIDTH_PX: u32 = 640;
+
 /// Frame width that the distance fields are reduced to (px).
 const FIELD_WIDTH_PX: u32 = 320;
 
@@ -215,6 +218,17 @@ pub fn align(
     view: &CameraView,
     params: &AlignParams,
 ) -> opencv::Result<Option<Alignment>> {
+    // Frames wider than 640 px are binned to 640 first: a rough alignment gains nothing from
+    // more pixels, and the edge thresholds and blur were chosen at that scale.
+    if view.intrinsics.width > ALIGN_WIDTH_PX {
+        let (w, h) = (
+            ALIGN_WIDTH_PX,
+            view.intrinsics.height * ALIGN_WIDTH_PX / view.intrinsics.width,
+        );
+        let small = image::imageops::resize(frame, w, h, image::imageops::FilterType::Triangle);
+        let small_view = CameraView::new(view.intrinsics.scaled(w, h), view.world_from_camera);
+        return align(&small, model, &small_view, params);
+    }
     let distances = oriented_distances(frame)?;
     let samples = samples(model, view, params);
     if samples.len() < MIN_SAMPLES {
