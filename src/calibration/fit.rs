@@ -139,6 +139,10 @@ pub struct FitParams {
     pub line_shift_mm: f64,
     /// How much a painted line may turn against the model (1σ, mm per m of line).
     pub line_tilt_mm_per_m: f64,
+    /// Prior 1σ of each offset translation component (mm), when translation is fitted: the
+    /// camera sits in a fixed mount, and from one view a shift of a centimetre looks like a
+    /// small rotation (pitfalls §1), so the lines alone leave it open.
+    pub translation_prior_mm: f64,
 }
 
 impl Default for FitParams {
@@ -149,6 +153,7 @@ impl Default for FitParams {
             iterations: 12,
             line_shift_mm: 2.0,
             line_tilt_mm_per_m: 1.0,
+            translation_prior_mm: 20.0,
         }
     }
 }
@@ -178,24 +183,33 @@ fn residual(view: &CameraView, p: &StripePoint) -> f64 {
 }
 
 /// All residuals under parameters.
+/// All residuals under parameters: one per observation, then one prior row per free
+/// translation component (see [`FitParams::translation_prior_mm`]).
 fn residuals(
     intrinsics: &Intrinsics,
     nominals: &[Isometry<World, Camera>],
     observations: &[Observation],
     layout: &Layout,
     theta: &DVector<f64>,
+    params: &FitParams,
 ) -> DVector<f64> {
     let views: Vec<CameraView> = nominals
         .iter()
         .map(|n| CameraView::new(*intrinsics, layout.pose(theta, n)))
         .collect();
+    let priors = if layout.translation { 3 } else { 0 };
     DVector::from_iterator(
-        observations.len(),
+        observations.len() + priors,
         observations
             .iter()
-            .map(|o| residual(&views[o.view], &o.point)),
+            .map(|o| residual(&views[o.view], &o.point))
+            .chain((0..priors).map(|k| theta[3 + k] / params.translation_prior_mm * PRIOR_ROW_PX)),
     )
 }
+
+/// What a prior deviation of one σ costs, in residual px: about one measurement's RMS, so the
+/// prior weighs like a single good point and only decides directions the lines leave open.
+const PRIOR_ROW_PX: f64 = 0.25;
 
 /// Huber weights with hard rejection far out.
 fn weights(r: &DVector<f64>, params: &FitParams) -> Vec<f64> {
@@ -224,9 +238,13 @@ pub fn fit(
 ) -> FitResult {
     let n = layout.len();
     let steps = layout.steps();
-    let eval = |theta: &DVector<f64>| residuals(intrinsics, nominals, observations, layout, theta);
+    let eval =
+        |theta: &DVector<f64>| residuals(intrinsics, nominals, observations, layout, theta, params);
     let jacobian = |theta: &DVector<f64>| {
-        let mut j = DMatrix::zeros(observations.len(), n);
+        let mut j = DMatrix::zeros(
+            observations.len() + if layout.translation { 3 } else { 0 },
+            n,
+        );
         for k in 0..n {
             let (mut plus, mut minus) = (theta.clone(), theta.clone());
             plus[k] += steps[k];
@@ -278,6 +296,7 @@ pub fn fit(
     let covariance = statistical + field_tolerance(&j, &w, observations, &views, params);
     let accepted: Vec<f64> = r
         .iter()
+        .take(observations.len())
         .zip(&w)
         .filter(|(_, w)| **w > 0.0)
         .map(|(x, _)| *x)
