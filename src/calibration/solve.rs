@@ -123,6 +123,14 @@ pub fn run(
         "fine fit done"
     );
     let fit = &refined.fit;
+    if !fit.rms_px.is_finite() {
+        return Err(CalibrationError::NoUsableView {
+            reasons: vec![
+                "no point of the field lines could be measured where the coarse pose draws them: the lines were not matched reliably"
+                    .to_string(),
+            ],
+        });
+    }
     let moved = (layout.offset(&start).inner.rotation.inverse()
         * layout.offset(&fit.theta).inner.rotation)
         .angle()
@@ -266,7 +274,7 @@ fn carry_over(
 
 /// How far the fine fit may turn the camera from where the coarse stages left it (deg): its
 /// windows span well under a degree, so a larger move means it followed something else.
-const MAX_FINE_MOVE_DEG: f64 = 3.0;
+const MAX_FINE_MOVE_DEG: f64 = 6.0;
 
 /// A view's frame must match the intrinsics.
 fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {

@@ -122,19 +122,20 @@ pub fn coarse_pose(
             }
         }
     }
-    let scale = intrinsics.width as f64 / 640.0;
-    let first = match (best, alignment) {
-        (Some(b), _) => b,
-        // Too few lines for the thesis' passes, but the whole model lies well on the frame's
-        // edges: go on from there; the fine stage and the gate judge the result.
-        (None, Some(a))
-            if a.score_px <= ALIGNMENT_ACCEPT_PX * scale && a.points >= ALIGNMENT_ACCEPT_POINTS =>
-        {
+    // The alignment works on frames binned to 640 px, so its score is in 640-px units.
+    let trusted = alignment
+        .filter(|a| a.score_px <= ALIGNMENT_ACCEPT_PX && a.points >= ALIGNMENT_ACCEPT_POINTS);
+    let first = match (best, trusted) {
+        (Some(b), _) if b.confident() => b,
+        // The line passes found too few lines, or matched them only loosely, but the whole
+        // model lies well on the frame's edges: go on from there; the fine stage and the
+        // gate judge the result.
+        (_, Some(a)) => {
             info!(
                 view = index,
                 score_px = a.score_px,
-                reason = first_error.as_deref().unwrap_or(""),
-                "the line passes found too few lines; going on from the edge alignment"
+                reason = first_error.as_deref().unwrap_or("no confident line match"),
+                "the line passes were not sure; going on from the edge alignment"
             );
             return Ok(CoarseView {
                 pose: a.pose,
@@ -144,7 +145,8 @@ pub fn coarse_pose(
                 matched_px: a.score_px,
             });
         }
-        (None, _) => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
+        (Some(b), None) => b,
+        (None, None) => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
     };
     // Pass 2, from pass 1's pose with a narrow search.
     let mut p = *params;
