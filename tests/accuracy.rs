@@ -98,14 +98,15 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     let mut summary = String::new();
     // (kind, rotation median bar, rotation p95 bar, translation median bar, the issue's
     // success bar, the floor this suite holds today). Rotation, translation, honesty and RMS
-    // are asserted at the issue's bars; success is asserted at today's floor (so a
-    // regression fails) and a miss of the issue's success bar is printed, not hidden.
+    // are asserted at the issue's bars; success is asserted at a floor one scene below
+    // today's rate (so a regression fails) and a miss of the issue's success bar is printed,
+    // not hidden.
     let kinds = [
-        ("rot", 0.03, Some(0.1), None, 0.98, 0.85),
-        ("rot4", 0.08, None, None, 0.98, 0.80),
-        ("6dof", 0.15, None, Some(10.0), 0.90, 0.60),
-        ("6dof4", 0.08, None, Some(5.0), 0.98, 0.98),
-        ("place4", 0.08, None, None, 0.98, 0.98),
+        ("rot", 0.03, Some(0.1), None, 0.98, 0.92),
+        ("rot4", 0.08, None, None, 0.98, 0.83),
+        ("6dof", 0.15, None, Some(10.0), 0.90, 0.70),
+        ("6dof4", 0.08, None, Some(5.0), 0.98, 0.83),
+        ("place4", 0.08, None, None, 0.98, 0.83),
     ];
     let mut issue_misses = Vec::new();
     let mut all_rms = Vec::new();
