@@ -13,7 +13,7 @@
 
 use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, Point, World};
 use crate::pipeline::measure::{Feature, StripePoint};
-use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Point2, UnitQuaternion, Vector2, Vector3};
 
 /// What the parameter vector holds: the offset rotation vector (3, rad, nominal camera
 /// frame), then the offset translation (3, mm) if free, then the placement (2, mm) if free.
@@ -163,13 +163,20 @@ const CHORD_MM: f64 = 10.0;
 /// Residual given to a point whose model line does not project (px): surely rejected.
 const UNPROJECTABLE_PX: f64 = 1e3;
 
-/// Signed image distance of a measured point from the projected model centre line.
+/// Signed image distance of a measured point from the model stripe's projected midline:
+/// the line halfway between the two projected edges, which is what a midpoint of the two
+/// measured edges estimates (the projected centre line lies up to half a pixel off it on
+/// near lines, from perspective).
 fn residual(view: &CameraView, p: &StripePoint) -> f64 {
-    let a = p.ground - p.direction * CHORD_MM;
-    let b = p.ground + p.direction * CHORD_MM;
+    let side = Vector2::new(-p.direction.y, p.direction.x) * p.half_width_mm;
+    let mid = |g: Point2<f64>| -> Option<Vector2<f64>> {
+        let l = view.project(&Point::new(g.x + side.x, g.y + side.y, 0.0))?;
+        let r = view.project(&Point::new(g.x - side.x, g.y - side.y, 0.0))?;
+        Some((l.coords + r.coords) / 2.0)
+    };
     let (Some(pa), Some(pb)) = (
-        view.project(&Point::new(a.x, a.y, 0.0)),
-        view.project(&Point::new(b.x, b.y, 0.0)),
+        mid(p.ground - p.direction * CHORD_MM),
+        mid(p.ground + p.direction * CHORD_MM),
     ) else {
         return UNPROJECTABLE_PX;
     };
@@ -179,7 +186,7 @@ fn residual(view: &CameraView, p: &StripePoint) -> f64 {
         return UNPROJECTABLE_PX;
     }
     let normal = Vector2::new(-t.y, t.x) / len;
-    (p.pixel - pa).dot(&normal)
+    (p.pixel.coords - pa).dot(&normal)
 }
 
 /// All residuals under parameters.
@@ -334,7 +341,7 @@ fn normal_equations(j: &DMatrix<f64>, r: &DVector<f64>, w: &[f64]) -> (DMatrix<f
 
 /// One feature's sums for [`field_tolerance`]: its key, Σ Jᵢᵀwᵢsᵢ, and each sample's
 /// position along the line with its contribution.
-type ToleranceGroup = ((usize, Feature), DVector<f64>, Vec<(f64, DVector<f64>)>);
+type ToleranceGroup = (Feature, DVector<f64>, Vec<(f64, DVector<f64>)>);
 
 /// The covariance the painted field's own tolerance adds: each line may sit
 /// [`FitParams::line_shift_mm`] off its drawn place and turn by [`FitParams::line_tilt_mm_per_m`],
@@ -375,7 +382,8 @@ fn field_tolerance(
         let s_i = residual(view, p) - residual(view, &shifted);
         let contribution = j.row(i).transpose() * (w[i] * s_i);
         let along = p.ground.coords.dot(&p.direction);
-        let key = (o.view, p.feature);
+        // One painted line has one placement error, whichever views see it.
+        let key = p.feature;
         match groups.iter_mut().find(|(k, _, _)| *k == key) {
             Some((_, g, t)) => {
                 *g += &contribution;

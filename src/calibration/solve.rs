@@ -191,7 +191,10 @@ pub fn run(
             fit.covariance[(i + 1, i + 1)].sqrt(),
         ]
     });
-    let points = fit.weights.iter().filter(|w| **w > 0.0).count();
+    let points = fit.weights[..refined.observations.len()]
+        .iter()
+        .filter(|w| **w > 0.0)
+        .count();
     let quality = Quality {
         reprojection_rms_px: fit.rms_px,
         points,
@@ -364,7 +367,14 @@ fn sigma(layout: &Layout, theta: &DVector<f64>, cov: &DMatrix<f64>) -> OffsetSig
     }
     let c_rot = cov.fixed_view::<3, 3>(0, 0).into_owned();
     let c_e = a * c_rot * a.transpose();
-    let deg = |v: f64| v.max(0.0).sqrt().to_degrees();
+    // A NaN variance (singular fit) must stay NaN so the gate refuses it; max() would make it 0.
+    let deg = |v: f64| {
+        if v.is_nan() {
+            f64::NAN
+        } else {
+            v.max(0.0).sqrt().to_degrees()
+        }
+    };
     let translation_mm = if layout.translation {
         [cov[(3, 3)].sqrt(), cov[(4, 4)].sqrt(), cov[(5, 5)].sqrt()]
     } else {

@@ -269,6 +269,7 @@ fn one_pass(
         &matching.matches,
         edges,
         &birds_eye,
+        &matching.pose,
         &params.corners,
     );
     if debug.enabled() {

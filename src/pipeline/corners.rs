@@ -8,7 +8,7 @@ use super::detected::DetectedLine;
 use super::matching::LineMatch;
 use super::warp::BirdsEye;
 use crate::field::ModelEdge;
-use crate::geometry::Pixel;
+use crate::geometry::{Camera, CameraView, Isometry, Pixel, World};
 use nalgebra::{Matrix2, Point2, Vector2};
 
 /// What kind of point a correspondence is.
@@ -58,8 +58,13 @@ pub fn correspondences(
     matches: &[LineMatch],
     edges: &[ModelEdge],
     birds_eye: &BirdsEye,
+    pose: &Isometry<World, Camera>,
     params: &CornerParams,
 ) -> Vec<Correspondence> {
+    // In-between points are placed on the field through the matching's pose: between two
+    // corners the bird's-eye view and the field are related by a perspective map, not a
+    // straight-line blend, unless the bird's-eye pose is exact.
+    let matched_view = CameraView::new(birds_eye.view.intrinsics, *pose);
     let mut out = Vec::new();
     // Corners per match, as (bird's-eye point, world point), to place the in-between points.
     let mut on_line: Vec<Vec<(Point2<f64>, Point2<f64>)>> = vec![Vec::new(); matches.len()];
@@ -104,17 +109,24 @@ pub fn correspondences(
         let dir = edges[matches[m].edge].direction;
         corners.sort_by(|x, y| x.1.coords.dot(&dir).total_cmp(&y.1.coords.dot(&dir)));
         for pair in corners.windows(2) {
-            let ((qa, ga), (qb, gb)) = (pair[0], pair[1]);
+            let ((qa, _), (qb, _)) = (pair[0], pair[1]);
+            let edge = &edges[matches[m].edge];
             for k in 1..=params.between {
                 let t = k as f64 / (params.between + 1) as f64;
                 let q = qa + (qb - qa) * t;
-                if let Some(pixel) = birds_eye.frame_pixel_of(&q) {
-                    out.push(Correspondence {
-                        pixel,
-                        world: ga + (gb - ga) * t,
-                        kind: PointKind::Between,
-                    });
-                }
+                let Some(pixel) = birds_eye.frame_pixel_of(&q) else {
+                    continue;
+                };
+                let Some(g) = matched_view.ground_point(&pixel, f64::INFINITY) else {
+                    continue;
+                };
+                // The foot on the model edge: the point of the edge this pixel shows.
+                let along = (g - edge.origin).dot(&edge.direction);
+                out.push(Correspondence {
+                    pixel,
+                    world: edge.at(along),
+                    kind: PointKind::Between,
+                });
             }
         }
     }

@@ -676,6 +676,7 @@ mod tests {
                 &m.matches,
                 edges,
                 &birds_eye,
+                &m.pose,
                 &Default::default(),
             );
             let true_view = CameraView::new(intrinsics, truth);

@@ -65,6 +65,9 @@ pub struct StripePoint {
     pub ground: Point2<f64>,
     /// Unit ground direction of the centre line there.
     pub direction: Vector2<f64>,
+    /// Half the painted width (mm): the measurement is the midpoint of the stripe's two
+    /// edges, which under perspective is not the projection of the centre line.
+    pub half_width_mm: f64,
     /// The measured stripe centre in the frame (px).
     pub pixel: Pixel,
     /// Weaker of the two edge gradients (grey levels per px).
@@ -264,6 +267,7 @@ fn sample_stretch(
                                 feature: stretch.feature,
                                 ground: g,
                                 direction: dir,
+                                half_width_mm: width_mm / 2.0,
                                 pixel: local.pixel + local.normal * offset,
                                 gradient,
                             });
