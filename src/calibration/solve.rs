@@ -4,7 +4,7 @@
 use super::fit::{FitParams, Layout};
 use super::gate::{check, GateInput};
 use super::refine::{draw_fit, refine};
-use super::view::{coarse_pose, CoarseParams};
+use super::view::{coarse_pose, CoarseParams, CoarseView};
 use super::*;
 use crate::geometry::{CameraView, EulerZyx};
 use crate::pipeline::measure::{FrameSampler, MeasureParams};
@@ -39,9 +39,8 @@ pub fn run(
         .collect();
     // 1. The thesis pipeline, twice per view.
     let clock = std::time::Instant::now();
-    let mut usable = Vec::new();
-    for (i, v) in input.views.iter().enumerate() {
-        let coarse = check_view(input, v).and_then(|()| {
+    let coarse_of = |i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
+        check_view(input, v).and_then(|()| {
             coarse_pose(
                 &v.frame,
                 &input.intrinsics,
@@ -50,9 +49,38 @@ pub fn run(
                 &v.nominal,
                 &CoarseParams::default(),
                 i,
-                debug,
+                sink,
             )
-        });
+        })
+    };
+    // Views are independent here: without debug pictures (whose sink is not shared across
+    // threads) they run side by side, one thread each.
+    let results: Vec<Result<CoarseView, String>> = if debug.enabled() || input.views.len() == 1 {
+        input
+            .views
+            .iter()
+            .enumerate()
+            .map(|(i, v)| coarse_of(i, v, debug))
+            .collect()
+    } else {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = input
+                .views
+                .iter()
+                .enumerate()
+                .map(|(i, v)| scope.spawn(move || coarse_of(i, v, &mut crate::debug::NoDebug)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err("the view's coarse stage panicked".to_string()))
+                })
+                .collect()
+        })
+    };
+    let mut usable = Vec::new();
+    for (i, (v, coarse)) in input.views.iter().zip(results).enumerate() {
         match coarse {
             Ok(c) => {
                 reports[i].lines = c.lines;
