@@ -153,7 +153,26 @@ pub fn match_lines(
     let lines = &lines[..];
     let base = birds_eye.view.world_from_camera;
     let max_depth = birds_eye.size().0.max(birds_eye.size().1) as f64 * birds_eye.mm_per_px * 1.5;
-    // 1. Coarse grid of rotations.
+    // 1. Coarse grid of rotations, scored against the edges that some corner of the search
+    //    box sees (the score needs no edge identities, and most of the field is out of view).
+    let r = params.rotation_range_deg;
+    let mut in_reach = vec![false; edges.len()];
+    for y in [-r, 0.0, r] {
+        for p in [-r, 0.0, r] {
+            for q in [-r, 0.0, r] {
+                let pose = base * Isometry::rotation(EulerZyx::from_degrees(y, p, q).rotation());
+                for e in project_edges(edges, birds_eye, &pose, max_depth) {
+                    in_reach[e.edge] = true;
+                }
+            }
+        }
+    }
+    let reachable: Vec<ModelEdge> = edges
+        .iter()
+        .zip(&in_reach)
+        .filter(|(_, &keep)| keep)
+        .map(|(e, _)| e.clone())
+        .collect();
     let mut scored: Vec<(f64, Isometry<World, Camera>)> = Vec::new();
     let [sy, sp, sr] = params.grid_step_deg;
     let steps = |s: f64| (params.rotation_range_deg / s).floor() as i32;
@@ -162,7 +181,7 @@ pub fn match_lines(
             for ir in -steps(sr)..=steps(sr) {
                 let delta = EulerZyx::from_degrees(iy as f64 * sy, ip as f64 * sp, ir as f64 * sr);
                 let pose = base * Isometry::rotation(delta.rotation());
-                let projected = project_edges(edges, birds_eye, &pose, max_depth);
+                let projected = project_edges(&reachable, birds_eye, &pose, max_depth);
                 let (score, _) = score(lines, &projected, params, params.cost_cap_px);
                 scored.push((score, pose));
             }
