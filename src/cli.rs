@@ -10,7 +10,7 @@
 use crate::calibration::{calibrate, Calibration, CalibrationError};
 use crate::debug::{DebugDir, NoDebug};
 use crate::report::{human_summary, to_json_line, CalibrationJson, ErrorJson};
-use crate::scene::{Scene, SceneError};
+use crate::scene::{one_line, Scene, SceneError};
 use crate::store::{self, StoreError};
 use std::io::Write;
 use std::path::PathBuf;
@@ -184,16 +184,6 @@ fn print_stdout(text: &str) -> std::io::Result<()> {
     let mut out = std::io::stdout().lock();
     writeln!(out, "{text}")?;
     out.flush()
-}
-
-/// A message on one line, whatever the layers below put in it.
-fn one_line(message: &str) -> String {
-    message
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect::<Vec<_>>()
-        .join("; ")
 }
 
 #[cfg(test)]

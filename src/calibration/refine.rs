@@ -102,7 +102,7 @@ pub fn draw_fit(
 mod tests {
     use super::*;
     use crate::field::FieldDimensions;
-    use crate::geometry::{EulerZyx, Offset, PoseRecord};
+    use crate::geometry::EulerZyx;
     use crate::sim::{render_field, Materials, Rng};
 
     /// The fine stage alone, started 0.4° from the truth, must land within a few hundredths
@@ -118,21 +118,7 @@ mod tests {
         };
         let mut errors = Vec::new();
         for _ in 0..4 {
-            let truth = PoseRecord {
-                x_mm: rng.uniform(-2600.0, -1800.0),
-                y_mm: rng.uniform(-800.0, 800.0),
-                z_mm: 505.0,
-                yaw_deg: 180.0 + rng.uniform(-25.0, 25.0),
-                pitch_deg: rng.uniform(16.0, 22.0),
-                roll_deg: 0.0,
-            }
-            .to_isometry();
-            let offset = Offset {
-                yaw_deg: rng.uniform(-5.0, 5.0),
-                pitch_deg: rng.uniform(-5.0, 5.0),
-                roll_deg: rng.uniform(-5.0, 5.0),
-                translation_mm: [0.0; 3],
-            };
+            let (truth, offset) = crate::sim::facing_own_goal(&mut rng, (-2600.0, -1800.0));
             let nominal = truth * offset.to_isometry().inverse();
             let frame = render_field(
                 &model,

@@ -574,7 +574,7 @@ pub fn draw_matching(
 mod tests {
     use super::*;
     use crate::field::{FieldDimensions, FieldModel};
-    use crate::geometry::{Intrinsics, Offset, PoseRecord};
+    use crate::geometry::Intrinsics;
     use crate::pipeline::detected::PolarLine;
     use crate::pipeline::warp::{warp_to_birds_eye, BirdsEyeParams};
     use crate::sim::Rng;
@@ -626,21 +626,7 @@ mod tests {
         let intrinsics = Intrinsics::nao_v6_upper(640, 480);
         let mut rng = Rng::new(7);
         for case in 0..6 {
-            let truth = PoseRecord {
-                x_mm: rng.uniform(-3400.0, -2600.0),
-                y_mm: rng.uniform(-800.0, 800.0),
-                z_mm: 505.0,
-                yaw_deg: 180.0 + rng.uniform(-25.0, 25.0),
-                pitch_deg: rng.uniform(16.0, 22.0),
-                roll_deg: 0.0,
-            }
-            .to_isometry();
-            let offset = Offset {
-                yaw_deg: rng.uniform(-5.0, 5.0),
-                pitch_deg: rng.uniform(-5.0, 5.0),
-                roll_deg: rng.uniform(-5.0, 5.0),
-                translation_mm: [0.0; 3],
-            };
+            let (truth, offset) = crate::sim::facing_own_goal(&mut rng, (-3400.0, -2600.0));
             let nominal = truth * offset.to_isometry().inverse();
             let view = CameraView::new(intrinsics, nominal);
             let frame = crate::sim::render_field(

@@ -119,13 +119,9 @@ pub fn measure_stripes(
     view: &CameraView,
     params: &MeasureParams,
 ) -> Vec<StripePoint> {
-    let mut out = Vec::new();
-    for stretch in stretches(model, params) {
-        sample_stretch(model, view, params, &stretch, &mut out, |local, window| {
-            find_stripe(frame, local, window, params.min_gradient)
-        });
-    }
-    out
+    sample_model(model, view, params, |local, window| {
+        find_stripe(frame, local, window, params.min_gradient)
+    })
 }
 
 /// The same samples as [`measure_stripes`], placed exactly where `view` projects the model:
@@ -136,11 +132,20 @@ pub fn model_points(
     view: &CameraView,
     params: &MeasureParams,
 ) -> Vec<StripePoint> {
+    sample_model(model, view, params, |_, _| Some((0.0, 0.0)))
+}
+
+/// Every stretch of the model sampled, each sample placed by `measure` (offset across the
+/// stripe, gradient) or dropped.
+fn sample_model(
+    model: &FieldModel,
+    view: &CameraView,
+    params: &MeasureParams,
+    measure: impl Fn(&Local, f64) -> Option<(f64, f64)>,
+) -> Vec<StripePoint> {
     let mut out = Vec::new();
     for stretch in stretches(model, params) {
-        sample_stretch(model, view, params, &stretch, &mut out, |_, _| {
-            Some((0.0, 0.0))
-        });
+        sample_stretch(model, view, params, &stretch, &mut out, &measure);
     }
     out
 }

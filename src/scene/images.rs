@@ -33,7 +33,7 @@ pub fn load_luma(path: &Path, intrinsics: &Intrinsics) -> Result<GrayImage, Imag
 }
 
 /// A message on one line: line breaks become "; ".
-pub(super) fn one_line(message: &str) -> String {
+pub(crate) fn one_line(message: &str) -> String {
     message
         .lines()
         .map(str::trim)

@@ -23,6 +23,7 @@ mod views;
 
 pub use error::{ImageProblem, SceneError, SceneProblem};
 pub use images::load_luma;
+pub(crate) use images::one_line;
 
 use crate::calibration::{check_frame, CalibrationInput, FitOptions, GateOptions, ViewInput};
 use crate::field::{FieldDimensions, FieldModel};

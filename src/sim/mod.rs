@@ -1,6 +1,8 @@
 //! Simulation: rendered frames of a field from a known true pose, with the truth beside them.
 //! Used by `render`, the demo and the tests; the core never imports it.
 
+#[cfg(test)]
+mod cases;
 mod cli;
 mod dressing;
 mod lens;
@@ -21,6 +23,8 @@ mod tracer;
 mod visibility;
 mod write;
 
+#[cfg(test)]
+pub(crate) use cases::facing_own_goal;
 pub use cli::{run_render, RenderArgs};
 pub use dressing::{EffectLevel, MAX_HIDDEN_FRACTION};
 pub use options::{Materials, RenderOptions};
