@@ -1,0 +1,372 @@
+//! The daemon's configuration (`config/nao-camcal.toml`): one struct per table, every key
+//! with a default so that an empty file is a working NAO V6 configuration. Unknown keys are
+//! errors: a typo must stop the start, not be ignored.
+
+use crate::calibration::Freedom;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct DaemonConfig {
+    /// `[camera]`: where frames come from.
+    pub camera: CameraConfig,
+    /// `[intrinsics]`: pinhole model of the frames; default the NAO V6 upper camera.
+    pub intrinsics: Option<IntrinsicsConfig>,
+    /// `[field]`: the field the robot stands on.
+    pub field: FieldConfig,
+    /// `[placement]`: where the robot stands while it calibrates.
+    pub placement: PlacementConfig,
+    /// `[joints]`: where head joints, IMU angles and touch sensors come from.
+    pub joints: JointsConfig,
+    /// `[trigger]`: what starts a calibration.
+    pub trigger: TriggerConfig,
+    /// `[calibration]`: how views are collected and what is fitted.
+    pub calibration: CalibrationConfig,
+    /// `[gate]`: bounds a result must meet to be written.
+    pub gate: GateConfig,
+    /// `[output]`: where and how offsets are written.
+    pub output: OutputConfig,
+    /// `[debug]`: overlay pictures for review.
+    pub debug: DebugConfig,
+}
+
+/// Which frame source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrameSourceKind {
+    /// A V4L2 capture device (the robot's camera, or vivid in tests).
+    #[default]
+    V4l2,
+    /// The simulated robot's frame socket (`nao-camcal sim`).
+    Sim,
+}
+
+/// How the upside-down upper-camera image is turned upright.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FlipMode {
+    /// Rotate the luma by 180° in software (works on every driver).
+    #[default]
+    Software,
+    /// Ask the driver (V4L2 horizontal and vertical flip controls).
+    Driver,
+    /// The image is already upright.
+    None,
+}
+
+/// `[camera]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// `"v4l2"` or `"sim"`.
+    pub source: FrameSourceKind,
+    /// V4L2 device node.
+    pub device: PathBuf,
+    /// Frame width (px): 640 or 1280 on the NAO V6.
+    pub width: u32,
+    /// Frame height (px): 480 or 960.
+    pub height: u32,
+    /// Frames per second asked of the driver.
+    pub fps: u32,
+    /// How the image is turned upright.
+    pub flip: FlipMode,
+    /// mmap buffers.
+    pub buffers: u32,
+    /// Frames further apart than this mean a stalled camera, which is reopened (ms).
+    pub stall_timeout_ms: u64,
+    /// Socket of the simulated robot's frames (`source = "sim"`).
+    pub sim_socket: PathBuf,
+    /// V4L2 controls set at open, by the driver's control name in lower case with
+    /// underscores (e.g. `auto_exposure`, `gain`, `white_balance_automatic`).
+    pub controls: BTreeMap<String, i64>,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            source: FrameSourceKind::V4l2,
+            device: PathBuf::from("/dev/video-top"),
+            width: 640,
+            height: 480,
+            fps: 30,
+            flip: FlipMode::Software,
+            buffers: 4,
+            stall_timeout_ms: 1000,
+            sim_socket: PathBuf::from("/tmp/nao-camcal-sim/frames.sock"),
+            controls: BTreeMap::new(),
+        }
+    }
+}
+
+/// `[intrinsics]`, at the configured frame size.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntrinsicsConfig {
+    /// Focal length along x (px).
+    pub fx: f64,
+    /// Focal length along y (px).
+    pub fy: f64,
+    /// Principal point x (px).
+    pub cx: f64,
+    /// Principal point y (px).
+    pub cy: f64,
+    /// OpenCV k1, k2, p1, p2, k3.
+    #[serde(default)]
+    pub distortion: [f64; 5],
+}
+
+/// `[field]`.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FieldConfig {
+    /// `"spl2020"` or `"spl2019"`.
+    pub preset: String,
+}
+
+impl Default for FieldConfig {
+    fn default() -> Self {
+        Self {
+            preset: "spl2020".into(),
+        }
+    }
+}
+
+/// `[placement]`: the placement plate the robot stands on (world frame of CONVENTIONS).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlacementConfig {
+    /// x of the ground point between the feet (mm).
+    pub x_mm: f64,
+    /// y of that point (mm).
+    pub y_mm: f64,
+    /// Heading of the robot (deg).
+    pub theta_deg: f64,
+}
+
+impl Default for PlacementConfig {
+    /// On the own penalty mark's line, facing the own goal: the penalty area in view.
+    fn default() -> Self {
+        Self {
+            x_mm: -2000.0,
+            y_mm: 0.0,
+            theta_deg: 180.0,
+        }
+    }
+}
+
+/// Which shared-memory layout joints are read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum JointBackendKind {
+    /// Our own layout (`docs/shm-abi.md`, `include/nao_camcal_shm.h`).
+    #[default]
+    NaoCamcal,
+    /// B-Human's libbhuman `/bhuman_mem` (LBHData).
+    BhumanLbh,
+    /// Nao Devils' `/ndevils_mem` (NDData).
+    Naodevils,
+}
+
+/// `[joints]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointsConfig {
+    /// `"nao-camcal"`, `"bhuman-lbh"` or `"naodevils"`.
+    pub source: JointBackendKind,
+    /// Shared-memory object name; default the backend's own (`/nao_camcal`, `/bhuman_mem`,
+    /// `/ndevils_mem`).
+    pub shm_name: Option<String>,
+    /// A sample older than this is stale and refused (ms).
+    pub max_age_ms: u64,
+}
+
+impl Default for JointsConfig {
+    fn default() -> Self {
+        Self {
+            source: JointBackendKind::NaoCamcal,
+            shm_name: None,
+            max_age_ms: 100,
+        }
+    }
+}
+
+/// `[trigger]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TriggerConfig {
+    /// The SPL calibration gesture: front head button, then the chest button held.
+    pub gesture: bool,
+    /// SIGUSR1 (`systemctl kill -s USR1 nao-camcal`).
+    pub signal: bool,
+    /// The Unix socket of `nao-camcal trigger` (mode 0600).
+    pub socket: bool,
+    /// Socket path; default `$RUNTIME_DIRECTORY/trigger.sock`, else
+    /// `$XDG_RUNTIME_DIR/nao-camcal/trigger.sock`, else `/tmp/nao-camcal-<uid>/trigger.sock`.
+    pub socket_path: Option<PathBuf>,
+    /// How long the chest button must be held (ms).
+    pub chest_hold_ms: u64,
+    /// Longest time from the front head button's release to the chest press (ms).
+    pub head_to_chest_ms: u64,
+}
+
+impl Default for TriggerConfig {
+    fn default() -> Self {
+        Self {
+            gesture: true,
+            signal: true,
+            socket: true,
+            socket_path: None,
+            chest_hold_ms: 1000,
+            head_to_chest_ms: 3000,
+        }
+    }
+}
+
+/// Whether the body (torso) roll and pitch correction is fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BodyFit {
+    /// Fitted when the views span at least `body_min_yaw_span_deg` of head yaw.
+    #[default]
+    Auto,
+    /// Never fitted.
+    Fixed,
+    /// Always fitted (the calibration fails at a single head pose).
+    Free,
+}
+
+/// `[calibration]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CalibrationConfig {
+    /// Most views taken (one per still head pose).
+    pub max_views: usize,
+    /// Fewest views needed.
+    pub min_views: usize,
+    /// Longest time spent collecting views (s).
+    pub collect_s: f64,
+    /// The head is still when both head joints move slower than this (deg/s).
+    pub still_speed_deg_s: f64,
+    /// ... for at least this long (ms).
+    pub still_for_ms: u64,
+    /// Two views are distinct head poses when they differ by at least this (deg).
+    pub min_pose_change_deg: f64,
+    /// Camera translation: `"fixed"` (a rotation offset) or `"free"` (6-DoF).
+    pub translation: Freedom,
+    /// Ground-plane correction of the placement: `"free"` by default (a plate is off by a
+    /// centimetre or two).
+    pub placement: Freedom,
+    /// Body roll and pitch correction: `"auto"`, `"fixed"` or `"free"`.
+    pub body: BodyFit,
+    /// Head-yaw span from which `body = "auto"` fits the body correction (deg).
+    pub body_min_yaw_span_deg: f64,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        Self {
+            max_views: 10,
+            min_views: 1,
+            collect_s: 20.0,
+            still_speed_deg_s: 3.0,
+            still_for_ms: 300,
+            min_pose_change_deg: 5.0,
+            translation: Freedom::Fixed,
+            placement: Freedom::Free,
+            body: BodyFit::Auto,
+            body_min_yaw_span_deg: 40.0,
+        }
+    }
+}
+
+/// `[gate]`: the core's gate bounds (defaults as the core's).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GateConfig {
+    /// Largest accepted reprojection RMS (px at 640 wide).
+    pub max_rms_px: f64,
+    /// Largest accepted offset angle (deg).
+    pub max_rotation_deg: f64,
+    /// Largest accepted offset translation component (mm).
+    pub max_translation_mm: f64,
+    /// Largest accepted 1σ of an angle (deg).
+    pub max_sigma_rotation_deg: f64,
+    /// Largest accepted 1σ of a translation component (mm).
+    pub max_sigma_translation_mm: f64,
+    /// Fewest edge points along each line direction.
+    pub min_points_per_direction: usize,
+}
+
+impl Default for GateConfig {
+    fn default() -> Self {
+        let g = crate::calibration::GateOptions::default();
+        Self {
+            max_rms_px: g.max_rms_px,
+            max_rotation_deg: g.max_rotation_deg,
+            max_translation_mm: g.max_translation_mm,
+            max_sigma_rotation_deg: g.max_sigma_rotation_deg,
+            max_sigma_translation_mm: g.max_sigma_translation_mm,
+            min_points_per_direction: g.min_points_per_direction,
+        }
+    }
+}
+
+impl From<GateConfig> for crate::calibration::GateOptions {
+    fn from(g: GateConfig) -> Self {
+        Self {
+            max_rms_px: g.max_rms_px,
+            max_rotation_deg: g.max_rotation_deg,
+            max_translation_mm: g.max_translation_mm,
+            max_sigma_rotation_deg: g.max_sigma_rotation_deg,
+            max_sigma_translation_mm: g.max_sigma_translation_mm,
+            min_points_per_direction: g.min_points_per_direction,
+        }
+    }
+}
+
+/// Offsets file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutputFormat {
+    /// Our TOML (`store.rs`, CONVENTIONS units).
+    #[default]
+    Toml,
+    /// B-Human's `cameraCalibration.cfg`.
+    Bhuman,
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// The offsets file.
+    pub path: PathBuf,
+    /// `"toml"` or `"bhuman"`.
+    pub format: OutputFormat,
+    /// Keep the previous file as `<path>.bak`.
+    pub backup: bool,
+    /// Append-only history, one line per calibration; default `<path>.history`.
+    pub history: Option<PathBuf>,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            path: PathBuf::from("/home/nao/.config/nao-camcal/offsets.toml"),
+            format: OutputFormat::Toml,
+            backup: true,
+            history: None,
+        }
+    }
+}
+
+/// `[debug]`.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct DebugConfig {
+    /// Where each calibration keeps overlay PNGs (one folder per calibration); none by default.
+    pub dir: Option<PathBuf>,
+}
