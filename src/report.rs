@@ -2,7 +2,9 @@
 //! tools, and a short summary for a person at the field.
 //!
 //! Keys and their meaning are a contract: `offsets`, `sigma`, `quality`, `views` always;
-//! `placement_mm` and `placement_sigma_mm` only with placement free; `{"error": ...}` on
+//! `placement_mm` and `placement_sigma_mm` only with placement free, `body_deg` and
+//! `body_sigma_deg` (`roll_deg`, `pitch_deg` of the torso correction) only with body free;
+//! `{"error": ...}` on
 //! failure. Per view, `failure` is added when a view was left out, and `reprojection_rms_px`
 //! is `null` for a view that never got that far.
 
@@ -122,6 +124,21 @@ pub struct CalibrationJson {
     /// Its 1σ (mm).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placement_sigma_mm: Option<[f64; 2]>,
+    /// Torso roll and pitch correction (deg), with body free.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub body_deg: Option<BodyJson>,
+    /// Its 1σ (deg).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub body_sigma_deg: Option<BodyJson>,
+}
+
+/// A torso roll and pitch (deg).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BodyJson {
+    /// Roll about the torso's x axis.
+    pub roll_deg: f64,
+    /// Pitch about the torso's y axis (positive leans forward).
+    pub pitch_deg: f64,
 }
 
 impl CalibrationJson {
@@ -134,6 +151,14 @@ impl CalibrationJson {
             views: c.views.iter().map(ViewJson::of).collect(),
             placement_mm: c.placement_mm,
             placement_sigma_mm: c.placement_sigma_mm.or(c.placement_mm.map(|_| [0.0; 2])),
+            body_deg: c.body.map(|b| BodyJson {
+                roll_deg: b.roll_deg,
+                pitch_deg: b.pitch_deg,
+            }),
+            body_sigma_deg: c.body.map(|b| BodyJson {
+                roll_deg: b.sigma_roll_deg,
+                pitch_deg: b.sigma_pitch_deg,
+            }),
         }
     }
 }
@@ -208,6 +233,13 @@ pub fn human_summary(c: &Calibration, fit: &FitOptions) -> String {
             "  robot placement shift dx {dx:+.1} ± {sx:.1} mm, dy {dy:+.1} ± {sy:.1} mm"
         );
     }
+    if let Some(b) = &c.body {
+        let _ = writeln!(
+            s,
+            "  body (torso) roll {:+.3} ± {:.3}°, pitch {:+.3} ± {:.3}°",
+            b.roll_deg, b.sigma_roll_deg, b.pitch_deg, b.sigma_pitch_deg
+        );
+    }
     let q = &c.quality;
     let _ = writeln!(
         s,
@@ -269,6 +301,7 @@ mod tests {
             },
             placement_mm: placement.then_some([12.0, -3.0]),
             placement_sigma_mm: placement.then_some([2.0, 2.5]),
+            body: None,
             quality: Quality {
                 reprojection_rms_px: 0.31,
                 points: 48,

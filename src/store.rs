@@ -256,6 +256,7 @@ mod tests {
             },
             placement_mm: None,
             placement_sigma_mm: None,
+            body: None,
             quality: Quality {
                 reprojection_rms_px: 0.31,
                 points: 48,

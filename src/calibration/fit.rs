@@ -12,23 +12,52 @@
 //! independent, and a σ that ignored that would be several times too small.
 
 use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, Point, World};
+use crate::kinematics::TorsoSplit;
 use crate::pipeline::measure::{Feature, StripePoint};
 use nalgebra::{DMatrix, DVector, Point2, UnitQuaternion, Vector2, Vector3};
 
+/// A view's nominal pose, whole and, when it comes from the kinematics, split at the torso
+/// (for the body correction).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nominal {
+    /// Nominal `world_from_camera`.
+    pub camera: Isometry<World, Camera>,
+    /// The same pose split at the torso.
+    pub torso: Option<TorsoSplit>,
+}
+
+impl Nominal {
+    /// A nominal pose without the torso split (no body correction possible).
+    pub fn plain(camera: Isometry<World, Camera>) -> Self {
+        Self {
+            camera,
+            torso: None,
+        }
+    }
+}
+
 /// What the parameter vector holds: the offset rotation vector (3, rad, nominal camera
-/// frame), then the offset translation (3, mm) if free, then the placement (2, mm) if free.
+/// frame), then the offset translation (3, mm) if free, then the placement (2, mm) if free,
+/// then the body roll and pitch (2, rad, torso frame) if free.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {
     /// Whether the offset translation is fitted.
     pub translation: bool,
     /// Whether the ground placement is fitted.
     pub placement: bool,
+    /// Whether the torso's roll and pitch are fitted.
+    pub body: bool,
 }
 
 impl Layout {
     /// Number of parameters.
     pub fn len(&self) -> usize {
-        3 + if self.translation { 3 } else { 0 } + if self.placement { 2 } else { 0 }
+        self.body_index() + if self.body { 2 } else { 0 }
+    }
+
+    /// Index of the first body parameter.
+    pub fn body_index(&self) -> usize {
+        self.placement_index() + if self.placement { 2 } else { 0 }
     }
 
     /// Always false: there is always a rotation.
@@ -37,7 +66,7 @@ impl Layout {
     }
 
     /// Index of the first placement parameter.
-    fn placement_index(&self) -> usize {
+    pub fn placement_index(&self) -> usize {
         3 + if self.translation { 3 } else { 0 }
     }
 
@@ -62,15 +91,29 @@ impl Layout {
         }
     }
 
+    /// The torso correction (roll, pitch in rad).
+    pub fn body(&self, theta: &DVector<f64>) -> [f64; 2] {
+        if self.body {
+            let i = self.body_index();
+            [theta[i], theta[i + 1]]
+        } else {
+            [0.0, 0.0]
+        }
+    }
+
     /// The true pose of a view under the parameters.
-    pub fn pose(
-        &self,
-        theta: &DVector<f64>,
-        nominal: &Isometry<World, Camera>,
-    ) -> Isometry<World, Camera> {
+    pub fn pose(&self, theta: &DVector<f64>, nominal: &Nominal) -> Isometry<World, Camera> {
         let [dx, dy] = self.placement(theta);
         let shift: Isometry<World, World> = Isometry::translation(dx, dy, 0.0);
-        shift * *nominal * self.offset(theta)
+        let camera = match (self.body, &nominal.torso) {
+            (true, Some(split)) => {
+                let [roll, pitch] = self.body(theta);
+                let turn = UnitQuaternion::from_euler_angles(roll, pitch, 0.0);
+                split.world_from_camera(&Isometry::from_parts(Vector3::zeros(), turn))
+            }
+            _ => nominal.camera,
+        };
+        shift * camera * self.offset(theta)
     }
 
     /// Parameters from an offset (placement zero).
@@ -94,6 +137,9 @@ impl Layout {
         }
         if self.placement {
             s.extend([1e-3; 2]);
+        }
+        if self.body {
+            s.extend([1e-6; 2]);
         }
         s
     }
@@ -194,7 +240,7 @@ fn residual(view: &CameraView, p: &StripePoint) -> f64 {
 /// translation component (see [`FitParams::translation_prior_mm`]).
 fn residuals(
     intrinsics: &Intrinsics,
-    nominals: &[Isometry<World, Camera>],
+    nominals: &[Nominal],
     observations: &[Observation],
     layout: &Layout,
     theta: &DVector<f64>,
@@ -237,7 +283,7 @@ fn weights(r: &DVector<f64>, params: &FitParams) -> Vec<f64> {
 /// Fits the parameters by iteratively reweighted Levenberg-Marquardt from `start`.
 pub fn fit(
     intrinsics: &Intrinsics,
-    nominals: &[Isometry<World, Camera>],
+    nominals: &[Nominal],
     observations: &[Observation],
     layout: &Layout,
     start: &DVector<f64>,

@@ -17,6 +17,7 @@ pub mod view;
 use crate::debug::DebugSink;
 use crate::field::FieldModel;
 use crate::geometry::{Camera, Intrinsics, Isometry, Offset, PoseRecord, World};
+use crate::kinematics::TorsoSplit;
 use image::GrayImage;
 
 /// Whether a part of the model may change in the fit.
@@ -37,6 +38,10 @@ pub struct FitOptions {
     pub translation: Freedom,
     /// `free`: also a ground-plane shift (dx, dy) of the robot, common to all views.
     pub placement: Freedom,
+    /// `free`: also a roll and pitch correction of the torso (the IMU's tilt), common to all
+    /// views; needs views whose pose comes from the kinematics, at head yaws far enough apart
+    /// to tell a torso tilt from a camera tilt.
+    pub body: Freedom,
 }
 
 /// Bounds of the quality gate; a result outside them is an error, never an answer.
@@ -78,6 +83,9 @@ pub struct ViewInput {
     pub frame: GrayImage,
     /// Nominal `world_from_camera`.
     pub nominal: Isometry<World, Camera>,
+    /// The same pose split at the torso, when it comes from the kinematics (needed to fit a
+    /// body correction).
+    pub torso: Option<TorsoSplit>,
 }
 
 /// Everything one calibration needs.
@@ -106,6 +114,20 @@ pub struct OffsetSigma {
     pub roll_deg: f64,
     /// σ of each translation component (mm); zero when translation is fixed.
     pub translation_mm: [f64; 3],
+}
+
+/// The fitted roll and pitch correction of the torso: the true torso is the nominal one
+/// (IMU tilt applied) turned by `Ry(pitch) · Rx(roll)` in the torso frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyCorrection {
+    /// Roll about the torso's x axis (deg).
+    pub roll_deg: f64,
+    /// Pitch about the torso's y axis (deg), positive leans forward.
+    pub pitch_deg: f64,
+    /// 1σ of the roll (deg).
+    pub sigma_roll_deg: f64,
+    /// 1σ of the pitch (deg).
+    pub sigma_pitch_deg: f64,
 }
 
 /// Overall quality of an accepted result.
@@ -149,6 +171,8 @@ pub struct Calibration {
     pub placement_mm: Option<[f64; 2]>,
     /// 1σ of the placement correction (mm).
     pub placement_sigma_mm: Option<[f64; 2]>,
+    /// Torso roll and pitch correction, with `body = "free"`.
+    pub body: Option<BodyCorrection>,
     /// Overall quality.
     pub quality: Quality,
     /// One report per input view, in input order.

@@ -1,9 +1,9 @@
 //! The fine stage: re-measure the stripes with the current poses, fit, and again with a
 //! smaller window (pitfalls §5), so that a measurement cannot jump to a neighbouring line.
 
-use super::fit::{fit, FitParams, FitResult, Layout, Observation};
+use super::fit::{fit, FitParams, FitResult, Layout, Nominal, Observation};
 use crate::field::FieldModel;
-use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, World};
+use crate::geometry::{CameraView, Intrinsics};
 use crate::pipeline::measure::{measure_stripes, FrameSampler, MeasureParams};
 use nalgebra::DVector;
 
@@ -25,7 +25,7 @@ pub fn refine(
     frames: &[FrameSampler],
     intrinsics: &Intrinsics,
     model: &FieldModel,
-    nominals: &[Isometry<World, Camera>],
+    nominals: &[Nominal],
     layout: &Layout,
     start: &DVector<f64>,
     measure: &MeasureParams,
@@ -102,7 +102,7 @@ pub fn draw_fit(
 mod tests {
     use super::*;
     use crate::field::FieldDimensions;
-    use crate::geometry::EulerZyx;
+    use crate::geometry::{EulerZyx, Isometry};
     use crate::sim::{render_field, Materials, Rng};
 
     /// The fine stage alone, started 0.4° from the truth, must land within a few hundredths
@@ -115,6 +115,7 @@ mod tests {
         let layout = Layout {
             translation: false,
             placement: false,
+            body: false,
         };
         let mut errors = Vec::new();
         for _ in 0..4 {
@@ -132,7 +133,7 @@ mod tests {
                 &[FrameSampler::new(&frame)],
                 &intrinsics,
                 &model,
-                &[nominal],
+                &[Nominal::plain(nominal)],
                 &layout,
                 &start,
                 &MeasureParams::default(),

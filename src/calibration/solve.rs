@@ -1,7 +1,7 @@
 //! The calibration from start to end: coarse pose per view, one fine fit over all views,
 //! the offset with its 1σ, the gate.
 
-use super::fit::{FitParams, Layout};
+use super::fit::{FitParams, Layout, Nominal};
 use super::gate::{check, GateInput};
 use super::refine::{draw_fit, refine};
 use super::view::{coarse_pose, CoarseParams, CoarseView};
@@ -22,6 +22,7 @@ pub fn run(
     let layout = Layout {
         translation: input.fit.translation == Freedom::Free,
         placement: input.fit.placement == Freedom::Free,
+        body: input.fit.body == Freedom::Free,
     };
     let edges = input.field.straight_edges();
     let mut reports: Vec<ViewReport> = input
@@ -106,12 +107,15 @@ pub fn run(
     // Start of the fine fit: the mean of the offsets the views imply.
     let nominals: Vec<_> = usable
         .iter()
-        .map(|(i, _)| input.views[*i].nominal)
+        .map(|(i, _)| Nominal {
+            camera: input.views[*i].nominal,
+            torso: input.views[*i].torso,
+        })
         .collect();
     let offsets: Vec<_> = usable
         .iter()
         .zip(&nominals)
-        .map(|((_, c), n)| n.inverse() * c.pose)
+        .map(|((_, c), n)| n.camera.inverse() * c.pose)
         .collect();
     tracing::debug!(
         elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
@@ -172,7 +176,7 @@ pub fn run(
     }
     if debug.enabled() {
         for (k, (i, _)) in usable.iter().enumerate() {
-            let before = CameraView::new(input.intrinsics, nominals[k]);
+            let before = CameraView::new(input.intrinsics, nominals[k].camera);
             let after = CameraView::new(input.intrinsics, layout.pose(&fit.theta, &nominals[k]));
             let obs: Vec<_> = refined
                 .observations
@@ -212,12 +216,20 @@ pub fn run(
     let offset = Offset::of(&layout.offset(&fit.theta));
     let sigma = sigma(&layout, &fit.theta, &fit.covariance);
     let placement = layout.placement.then(|| layout.placement(&fit.theta));
+    let sigma_at = |i: usize| fit.covariance[(i, i)].sqrt();
     let placement_sigma = layout.placement.then(|| {
-        let i = fit.theta.len() - 2;
-        [
-            fit.covariance[(i, i)].sqrt(),
-            fit.covariance[(i + 1, i + 1)].sqrt(),
-        ]
+        let i = layout.placement_index();
+        [sigma_at(i), sigma_at(i + 1)]
+    });
+    let body = layout.body.then(|| {
+        let [roll, pitch] = layout.body(&fit.theta);
+        let i = layout.body_index();
+        BodyCorrection {
+            roll_deg: roll.to_degrees(),
+            pitch_deg: pitch.to_degrees(),
+            sigma_roll_deg: sigma_at(i).to_degrees(),
+            sigma_pitch_deg: sigma_at(i + 1).to_degrees(),
+        }
     });
     let points = fit.weights[..refined.observations.len()]
         .iter()
@@ -258,6 +270,7 @@ pub fn run(
         sigma,
         placement_mm: placement,
         placement_sigma_mm: placement_sigma,
+        body,
         quality,
         views: reports,
     })
@@ -269,7 +282,7 @@ pub fn run(
 fn carry_over(
     input: &CalibrationInput,
     layout: &Layout,
-    nominals: &[Isometry<World, Camera>],
+    nominals: &[Nominal],
     coarse: &[Isometry<World, Camera>],
     start: &DVector<f64>,
 ) -> DVector<f64> {
@@ -309,6 +322,12 @@ const MAX_FINE_MOVE_DEG: f64 = 6.0;
 
 /// A view's frame must match the intrinsics.
 fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {
+    if input.fit.body == Freedom::Free && v.torso.is_none() {
+        return Err(
+            "a body correction (body = \"free\") needs the view's pose from [view.robot] and [view.joints]"
+                .to_string(),
+        );
+    }
     let (w, h) = v.frame.dimensions();
     if (w, h) != (input.intrinsics.width, input.intrinsics.height) {
         return Err(format!(

@@ -116,6 +116,34 @@ pub fn head_from_camera(camera: CameraName) -> Isometry<Head, Camera> {
     )
 }
 
+/// A camera pose split at the torso, so that a correction of the torso's tilt (an IMU that
+/// reads a little off, a bent hip) can be fitted between the two halves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorsoSplit {
+    /// The torso (at the hip centre, IMU tilt applied) in the world.
+    pub world_from_torso: Isometry<World, Torso>,
+    /// The camera in the torso, through the head joints and the camera mount.
+    pub torso_from_camera: Isometry<Torso, Camera>,
+}
+
+impl TorsoSplit {
+    /// The split of the nominal camera pose.
+    pub fn of(placement: &Placement, body: &BodyState, camera: CameraName) -> Self {
+        Self {
+            world_from_torso: world_from_robot(placement) * robot_from_torso(body),
+            torso_from_camera: torso_from_head(body) * head_from_camera(camera),
+        }
+    }
+
+    /// The camera pose with the torso turned by `correction` (in the torso frame).
+    pub fn world_from_camera(
+        &self,
+        correction: &Isometry<Torso, Torso>,
+    ) -> Isometry<World, Camera> {
+        self.world_from_torso * *correction * self.torso_from_camera
+    }
+}
+
 /// The nominal camera pose in the world.
 pub fn world_from_camera(
     placement: &Placement,

@@ -121,6 +121,15 @@ impl Scene {
                 name: view.image.clone(),
                 frame,
                 nominal: view.nominal.to_isometry(),
+                torso: match &view.source {
+                    PoseSource::Kinematics {
+                        placement,
+                        body,
+                        camera,
+                        ..
+                    } => Some(crate::kinematics::TorsoSplit::of(placement, body, *camera)),
+                    PoseSource::Pose => None,
+                },
             });
         }
         Ok(CalibrationInput {

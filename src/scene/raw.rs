@@ -35,6 +35,7 @@ pub(super) struct RawCamera {
 pub(super) struct RawFit {
     pub translation: Option<Freedom>,
     pub placement: Option<Freedom>,
+    pub body: Option<Freedom>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -25,6 +25,7 @@ pub(super) fn scene(text: &str, file: &Path) -> Result<Scene, SceneError> {
         .map(|f| FitOptions {
             translation: f.translation.unwrap_or_default(),
             placement: f.placement.unwrap_or_default(),
+            body: f.body.unwrap_or_default(),
         })
         .unwrap_or_default();
     let gate = match &raw.gate {

@@ -14,8 +14,8 @@ use super::rng::Rng;
 use super::visibility::{is_calibratable, visible_lines, DirectionVisibility};
 use crate::calibration::{FitOptions, Freedom};
 use crate::field::{FieldDimensions, FieldModel, UnknownPreset};
-use crate::geometry::{Camera, CameraView, Intrinsics, Isometry, Offset, World};
-use crate::kinematics::{world_from_camera, BodyState, CameraName, Placement};
+use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, Offset, World};
+use crate::kinematics::{world_from_camera, BodyState, CameraName, Placement, TorsoSplit};
 use image::GrayImage;
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
@@ -58,6 +58,14 @@ pub struct ScenarioParams {
     /// Where the robot stands; random when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub site: Option<Site>,
+    /// Largest error of the torso's roll and pitch as the IMU reports them (deg); the body
+    /// correction a multi-view calibration with `body = "free"` should measure. 0: none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub max_body_error_deg: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for ScenarioParams {
@@ -77,6 +85,7 @@ impl Default for ScenarioParams {
             robots: 1,
             balls: 1,
             site: None,
+            max_body_error_deg: 0.0,
         }
     }
 }
@@ -90,6 +99,8 @@ pub struct ScenarioView {
     pub true_pose: Isometry<World, Camera>,
     /// What the kinematics report for it (the scene file's pose).
     pub nominal_pose: Isometry<World, Camera>,
+    /// The nominal pose split at the torso.
+    pub torso: TorsoSplit,
     /// HeadYaw joint (deg).
     pub head_yaw_deg: f64,
     /// HeadPitch joint (deg).
@@ -115,6 +126,8 @@ pub struct Scenario {
     pub offset: Offset,
     /// The hidden placement error (dx, dy) (mm); zero when placement is fixed.
     pub placement_error_mm: [f64; 2],
+    /// The hidden torso roll and pitch error (deg): true torso = nominal · Ry(pitch)·Rx(roll).
+    pub body_error_deg: [f64; 2],
     /// Where the robot stands.
     pub site: Site,
     /// The robot's nominal placement (its true one is this plus the placement error).
@@ -135,6 +148,8 @@ pub struct ScenarioPlan {
     pub offset: Offset,
     /// The hidden placement error (mm).
     pub placement_error_mm: [f64; 2],
+    /// The hidden torso roll and pitch error (deg).
+    pub body_error_deg: [f64; 2],
     /// Where the robot stands.
     pub site: Site,
     /// The robot's nominal placement.
@@ -145,6 +160,8 @@ pub struct ScenarioPlan {
     pub head_yaws_deg: Vec<f64>,
     /// Nominal `world_from_camera` per view.
     pub nominal_poses: Vec<Isometry<World, Camera>>,
+    /// The nominal poses split at the torso.
+    pub torso_splits: Vec<TorsoSplit>,
     /// True `world_from_camera` per view.
     pub true_poses: Vec<Isometry<World, Camera>>,
     /// What stands in the scene.
@@ -172,6 +189,13 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
         }
         Freedom::Fixed => [0.0; 2],
     };
+    // Drawn only when asked for, so that scenes without it keep their random stream.
+    let body_error_deg = if params.max_body_error_deg > 0.0 {
+        let e = params.max_body_error_deg;
+        [rng.uniform(-e, e), rng.uniform(-e, e)]
+    } else {
+        [0.0; 2]
+    };
     // 2. A stance whose every true view sees two line directions.
     let base = Props {
         goals: params.clutter,
@@ -191,6 +215,7 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
         &intrinsics,
         &offset,
         placement_error_mm,
+        body_error_deg,
         &base,
         &mut rng,
     );
@@ -224,11 +249,13 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
         intrinsics,
         offset,
         placement_error_mm,
+        body_error_deg,
         site,
         placement: stance.placement,
         head_pitch_deg: stance.head_pitch_deg,
         head_yaws_deg: poses.iter().map(|p| p.2).collect(),
         nominal_poses: poses.iter().map(|p| p.0).collect(),
+        torso_splits: poses.iter().map(|p| p.3).collect(),
         true_poses: poses.iter().map(|p| p.1).collect(),
         props,
         options,
@@ -248,6 +275,7 @@ pub fn render_scenario(seed: u64, params: &ScenarioParams) -> Result<Scenario, U
                 frame: render_frame(&model, &camera, &plan.props, &plan.options[i], frame_seed),
                 true_pose: plan.true_poses[i],
                 nominal_pose: plan.nominal_poses[i],
+                torso: plan.torso_splits[i],
                 head_yaw_deg: plan.head_yaws_deg[i],
                 head_pitch_deg: plan.head_pitch_deg,
                 visibility: plan.visibility[i].clone(),
@@ -262,9 +290,15 @@ pub fn render_scenario(seed: u64, params: &ScenarioParams) -> Result<Scenario, U
         fit: FitOptions {
             translation: params.translation,
             placement: params.placement,
+            body: if params.max_body_error_deg > 0.0 {
+                Freedom::Free
+            } else {
+                Freedom::Fixed
+            },
         },
         offset: plan.offset,
         placement_error_mm: plan.placement_error_mm,
+        body_error_deg: plan.body_error_deg,
         site: plan.site,
         placement: plan.placement,
         props: plan.props,
@@ -311,7 +345,12 @@ fn draw_offset(params: &ScenarioParams, rng: &mut Rng) -> Offset {
 }
 
 /// (nominal, true, head yaw) of every view.
-type ViewPoses = Vec<(Isometry<World, Camera>, Isometry<World, Camera>, f64)>;
+type ViewPoses = Vec<(
+    Isometry<World, Camera>,
+    Isometry<World, Camera>,
+    f64,
+    TorsoSplit,
+)>;
 
 /// Draws stances until every view's true camera sees enough lines.
 #[allow(clippy::too_many_arguments)]
@@ -322,6 +361,7 @@ fn draw_views(
     intrinsics: &Intrinsics,
     offset: &Offset,
     error_mm: [f64; 2],
+    body_error_deg: [f64; 2],
     base: &Props,
     rng: &mut Rng,
 ) -> (Site, Stance, ViewPoses) {
@@ -333,7 +373,10 @@ fn draw_views(
             .map(|yaw| {
                 let body = BodyState::standing(yaw, stance.head_pitch_deg);
                 let nominal = world_from_camera(&stance.placement, &body, CameraName::Top);
-                (nominal, shift * offset.apply(&nominal), yaw)
+                let split = TorsoSplit::of(&stance.placement, &body, CameraName::Top);
+                let tilt = EulerZyx::from_degrees(0.0, body_error_deg[1], body_error_deg[0]);
+                let tilted = split.world_from_camera(&Isometry::rotation(tilt.rotation()));
+                (nominal, shift * offset.apply(&tilted), yaw, split)
             })
             .collect()
     };
@@ -348,7 +391,7 @@ fn draw_views(
             continue;
         }
         let poses = poses_of(&stance);
-        let all_see_lines = poses.iter().all(|(_, truth, _)| {
+        let all_see_lines = poses.iter().all(|(_, truth, _, _)| {
             let view = CameraView::new(*intrinsics, *truth);
             is_calibratable(&visible_lines(model, &view, base), intrinsics.width)
         });
@@ -399,6 +442,7 @@ impl Scenario {
                     name: format!("frame-{i}.png"),
                     frame: v.frame.clone(),
                     nominal: v.nominal_pose,
+                    torso: Some(v.torso),
                 })
                 .collect(),
         })

@@ -100,6 +100,7 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 robots: if clutter { i % 3 } else { 0 },
                 balls: if clutter { (i + 1) % 2 } else { 0 },
                 site,
+                max_body_error_deg: 0.0,
             };
             out.push((
                 format!("{}-{preset}-{width_px}-s{seed}", kind.name),

@@ -1,0 +1,328 @@
+//! One calibration's views: each frame is paired with the joint sample nearest its capture
+//! time, kept only while the head is still and at a head pose not taken yet, and turned into
+//! a nominal camera pose through the NAO V6 kinematics and the configured placement.
+//!
+//! Stillness is judged from the spread of the head joints over the last `still_for_ms`, not
+//! from sample-to-sample differences: the joint encoders step by about 0.1°, which at 83 Hz
+//! would read as several degrees per second on a head that does not move.
+
+use super::config::{BodyFit, CalibrationConfig, PlacementConfig};
+use crate::calibration::{CalibrationInput, FitOptions, Freedom, GateOptions, ViewInput};
+use crate::field::FieldModel;
+use crate::geometry::{Camera, Intrinsics, Isometry, World};
+use crate::kinematics::{
+    world_from_camera, BodyState, CameraName, LegJoints, LegPosture, Placement, TorsoSplit,
+};
+use crate::robot::camera::Frame;
+use crate::robot::joints::JointSample;
+use std::collections::VecDeque;
+use std::time::Duration;
+
+/// Longest time between a frame and the joint sample used for it: beyond it the head could
+/// have moved between the two.
+pub const MAX_JOINT_GAP: Duration = Duration::from_millis(25);
+
+/// Longest gap between joint samples inside the stillness window (LoLA runs at 83 Hz).
+const MAX_SAMPLE_GAP: Duration = Duration::from_millis(60);
+
+/// The recent joint samples, oldest first.
+#[derive(Debug, Clone)]
+pub struct JointHistory {
+    samples: VecDeque<JointSample>,
+    keep: Duration,
+}
+
+impl JointHistory {
+    /// A history keeping samples for `keep`.
+    pub fn new(keep: Duration) -> Self {
+        Self {
+            samples: VecDeque::new(),
+            keep,
+        }
+    }
+
+    /// Adds a sample; one with the timestamp of the last is the same sample read again.
+    pub fn push(&mut self, sample: JointSample) {
+        if let Some(last) = self.samples.back() {
+            if sample.timestamp <= last.timestamp {
+                return;
+            }
+        }
+        let newest = sample.timestamp;
+        self.samples.push_back(sample);
+        while let Some(first) = self.samples.front() {
+            if newest.saturating_sub(first.timestamp) > self.keep {
+                self.samples.pop_front();
+            } else {
+                break;
+            }
+        }
+    }
+
+    /// The newest sample.
+    pub fn latest(&self) -> Option<&JointSample> {
+        self.samples.back()
+    }
+
+    /// The sample nearest `t`, with its distance in time.
+    pub fn nearest(&self, t: Duration) -> Option<(&JointSample, Duration)> {
+        self.samples
+            .iter()
+            .map(|s| (s, abs_diff(s.timestamp, t)))
+            .min_by_key(|(_, d)| *d)
+    }
+
+    /// Spread (max − min) of head yaw and of head pitch over `[t − window, t]` (deg), or
+    /// `None` when the samples do not cover the window without gaps.
+    pub fn head_spread_deg(&self, t: Duration, window: Duration) -> Option<(f64, f64)> {
+        let from = t.checked_sub(window)?;
+        let inside: Vec<&JointSample> = self
+            .samples
+            .iter()
+            .filter(|s| s.timestamp >= from && s.timestamp <= t + MAX_JOINT_GAP)
+            .collect();
+        let first = inside.first()?;
+        let last = inside.last()?;
+        let covered = first.timestamp <= from + MAX_SAMPLE_GAP && last.timestamp + MAX_JOINT_GAP >= t;
+        let gapless = inside
+            .windows(2)
+            .all(|w| w[1].timestamp - w[0].timestamp <= MAX_SAMPLE_GAP);
+        if !covered || !gapless {
+            return None;
+        }
+        let spread = |f: fn(&JointSample) -> f64| {
+            let (lo, hi) = inside
+                .iter()
+                .map(|s| f(s))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(v), hi.max(v))
+                });
+            hi - lo
+        };
+        Some((
+            spread(JointSample::head_yaw_deg),
+            spread(JointSample::head_pitch_deg),
+        ))
+    }
+}
+
+fn abs_diff(a: Duration, b: Duration) -> Duration {
+    if a > b {
+        a - b
+    } else {
+        b - a
+    }
+}
+
+/// A view taken for the calibration.
+#[derive(Debug, Clone)]
+pub struct CollectedView {
+    /// The frame.
+    pub frame: Frame,
+    /// The joint sample nearest its capture time.
+    pub joints: JointSample,
+    /// The body state the kinematics used.
+    pub body: BodyState,
+    /// Nominal `world_from_camera`.
+    pub nominal: Isometry<World, Camera>,
+    /// The same split at the torso.
+    pub torso: TorsoSplit,
+}
+
+/// What became of a frame offered to the collector.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Offer {
+    /// Taken as view number `n` (1-based).
+    Taken(usize),
+    /// No joint sample within [`MAX_JOINT_GAP`] of the frame.
+    NoJoints,
+    /// The head moved more than the stillness bound over the window (spread in deg).
+    Moving(f64),
+    /// A view at nearly this head pose was taken already (its number).
+    SamePose(usize),
+    /// Enough views.
+    Full,
+}
+
+/// Collects the views of one calibration.
+#[derive(Debug, Clone)]
+pub struct ViewCollector {
+    config: CalibrationConfig,
+    placement: Placement,
+    views: Vec<CollectedView>,
+}
+
+impl ViewCollector {
+    /// An empty collector.
+    pub fn new(config: &CalibrationConfig, placement: &PlacementConfig) -> Self {
+        Self {
+            config: config.clone(),
+            placement: Placement {
+                x_mm: placement.x_mm,
+                y_mm: placement.y_mm,
+                theta_deg: placement.theta_deg,
+            },
+            views: Vec::new(),
+        }
+    }
+
+    /// The views so far.
+    pub fn views(&self) -> &[CollectedView] {
+        &self.views
+    }
+
+    /// Whether no more views are wanted.
+    pub fn is_full(&self) -> bool {
+        self.views.len() >= self.config.max_views.max(1)
+    }
+
+    /// Offers a frame; it is taken when the head was still at a new pose.
+    pub fn offer(&mut self, frame: Frame, history: &JointHistory) -> Offer {
+        if self.is_full() {
+            return Offer::Full;
+        }
+        let Some((joints, _)) = history
+            .nearest(frame.timestamp)
+            .filter(|(_, gap)| *gap <= MAX_JOINT_GAP)
+        else {
+            return Offer::NoJoints;
+        };
+        let joints = joints.clone();
+        let window = Duration::from_millis(self.config.still_for_ms);
+        let bound = self.config.still_speed_deg_s * window.as_secs_f64();
+        match history.head_spread_deg(frame.timestamp, window) {
+            None => return Offer::NoJoints,
+            Some((yaw, pitch)) if yaw.max(pitch) > bound => return Offer::Moving(yaw.max(pitch)),
+            Some(_) => {}
+        }
+        let (yaw, pitch) = (joints.head_yaw_deg(), joints.head_pitch_deg());
+        if let Some(i) = self.views.iter().position(|v| {
+            let dy = v.joints.head_yaw_deg() - yaw;
+            let dp = v.joints.head_pitch_deg() - pitch;
+            dy.hypot(dp) < self.config.min_pose_change_deg
+        }) {
+            return Offer::SamePose(i + 1);
+        }
+        let body = body_state(&joints);
+        let nominal = world_from_camera(&self.placement, &body, CameraName::Top);
+        let torso = TorsoSplit::of(&self.placement, &body, CameraName::Top);
+        self.views.push(CollectedView {
+            frame,
+            joints,
+            body,
+            nominal,
+            torso,
+        });
+        Offer::Taken(self.views.len())
+    }
+
+    /// Head-yaw span of the views (deg).
+    pub fn yaw_span_deg(&self) -> f64 {
+        let yaws = self.views.iter().map(|v| v.body.head_yaw_deg);
+        let (lo, hi) = yaws.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
+            (lo.min(y), hi.max(y))
+        });
+        if self.views.is_empty() {
+            0.0
+        } else {
+            hi - lo
+        }
+    }
+
+    /// What the fit may change, and, when the body correction is left out for want of head
+    /// yaw, why (for the log).
+    pub fn fit_options(&self) -> (FitOptions, Option<String>) {
+        let span = self.yaw_span_deg();
+        let min_span = self.config.body_min_yaw_span_deg;
+        let (body, note) = match self.config.body {
+            BodyFit::Fixed => (Freedom::Fixed, None),
+            BodyFit::Free => (Freedom::Free, None),
+            BodyFit::Auto if span >= min_span => (Freedom::Free, None),
+            BodyFit::Auto => (
+                Freedom::Fixed,
+                Some(format!(
+                    "head yaw spans {span:.0}° (< {min_span:.0}°): torso tilt and camera pitch cannot be told apart, fitting the camera only"
+                )),
+            ),
+        };
+        let fit = FitOptions {
+            translation: self.config.translation,
+            placement: self.config.placement,
+            body,
+        };
+        (fit, note)
+    }
+
+    /// The core's input from the views taken.
+    pub fn into_input(
+        self,
+        intrinsics: Intrinsics,
+        field: FieldModel,
+        gate: GateOptions,
+        fit: FitOptions,
+    ) -> CalibrationInput {
+        let views = self
+            .views
+            .into_iter()
+            .enumerate()
+            .map(|(i, v)| ViewInput {
+                name: format!(
+                    "view-{} (head yaw {:+.1}°, pitch {:+.1}°)",
+                    i + 1,
+                    v.body.head_yaw_deg,
+                    v.body.head_pitch_deg
+                ),
+                frame: v.frame.luma,
+                nominal: v.nominal,
+                torso: Some(v.torso),
+            })
+            .collect();
+        CalibrationInput {
+            intrinsics,
+            field,
+            fit,
+            gate,
+            views,
+        }
+    }
+}
+
+/// LoLA joint indices of the leg chain (research/anchors.md §3.4), left then right:
+/// hip yaw-pitch, hip roll, hip pitch, knee, ankle pitch, ankle roll. The right leg has no
+/// own HipYawPitch in LoLA's order (one motor drives both): the left one serves both.
+const LEFT_LEG: [usize; 6] = [7, 8, 9, 10, 11, 12];
+const RIGHT_LEG: [usize; 6] = [7, 13, 14, 15, 16, 17];
+
+/// The body state of a joint sample: head joints, hip height and torso tilt from the legs,
+/// the torso tilt from the IMU where the backend has it.
+pub fn body_state(joints: &JointSample) -> BodyState {
+    let leg = |idx: [usize; 6]| {
+        let deg = |k: usize| f64::from(joints.positions_rad[idx[k]]).to_degrees();
+        LegJoints {
+            hip_yaw_pitch_deg: deg(0),
+            hip_roll_deg: deg(1),
+            hip_pitch_deg: deg(2),
+            knee_pitch_deg: deg(3),
+            ankle_pitch_deg: deg(4),
+            ankle_roll_deg: deg(5),
+        }
+    };
+    let posture = if joints.positions_rad[LEFT_LEG[3]] == 0.0 && joints.positions_rad[RIGHT_LEG[3]] == 0.0
+    {
+        // A backend that publishes no leg joints: the documented standing height.
+        LegPosture::DEFAULT
+    } else {
+        LegPosture::from_legs(&leg(LEFT_LEG), &leg(RIGHT_LEG))
+    };
+    let (roll, pitch) = match joints.imu_angles_rad {
+        Some([r, p]) => (f64::from(r).to_degrees(), f64::from(p).to_degrees()),
+        None => (posture.torso_roll_deg, posture.torso_pitch_deg),
+    };
+    BodyState {
+        torso_roll_deg: roll,
+        torso_pitch_deg: pitch,
+        head_yaw_deg: joints.head_yaw_deg(),
+        head_pitch_deg: joints.head_pitch_deg(),
+        hip_height_mm: posture.hip_height_mm,
+    }
+}

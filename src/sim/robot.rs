@@ -1,0 +1,313 @@
+//! The simulated robot: a NAO standing on its placement plate with a hidden camera offset, a
+//! hidden placement error and a hidden IMU tilt error. It plays a scripted head motion and the
+//! SPL calibration gesture, publishes joints into the `nao-camcal` shared memory at 83 Hz, and
+//! serves frames rendered from the true camera at the current head pose through the frame
+//! socket. The daemon reads it through its real backends, exactly as it reads a robot.
+
+use super::dressing::{draw_boards, draw_render_options, EffectLevel};
+use super::options::RenderOptions;
+use super::props::Props;
+use super::render::render_frame;
+use super::rng::Rng;
+use crate::daemon::config::DaemonConfig;
+use crate::field::{FieldDimensions, FieldModel};
+use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, Offset, World};
+use crate::kinematics::{BodyState, CameraName, LegJoints, Placement, TorsoSplit};
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// LoLA's cycle: the shared memory is written at this period (83 Hz).
+pub const JOINT_PERIOD: Duration = Duration::from_millis(12);
+
+/// What the simulated robot hides: the truth a calibration should find.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimTruth {
+    /// The camera offset (CONVENTIONS).
+    pub offset: Offset,
+    /// Where the robot truly stands relative to its plate (dx, dy in the world, mm).
+    pub placement_error_mm: [f64; 2],
+    /// The torso's true roll and pitch against what the IMU reports (deg):
+    /// true torso = reported torso · Ry(pitch)·Rx(roll).
+    pub body_error_deg: [f64; 2],
+}
+
+impl SimTruth {
+    /// A truth drawn from a seed: offset angles within ±3°, placement within ±20 mm, torso
+    /// tilt within ±0.8°, as a robot on a plate after a fall.
+    pub fn draw(seed: u64) -> Self {
+        let mut rng = Rng::new(seed ^ 0x5EED_0F_5151);
+        let mut u = |a: f64| rng.uniform(-a, a);
+        Self {
+            offset: Offset {
+                yaw_deg: u(3.0),
+                pitch_deg: u(3.0),
+                roll_deg: u(3.0),
+                translation_mm: [0.0; 3],
+            },
+            placement_error_mm: [u(20.0), u(20.0)],
+            body_error_deg: [u(0.8), u(0.8)],
+        }
+    }
+}
+
+/// The head and buttons at one moment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadState {
+    /// HeadYaw (deg).
+    pub yaw_deg: f64,
+    /// HeadPitch (deg).
+    pub pitch_deg: f64,
+    /// Front head button pressed.
+    pub head_front: bool,
+    /// Chest button pressed.
+    pub chest: bool,
+}
+
+/// A scripted head motion: the gesture (unless left out), then a still hold at each head
+/// pose in turn with a smooth move between them, then still at the last pose. The script
+/// starts again every `period_s` when that is set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeadScript {
+    /// Head poses (yaw, pitch) in deg.
+    pub poses: Vec<[f64; 2]>,
+    /// How long each pose is held (s).
+    pub hold_s: f64,
+    /// Head speed between poses (deg/s).
+    pub speed_deg_s: f64,
+    /// Whether the gesture is played at the start.
+    pub gesture: bool,
+    /// Repeat period (s); `None` plays it once.
+    pub period_s: Option<f64>,
+}
+
+/// When the gesture's parts happen (s from the script's start): front head button, then the
+/// chest button held 1.3 s (the rule asks ≥ 1 s).
+const HEAD_PRESS_S: (f64, f64) = (0.4, 0.6);
+const CHEST_PRESS_S: (f64, f64) = (0.9, 2.2);
+
+impl Default for HeadScript {
+    /// Five head yaws over ±40° at the pitch that shows the penalty area from the plate.
+    fn default() -> Self {
+        Self {
+            poses: [-40.0, -20.0, 0.0, 20.0, 40.0]
+                .iter()
+                .map(|&y| [y, 18.0])
+                .collect(),
+            hold_s: 1.0,
+            speed_deg_s: 60.0,
+            gesture: true,
+            period_s: None,
+        }
+    }
+}
+
+impl HeadScript {
+    /// When the head starts moving through the poses (s).
+    fn motion_start_s(&self) -> f64 {
+        if self.gesture {
+            CHEST_PRESS_S.1 + 0.3
+        } else {
+            0.0
+        }
+    }
+
+    /// The state `t` seconds after the script started.
+    pub fn state_at(&self, t: f64) -> HeadState {
+        let t = match self.period_s {
+            Some(p) if p > 0.0 => t.rem_euclid(p),
+            _ => t,
+        };
+        let within = |(a, b): (f64, f64)| self.gesture && t >= a && t < b;
+        let [yaw_deg, pitch_deg] = self.pose_at(t - self.motion_start_s());
+        HeadState {
+            yaw_deg,
+            pitch_deg,
+            head_front: within(HEAD_PRESS_S),
+            chest: within(CHEST_PRESS_S),
+        }
+    }
+
+    /// The head pose `t` seconds into the motion: holds, and smoothstep moves between.
+    fn pose_at(&self, mut t: f64) -> [f64; 2] {
+        let Some(first) = self.poses.first() else {
+            return [0.0, 0.0];
+        };
+        let mut at = *first;
+        if t < 0.0 {
+            return at;
+        }
+        for next in self.poses.iter().skip(1) {
+            if t < self.hold_s {
+                return at;
+            }
+            t -= self.hold_s;
+            let distance = (next[0] - at[0]).hypot(next[1] - at[1]);
+            let duration = distance / self.speed_deg_s.max(1e-3);
+            if t < duration {
+                let s = t / duration;
+                let s = s * s * (3.0 - 2.0 * s);
+                return [at[0] + s * (next[0] - at[0]), at[1] + s * (next[1] - at[1])];
+            }
+            t -= duration;
+            at = *next;
+        }
+        at
+    }
+}
+
+/// The world the simulated robot stands in and how its camera sees it.
+#[derive(Debug, Clone)]
+pub struct SimWorld {
+    /// The field.
+    pub model: FieldModel,
+    /// The camera's intrinsics (as the daemon's config has them).
+    pub intrinsics: Intrinsics,
+    /// The nominal placement (the daemon's config).
+    pub placement: Placement,
+    /// The hidden truth.
+    pub truth: SimTruth,
+    props: Props,
+    options: RenderOptions,
+}
+
+impl SimWorld {
+    /// The world of a daemon configuration with a truth.
+    pub fn new(config: &DaemonConfig, truth: SimTruth, seed: u64) -> Result<Self, String> {
+        let dimensions = FieldDimensions::preset(&config.field.preset).map_err(|e| e.to_string())?;
+        let model = FieldModel::new(dimensions);
+        let (w, h) = (config.camera.width, config.camera.height);
+        let intrinsics = match &config.intrinsics {
+            Some(k) => Intrinsics {
+                width: w,
+                height: h,
+                fx: k.fx,
+                fy: k.fy,
+                cx: k.cx,
+                cy: k.cy,
+                distortion: k.distortion,
+            },
+            None => Intrinsics::nao_v6_upper(w, h),
+        };
+        let mut rng = Rng::new(seed);
+        let props = Props {
+            goals: true,
+            room: true,
+            boards: draw_boards(&model, &mut rng),
+            ..Props::default()
+        };
+        let options = draw_render_options(EffectLevel::Mild, w, &mut rng);
+        let p = &config.placement;
+        Ok(Self {
+            model,
+            intrinsics,
+            placement: Placement {
+                x_mm: p.x_mm,
+                y_mm: p.y_mm,
+                theta_deg: p.theta_deg,
+            },
+            truth,
+            props,
+            options,
+        })
+    }
+
+    /// The body state the robot's sensors report at a head pose (standing ready, IMU level).
+    pub fn reported_body(head: &HeadState) -> BodyState {
+        BodyState::standing(head.yaw_deg, head.pitch_deg)
+    }
+
+    /// The true camera pose at a head pose.
+    pub fn true_camera(&self, head: &HeadState) -> Isometry<World, Camera> {
+        let body = Self::reported_body(head);
+        let split = TorsoSplit::of(&self.placement, &body, CameraName::Top);
+        let [roll, pitch] = self.truth.body_error_deg;
+        let tilt = Isometry::rotation(EulerZyx::from_degrees(0.0, pitch, roll).rotation());
+        let [dx, dy] = self.truth.placement_error_mm;
+        let shift: Isometry<World, World> = Isometry::translation(dx, dy, 0.0);
+        shift * self.truth.offset.apply(&split.world_from_camera(&tilt))
+    }
+
+    /// The frame the true camera sees at a head pose; `seed` varies the noise.
+    pub fn render(&self, head: &HeadState, seed: u64) -> image::GrayImage {
+        let view = CameraView::new(self.intrinsics, self.true_camera(head));
+        render_frame(&self.model, &view, &self.props, &self.options, seed)
+    }
+}
+
+/// The leg joints of a NAO standing ready (as the default standing height assumes), as
+/// (LoLA index, rad) for slots 7-17, so that the daemon's kinematics read the same hip height.
+pub fn standing_leg_positions_rad() -> [(usize, f32); 11] {
+    let l = LegJoints::READY;
+    let leg = [
+        l.hip_roll_deg,
+        l.hip_pitch_deg,
+        l.knee_pitch_deg,
+        l.ankle_pitch_deg,
+        l.ankle_roll_deg,
+    ];
+    let mut out = [(0, 0.0f32); 11];
+    out[0] = (7, l.hip_yaw_pitch_deg.to_radians() as f32);
+    for (k, deg) in leg.iter().enumerate() {
+        out[1 + k] = (8 + k, deg.to_radians() as f32);
+        out[6 + k] = (13 + k, deg.to_radians() as f32);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn script_plays_the_gesture_then_holds_each_pose() {
+        let s = HeadScript::default();
+        assert!(!s.state_at(0.1).head_front && s.state_at(0.5).head_front);
+        assert!(s.state_at(1.5).chest && !s.state_at(2.3).chest);
+        let start = s.motion_start_s();
+        assert_eq!(s.state_at(start + 0.5).yaw_deg, -40.0);
+        // 20° at 60°/s takes 1/3 s: after hold + move the head is at the next pose.
+        let next = start + s.hold_s + 20.0 / 60.0 + 0.1;
+        assert_eq!(s.state_at(next).yaw_deg, -20.0);
+        let mid = start + s.hold_s + 10.0 / 60.0;
+        let y = s.state_at(mid).yaw_deg;
+        assert!(y > -40.0 && y < -20.0, "{y}");
+        assert_eq!(s.state_at(1e4).yaw_deg, 40.0);
+    }
+
+    #[test]
+    fn a_repeating_script_plays_the_gesture_again() {
+        let s = HeadScript {
+            period_s: Some(30.0),
+            ..HeadScript::default()
+        };
+        assert!(s.state_at(30.5).head_front);
+        assert!(s.state_at(31.5).chest);
+    }
+
+    #[test]
+    fn true_camera_carries_the_hidden_truth() {
+        let config = DaemonConfig::default();
+        let truth = SimTruth::draw(3);
+        let world = SimWorld::new(&config, truth, 3).unwrap();
+        let head = HeadState {
+            yaw_deg: 0.0,
+            pitch_deg: 18.0,
+            head_front: false,
+            chest: false,
+        };
+        let clean = SimWorld {
+            truth: SimTruth {
+                offset: Offset::ZERO,
+                placement_error_mm: [0.0; 2],
+                body_error_deg: [0.0; 2],
+            },
+            ..world.clone()
+        };
+        let nominal = clean.true_camera(&head);
+        let moved = world.true_camera(&head);
+        let angle = (nominal.inner.rotation.inverse() * moved.inner.rotation)
+            .angle()
+            .to_degrees();
+        assert!(angle > 0.1, "{angle}");
+    }
+}
