@@ -2,3 +2,7 @@
 //! the core calibration by the service loop.
 
 pub mod config;
+pub mod gesture;
+pub mod logging;
+pub mod notify;
+pub mod trigger;

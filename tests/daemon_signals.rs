@@ -1,0 +1,313 @@
+//! The daemon's edges to the system, for real: SIGUSR1 delivered to this process, the trigger
+//! socket spoken by the `nao-camcal trigger` client, systemd's notification socket, and
+//! journald's native protocol (a fake journal socket on a private /run, see
+//! research/toolchain.md §4).
+
+use nao_camcal::daemon::config::TriggerConfig;
+use nao_camcal::daemon::logging::{init_daemon_logging, LogTarget};
+use nao_camcal::daemon::notify::{watchdog_interval, Notifier};
+use nao_camcal::daemon::trigger::{self, send_trigger, TriggerError, TriggerSource};
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+/// Safety net for awaits that must complete; never part of what is asserted.
+const HANG: Duration = Duration::from_secs(20);
+
+fn socket_only(path: &Path) -> TriggerConfig {
+    TriggerConfig {
+        signal: false,
+        socket_path: Some(path.to_path_buf()),
+        ..TriggerConfig::default()
+    }
+}
+
+async fn client(path: &Path) -> Result<String, TriggerError> {
+    let path = path.to_path_buf();
+    tokio::task::spawn_blocking(move || send_trigger(&path))
+        .await
+        .expect("client thread")
+}
+
+/// Catches a SIGUSR1 handler that is installed late (the default action kills the process)
+/// or whose events never reach the channel.
+#[tokio::test]
+async fn sigusr1_sends_a_signal_trigger() {
+    let config = TriggerConfig {
+        socket: false,
+        ..TriggerConfig::default()
+    };
+    let (sender, mut events) = trigger::channel(10);
+    let listeners = trigger::listen(&config, &sender).expect("install SIGUSR1 handler");
+    assert_eq!(listeners.socket_path(), None);
+    // SAFETY: kill with our own pid and a signal whose handler is installed above.
+    let rc = unsafe { libc::kill(libc::getpid(), libc::SIGUSR1) };
+    assert_eq!(rc, 0);
+    let event = tokio::time::timeout(HANG, events.recv())
+        .await
+        .expect("the signal arrives")
+        .expect("channel open");
+    assert_eq!(event.source, TriggerSource::Signal);
+}
+
+/// The whole socket protocol: accepted, refused with the progress while a calibration runs,
+/// accepted again once it ends, and a clear error after the daemon is gone.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn socket_trigger_is_accepted_refused_while_running_and_gone_after_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    let socket_dir = dir.path().join("run").join("nao-camcal");
+    let path = socket_dir.join("trigger.sock");
+    let (sender, mut events) = trigger::channel(10);
+    let listeners = trigger::listen(&socket_only(&path), &sender).expect("listen");
+    assert_eq!(listeners.socket_path(), Some(path.as_path()));
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode(&path), 0o600, "socket mode");
+    assert_eq!(mode(&socket_dir), 0o700, "directory mode");
+
+    assert_eq!(client(&path).await.unwrap(), "accepted");
+    let event = tokio::time::timeout(HANG, events.recv())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(event.source, TriggerSource::Socket);
+    event.claim.set_views(3);
+    assert_eq!(
+        client(&path).await.unwrap(),
+        "refused: a calibration is running (view 3/10)"
+    );
+    drop(event);
+    assert_eq!(client(&path).await.unwrap(), "accepted");
+
+    drop(listeners);
+    assert!(!path.exists(), "the socket file is removed at stop");
+    let err = client(&path).await.unwrap_err();
+    assert!(matches!(err, TriggerError::NoDaemon { .. }), "{err}");
+    assert!(err.to_string().contains("is nao-camcal running?"), "{err}");
+}
+
+/// A crashed daemon leaves its socket file behind; the next start must replace it, while a
+/// second daemon next to a live one must not steal its socket.
+#[tokio::test]
+async fn stale_socket_is_replaced_and_live_one_is_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("trigger.sock");
+    drop(std::os::unix::net::UnixListener::bind(&path).unwrap());
+    assert!(path.exists());
+    let (sender, _events) = trigger::channel(10);
+    let first = trigger::listen(&socket_only(&path), &sender).expect("stale file replaced");
+    let err = trigger::listen(&socket_only(&path), &sender).unwrap_err();
+    assert!(
+        matches!(err, TriggerError::AlreadyListening { .. }),
+        "{err}"
+    );
+    assert!(path.exists(), "the live socket is kept");
+    drop(first);
+}
+
+/// `from_env` and `watchdog_interval` read process-global variables, so they are all set
+/// and checked in this one test.
+#[test]
+fn notifier_and_watchdog_follow_the_environment() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("notify.sock");
+    let systemd = UnixDatagram::bind(&path).unwrap();
+    systemd.set_read_timeout(Some(HANG)).unwrap();
+    std::env::set_var("NOTIFY_SOCKET", &path);
+    std::env::set_var("WATCHDOG_USEC", "6000000");
+    std::env::set_var("WATCHDOG_PID", std::process::id().to_string());
+
+    let notifier = Notifier::from_env().expect("path in NOTIFY_SOCKET");
+    notifier.ready().unwrap();
+    let mut buf = [0u8; 64];
+    let n = systemd.recv(&mut buf).unwrap();
+    assert_eq!(&buf[..n], b"READY=1");
+    assert_eq!(watchdog_interval(), Some(Duration::from_secs(6)));
+
+    std::env::set_var("WATCHDOG_PID", "1");
+    assert_eq!(watchdog_interval(), None, "another process's watchdog");
+    std::env::remove_var("NOTIFY_SOCKET");
+    std::env::remove_var("WATCHDOG_USEC");
+    std::env::remove_var("WATCHDOG_PID");
+    assert!(!Notifier::from_env().unwrap().is_enabled());
+    assert_eq!(watchdog_interval(), None);
+}
+
+// ---- journald ----------------------------------------------------------------------------
+
+/// Set in the child process that runs a logging test on a private /run.
+const CHILD_ENV: &str = "NAO_CAMCAL_LOGGING_CHILD";
+
+/// Records arrive in the native journal protocol with MESSAGE, PRIORITY, our identifier and
+/// the event's fields named as written (no `F_` prefix); debug events stay out by default.
+#[test]
+fn journal_records_carry_message_priority_and_unprefixed_fields() {
+    match std::env::var(CHILD_ENV).as_deref() {
+        Ok("journal") => journal_child(),
+        Ok(_) => {}
+        Err(_) => {
+            run_on_private_run(
+                "journal_records_carry_message_priority_and_unprefixed_fields",
+                "journal",
+            );
+        }
+    }
+}
+
+/// Without a journal socket the log is plain lines on stderr, fields as `key=value`.
+#[test]
+fn without_a_journal_the_log_is_plain_lines_on_stderr() {
+    match std::env::var(CHILD_ENV).as_deref() {
+        Ok("stderr") => stderr_child(),
+        Ok(_) => {}
+        Err(_) => {
+            let Some(stderr) = run_on_private_run(
+                "without_a_journal_the_log_is_plain_lines_on_stderr",
+                "stderr",
+            ) else {
+                return;
+            };
+            let line = stderr
+                .lines()
+                .find(|l| l.contains("calibration written"))
+                .unwrap_or_else(|| panic!("no log line on stderr:\n{stderr}"));
+            assert!(line.contains("offset_pitch_deg=1.25"), "{line}");
+            assert!(line.contains("rms_px=0.75"), "{line}");
+            assert!(line.contains("INFO"), "{line}");
+            assert!(
+                !line.contains('\x1b'),
+                "no ANSI colours off a terminal: {line:?}"
+            );
+            assert!(!stderr.contains("not wanted"), "debug is off by default");
+        }
+    }
+}
+
+/// Re-runs test `name` of this binary in a new mount namespace with an empty tmpfs on /run.
+/// Returns the child's stderr, or `None` (with the reason printed) where this is not
+/// permitted.
+fn run_on_private_run(name: &str, mode: &str) -> Option<String> {
+    let Some(unshare) = unshare_flags() else {
+        eprintln!("skipped {name}: cannot create a mount namespace here (unshare -m / -rm)");
+        return None;
+    };
+    let exe = std::env::current_exe().unwrap();
+    let output = Command::new("unshare")
+        .args(unshare)
+        .args(["--propagation", "private", "sh", "-c"])
+        .arg(r#"mount -t tmpfs tmpfs /run || exit 77; exec "$0" "$@""#)
+        .arg(&exe)
+        .args(["--exact", name, "--nocapture", "--test-threads=1"])
+        .env(CHILD_ENV, mode)
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::null())
+        .output()
+        .expect("run unshare");
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    if output.status.code() == Some(77) {
+        eprintln!("skipped {name}: cannot mount a tmpfs on /run: {stderr}");
+        return None;
+    }
+    assert!(
+        output.status.success(),
+        "child {mode} failed ({}):\n{stdout}\n{stderr}",
+        output.status
+    );
+    assert!(
+        stdout.contains("1 passed"),
+        "the child ran the test:\n{stdout}"
+    );
+    Some(stderr)
+}
+
+fn unshare_flags() -> Option<&'static [&'static str]> {
+    [&["-m"][..], &["-r", "-m"][..]].into_iter().find(|flags| {
+        Command::new("unshare")
+            .args(*flags)
+            .arg("true")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    })
+}
+
+fn journal_child() {
+    let socket_path = PathBuf::from("/run/systemd/journal/socket");
+    std::fs::create_dir_all(socket_path.parent().unwrap()).unwrap();
+    let journal = UnixDatagram::bind(&socket_path).expect("bind fake journal socket");
+    journal.set_read_timeout(Some(HANG)).unwrap();
+
+    assert_eq!(init_daemon_logging(0), LogTarget::Journal);
+    tracing::debug!(detail = 1, "not wanted");
+    tracing::info!(
+        offset_pitch_deg = 1.25,
+        rms_px = 0.75,
+        "calibration written"
+    );
+
+    let mut buf = vec![0u8; 1 << 16];
+    let record = loop {
+        let n = journal.recv(&mut buf).expect("a record arrives");
+        if n > 0 {
+            // The layer probes the socket with an empty datagram first.
+            break parse_journal_record(&buf[..n]);
+        }
+    };
+    let field = |key: &str| {
+        record
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    };
+    assert_eq!(field("MESSAGE"), Some("calibration written"), "{record:?}");
+    assert_eq!(field("PRIORITY"), Some("6"), "{record:?}");
+    assert_eq!(field("SYSLOG_IDENTIFIER"), Some("nao-camcal"), "{record:?}");
+    assert_eq!(field("OFFSET_PITCH_DEG"), Some("1.25"), "{record:?}");
+    assert_eq!(field("RMS_PX"), Some("0.75"), "{record:?}");
+    assert_eq!(field("F_OFFSET_PITCH_DEG"), None, "{record:?}");
+}
+
+fn stderr_child() {
+    assert!(!Path::new("/run/systemd/journal/socket").exists());
+    assert_eq!(init_daemon_logging(0), LogTarget::Stderr);
+    tracing::debug!(detail = 1, "not wanted");
+    tracing::info!(
+        offset_pitch_deg = 1.25,
+        rms_px = 0.75,
+        "calibration written"
+    );
+}
+
+/// Parses journald's native protocol: `KEY=value\n`, or `KEY\n` + little-endian u64 length +
+/// value + `\n` for values that may hold newlines.
+fn parse_journal_record(mut data: &[u8]) -> Vec<(String, String)> {
+    let mut fields = Vec::new();
+    while !data.is_empty() {
+        let end = data
+            .iter()
+            .position(|&b| b == b'=' || b == b'\n')
+            .expect("field name ends");
+        let key = String::from_utf8(data[..end].to_vec()).unwrap();
+        if data[end] == b'=' {
+            let rest = &data[end + 1..];
+            let nl = rest.iter().position(|&b| b == b'\n').expect("value ends");
+            fields.push((key, String::from_utf8_lossy(&rest[..nl]).into_owned()));
+            data = &rest[nl + 1..];
+        } else {
+            let rest = &data[end + 1..];
+            let len = u64::from_le_bytes(rest[..8].try_into().unwrap()) as usize;
+            let value = &rest[8..8 + len];
+            assert_eq!(
+                rest[8 + len],
+                b'\n',
+                "binary field {key} ends with a newline"
+            );
+            fields.push((key, String::from_utf8_lossy(value).into_owned()));
+            data = &rest[8 + len + 1..];
+        }
+    }
+    fields
+}
