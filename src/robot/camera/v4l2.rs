@@ -1,0 +1,339 @@
+//! The V4L2 backend: open the node, check it can stream video, negotiate YUYV at the
+//! configured size, ask for the frame rate, set flip and controls, then capture by mmap
+//! streaming. Each frame's luma is copied out of the driver's buffer in one pass (turned by
+//! 180° there for `flip = "software"`); the buffer goes back to the driver on the next call.
+
+use super::controls;
+use super::error::{is_gone, CameraError};
+use super::yuyv::luma_from_yuyv;
+use super::{monotonic_now, Frame, FrameSource};
+use crate::daemon::config::{CameraConfig, FlipMode};
+use std::io;
+use std::mem::ManuallyDrop;
+use std::time::{Duration, Instant};
+use tracing::{debug, info};
+use v4l::buffer::{Flags as BufferFlags, Metadata, Type};
+use v4l::capability::Flags as CapabilityFlags;
+use v4l::framesize::FrameSizeEnum;
+use v4l::io::mmap::Stream as MmapStream;
+use v4l::io::traits::CaptureStream;
+use v4l::video::capture::Parameters;
+use v4l::video::Capture;
+use v4l::{Device, Format, FourCC};
+
+const YUYV: FourCC = FourCC { repr: *b"YUYV" };
+
+/// A V4L2 capture device streaming YUYV through mmap buffers.
+pub struct V4l2Source {
+    device_name: String,
+    description: String,
+    stream: ManuallyDrop<MmapStream<'static>>,
+    width: u32,
+    height: u32,
+    stride: usize,
+    rotate_180: bool,
+    stall_timeout: Duration,
+    /// After a timed-out dequeue the buffer handed out last is still queued: one buffer must
+    /// be taken out before the stream may queue it again.
+    requeue_pending: bool,
+    clock_noted: bool,
+}
+
+impl V4l2Source {
+    /// Opens `config.device` and prepares streaming; the stream starts with the first frame.
+    pub fn open(config: &CameraConfig) -> Result<Self, CameraError> {
+        let name = config.device.display().to_string();
+        let device = Device::with_path(&config.device).map_err(|e| open_error(&name, e))?;
+        let (card, driver) = check_capabilities(&device, &name)?;
+        let format = negotiate_format(&device, &name, config)?;
+        let fps = set_frame_rate(&device, &name, config.fps);
+        set_controls(&device, &name, config)?;
+        let mut stream = MmapStream::with_buffers(&device, Type::VideoCapture, config.buffers)
+            .map_err(|e| io_error(&name, "allocating mmap buffers", e))?;
+        stream.set_timeout(Duration::from_millis(config.stall_timeout_ms));
+        let description = format!(
+            "V4L2 camera {name} ({card}, driver {driver}): {}x{} YUYV at {fps}, {} buffers, flip {}",
+            format.width,
+            format.height,
+            config.buffers,
+            flip_name(config.flip)
+        );
+        info!(device = %name, "{description}");
+        Ok(Self {
+            device_name: name,
+            description,
+            stream: ManuallyDrop::new(stream),
+            width: format.width,
+            height: format.height,
+            stride: format.stride as usize,
+            rotate_180: config.flip == FlipMode::Software,
+            stall_timeout: Duration::from_millis(config.stall_timeout_ms),
+            requeue_pending: false,
+            clock_noted: false,
+        })
+    }
+
+    fn stream_error(&mut self, error: io::Error) -> CameraError {
+        let waits =
+            error.kind() == io::ErrorKind::TimedOut || error.raw_os_error() == Some(libc::EAGAIN);
+        self.requeue_pending |= waits;
+        if error.kind() == io::ErrorKind::TimedOut {
+            return CameraError::Stalled {
+                device: self.device_name.clone(),
+                waited_ms: self.stall_timeout.as_millis() as u64,
+            };
+        }
+        if is_gone(&error) {
+            return CameraError::Disconnected {
+                device: self.device_name.clone(),
+                source: error,
+            };
+        }
+        io_error(&self.device_name, "capturing a frame", error)
+    }
+}
+
+impl FrameSource for V4l2Source {
+    fn describe(&self) -> String {
+        self.description.clone()
+    }
+
+    /// Skips buffers the driver marks corrupted or short; no good one within the stall
+    /// timeout is a stall.
+    fn next_frame(&mut self) -> Result<Frame, CameraError> {
+        let started = Instant::now();
+        loop {
+            if self.requeue_pending {
+                CaptureStream::dequeue(&mut *self.stream).map_err(|e| self.stream_error(e))?;
+                self.requeue_pending = false;
+            }
+            let (bytes, meta) = match CaptureStream::next(&mut *self.stream) {
+                Ok((bytes, meta)) => (bytes, *meta),
+                Err(error) => return Err(self.stream_error(error)),
+            };
+            let used = (meta.bytesused as usize).min(bytes.len());
+            let luma = match meta.flags.contains(BufferFlags::ERROR) {
+                true => Err("the driver marks it corrupted".to_string()),
+                false => luma_from_yuyv(
+                    &bytes[..used],
+                    self.width,
+                    self.height,
+                    self.stride,
+                    self.rotate_180,
+                )
+                .map_err(|short| short.to_string()),
+            };
+            match luma {
+                Ok(luma) => {
+                    let timestamp = frame_time(&meta, &self.device_name, &mut self.clock_noted);
+                    return Ok(Frame {
+                        luma,
+                        timestamp,
+                        sequence: meta.sequence,
+                    });
+                }
+                Err(why) => {
+                    debug!(device = %self.device_name, sequence = meta.sequence, "skipping a frame: {why}")
+                }
+            }
+            if started.elapsed() >= self.stall_timeout {
+                return Err(CameraError::Stalled {
+                    device: self.device_name.clone(),
+                    waited_ms: started.elapsed().as_millis() as u64,
+                });
+            }
+        }
+    }
+}
+
+impl Drop for V4l2Source {
+    /// The `v4l` stream panics in its own drop when STREAMOFF or the buffer release fail with
+    /// anything but ENODEV; a camera that went away must not take the daemon with it.
+    fn drop(&mut self) {
+        // SAFETY: the stream is taken once, here, and never used again.
+        let stream = unsafe { ManuallyDrop::take(&mut self.stream) };
+        let released = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(stream)));
+        if released.is_err() {
+            debug!(device = %self.device_name, "closing the stream failed; the fd is closed anyway");
+        }
+    }
+}
+
+/// Capture time: the buffer timestamp when the driver stamps on CLOCK_MONOTONIC, else now.
+fn frame_time(meta: &Metadata, device: &str, noted: &mut bool) -> Duration {
+    let monotonic = meta.flags & BufferFlags::TIMESTAMP_MASK == BufferFlags::TIMESTAMP_MONOTONIC;
+    if monotonic {
+        let seconds = Duration::from_secs(meta.timestamp.sec.max(0) as u64);
+        return seconds + Duration::from_micros(meta.timestamp.usec.clamp(0, 999_999) as u64);
+    }
+    if !*noted {
+        info!(
+            device,
+            "driver does not stamp frames on CLOCK_MONOTONIC; stamping at dequeue"
+        );
+        *noted = true;
+    }
+    monotonic_now()
+}
+
+fn open_error(device: &str, error: io::Error) -> CameraError {
+    let device = device.to_owned();
+    match error.raw_os_error() {
+        Some(libc::ENOENT) => CameraError::NotFound { device },
+        // A node left behind by a device that is gone, or whose driver is not bound.
+        Some(libc::ENODEV | libc::ENXIO) => CameraError::NotFound { device },
+        Some(libc::EACCES | libc::EPERM) => CameraError::PermissionDenied { device },
+        Some(libc::EBUSY) => CameraError::Busy { device },
+        Some(libc::EISDIR | libc::ENOTDIR) => CameraError::NotV4l2 { device },
+        _ => CameraError::Io {
+            device,
+            action: "opening the device",
+            source: error,
+        },
+    }
+}
+
+fn io_error(device: &str, action: &'static str, error: io::Error) -> CameraError {
+    let device = device.to_owned();
+    match error.raw_os_error() {
+        Some(libc::EBUSY) => CameraError::Busy { device },
+        _ if is_gone(&error) => CameraError::Disconnected {
+            device,
+            source: error,
+        },
+        _ => CameraError::Io {
+            device,
+            action,
+            source: error,
+        },
+    }
+}
+
+/// Video capture by streaming I/O; returns the card and driver names.
+fn check_capabilities(device: &Device, name: &str) -> Result<(String, String), CameraError> {
+    let caps = device.query_caps().map_err(|e| match e.raw_os_error() {
+        Some(libc::ENOTTY | libc::EINVAL) => CameraError::NotV4l2 {
+            device: name.to_owned(),
+        },
+        _ => io_error(name, "querying capabilities", e),
+    })?;
+    let needed = CapabilityFlags::VIDEO_CAPTURE | CapabilityFlags::STREAMING;
+    if !caps.capabilities.contains(needed) {
+        return Err(CameraError::NotCapture {
+            device: name.to_owned(),
+            card: caps.card,
+            driver: caps.driver,
+        });
+    }
+    Ok((caps.card, caps.driver))
+}
+
+/// YUYV at exactly the configured size, or an error naming what the driver offers.
+fn negotiate_format(
+    device: &Device,
+    name: &str,
+    config: &CameraConfig,
+) -> Result<Format, CameraError> {
+    let formats = device
+        .enum_formats()
+        .map_err(|e| io_error(name, "listing formats", e))?;
+    let no_yuyv = || CameraError::NoYuyv {
+        device: name.to_owned(),
+        offered: match formats.is_empty() {
+            true => "none".into(),
+            false => formats
+                .iter()
+                .map(|f| f.fourcc.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+        },
+    };
+    if !formats.iter().any(|f| f.fourcc == YUYV) {
+        return Err(no_yuyv());
+    }
+    let asked = Format::new(config.width, config.height, YUYV);
+    let given = device
+        .set_format(&asked)
+        .map_err(|e| io_error(name, "setting the YUYV format", e))?;
+    if given.fourcc != YUYV {
+        return Err(no_yuyv());
+    }
+    if (given.width, given.height) != (config.width, config.height) {
+        return Err(CameraError::SizeNotOffered {
+            device: name.to_owned(),
+            width: config.width,
+            height: config.height,
+            given_width: given.width,
+            given_height: given.height,
+            offered: offered_sizes(device),
+        });
+    }
+    debug!(
+        device = name,
+        stride = given.stride,
+        size = given.size,
+        "YUYV format set"
+    );
+    Ok(given)
+}
+
+/// `"; it offers 640x480, 1280x960"` for drivers that list discrete YUYV sizes.
+fn offered_sizes(device: &Device) -> String {
+    let Ok(sizes) = device.enum_framesizes(YUYV) else {
+        return String::new();
+    };
+    let discrete: Vec<String> = sizes
+        .iter()
+        .filter_map(|s| match &s.size {
+            FrameSizeEnum::Discrete(d) => Some(format!("{}x{}", d.width, d.height)),
+            FrameSizeEnum::Stepwise(_) => None,
+        })
+        .collect();
+    match discrete.is_empty() {
+        true => String::new(),
+        false => format!("; it offers {}", discrete.join(", ")),
+    }
+}
+
+/// Asks for `fps`; a driver without frame-rate control keeps its own (said in the log).
+fn set_frame_rate(device: &Device, name: &str, fps: u32) -> String {
+    match device.set_params(&Parameters::with_fps(fps)) {
+        Ok(params) => {
+            let interval = params.interval;
+            if (interval.numerator, interval.denominator) != (1, fps) {
+                info!(device = name, asked = fps, given = %interval, "driver chose another frame interval");
+            }
+            match interval.numerator {
+                0 => "the driver's frame rate".into(),
+                n => format!("{:.1} fps", interval.denominator as f64 / n as f64),
+            }
+        }
+        Err(error) => {
+            info!(device = name, %error, "driver does not take a frame rate");
+            "the driver's frame rate".into()
+        }
+    }
+}
+
+/// Driver flip (on for `"driver"`, off for `"software"` so the two never add up), then
+/// `[camera.controls]`.
+fn set_controls(device: &Device, name: &str, config: &CameraConfig) -> Result<(), CameraError> {
+    if config.flip == FlipMode::None && config.controls.is_empty() {
+        return Ok(());
+    }
+    let available = controls::query(device).map_err(|e| io_error(name, "listing controls", e))?;
+    match config.flip {
+        FlipMode::Driver => controls::set_flip(device, name, &available, true, true)?,
+        FlipMode::Software => controls::set_flip(device, name, &available, false, false)?,
+        FlipMode::None => {}
+    }
+    controls::apply(device, name, &available, &config.controls)
+}
+
+fn flip_name(flip: FlipMode) -> &'static str {
+    match flip {
+        FlipMode::Software => "in software",
+        FlipMode::Driver => "by the driver",
+        FlipMode::None => "none",
+    }
+}
