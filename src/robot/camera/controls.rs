@@ -13,7 +13,7 @@ use tracing::{debug, info};
 use v4l::control::{Control, Value};
 use v4l::v4l_sys::{
     v4l2_queryctrl, V4L2_CID_HFLIP, V4L2_CID_VFLIP, V4L2_CTRL_FLAG_DISABLED,
-    V4L2_CTRL_FLAG_NEXT_CTRL, V4L2_CTRL_FLAG_READ_ONLY,
+    V4L2_CTRL_FLAG_INACTIVE, V4L2_CTRL_FLAG_NEXT_CTRL, V4L2_CTRL_FLAG_READ_ONLY,
 };
 use v4l::Device;
 
@@ -141,7 +141,15 @@ pub(super) fn set_flip(
         (V4L2_CID_VFLIP, "vertical flip"),
     ] {
         match controls.iter().find(|c| c.id == id) {
-            Some(control) => set(device, device_name, control, &control.key, on.into())?,
+            Some(control) if required => {
+                set(device, device_name, control, &control.key, on.into())?
+            }
+            // Only a reset so that driver and software flips never add up: best effort.
+            Some(control) => {
+                if let Err(error) = set(device, device_name, control, &control.key, on.into()) {
+                    info!(device = device_name, %error, "could not reset the driver flip");
+                }
+            }
             None if required => {
                 return Err(CameraError::FlipUnsupported {
                     device: device_name.to_owned(),
@@ -193,7 +201,12 @@ fn set(
             id: control.id,
             value: value_of_kind,
         })
-        .map_err(|error| rejected(error.to_string()))?;
+        .map_err(|error| match control.flags & V4L2_CTRL_FLAG_INACTIVE {
+            0 => rejected(error.to_string()),
+            _ => rejected(format!(
+                "{error}; it is inactive, so set the automatic mode that overrides it to manual"
+            )),
+        })?;
     info!(device = device_name, control = %control.name, value, "camera control set");
     Ok(())
 }

@@ -224,12 +224,12 @@ pub fn serve_frames(
     listener: UnixListener,
     mut render: impl FnMut() -> Frame + Send,
 ) -> io::Result<()> {
-    serve(&listener, &mut render, &Control::default())
+    serve(&listener, &mut render, &ServerState::default())
 }
 
 /// [`serve_frames`] on its own thread, stopped by [`FrameServer::stop`] or on drop.
 pub struct FrameServer {
-    control: Arc<Control>,
+    state: Arc<ServerState>,
     listener: UnixListener,
     thread: Option<JoinHandle<io::Result<()>>>,
 }
@@ -240,21 +240,21 @@ impl FrameServer {
         listener: UnixListener,
         mut render: impl FnMut() -> Frame + Send + 'static,
     ) -> io::Result<Self> {
-        let control = Arc::new(Control::default());
+        let state = Arc::new(ServerState::default());
         let ours = listener.try_clone()?;
-        let theirs = Arc::clone(&control);
+        let theirs = Arc::clone(&state);
         let thread = std::thread::Builder::new()
             .name("frame-server".into())
             .spawn(move || serve(&listener, &mut render, &theirs))?;
         Ok(Self {
-            control,
+            state,
             listener: ours,
             thread: Some(thread),
         })
     }
 
-    /// Ends the current connection, stops accepting and waits for the thread; the error of
-    /// the serving loop, if it failed before.
+    /// Ends the current connection, stops accepting and waits for the thread. Returns the
+    /// serving loop's error if it had failed earlier.
     pub fn stop(mut self) -> io::Result<()> {
         self.halt()
     }
@@ -263,8 +263,8 @@ impl FrameServer {
         let Some(thread) = self.thread.take() else {
             return Ok(());
         };
-        self.control.stop.store(true, Ordering::SeqCst);
-        if let Some(client) = lock(&self.control.client).take() {
+        self.state.stop.store(true, Ordering::SeqCst);
+        if let Some(client) = lock(&self.state.client).take() {
             // Ignored: the client may have left already.
             let _ = client.shutdown(std::net::Shutdown::Both);
         }
@@ -296,7 +296,7 @@ impl Drop for FrameServer {
 
 /// What a [`FrameServer`] shares with its thread.
 #[derive(Default)]
-struct Control {
+struct ServerState {
     stop: AtomicBool,
     /// A handle on the connection being served, so that stopping can end it.
     client: Mutex<Option<UnixStream>>,
@@ -311,11 +311,11 @@ fn lock<T>(mutex: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 fn serve(
     listener: &UnixListener,
     render: &mut dyn FnMut() -> Frame,
-    control: &Control,
+    state: &ServerState,
 ) -> io::Result<()> {
     loop {
         let accepted = listener.accept();
-        if control.stop.load(Ordering::SeqCst) {
+        if state.stop.load(Ordering::SeqCst) {
             return Ok(());
         }
         let client = match accepted {
@@ -327,29 +327,32 @@ fn serve(
             }
             Err(error) => return Err(error),
         };
-        *lock(&control.client) = Some(client.try_clone()?);
+        *lock(&state.client) = Some(client.try_clone()?);
         // Checked after publishing the handle, so a stop in between still ends this client.
-        if control.stop.load(Ordering::SeqCst) {
+        if state.stop.load(Ordering::SeqCst) {
             return Ok(());
         }
         debug!("frame client connected");
-        match serve_client(client, render, control) {
+        match serve_client(client, render, state) {
             Ok(()) => debug!("frame client left"),
             Err(error) => debug!(%error, "frame client lost"),
         }
-        lock(&control.client).take();
+        lock(&state.client).take();
     }
 }
 
 fn serve_client(
     mut client: UnixStream,
     render: &mut dyn FnMut() -> Frame,
-    control: &Control,
+    state: &ServerState,
 ) -> io::Result<()> {
     let mut request = [0; 1];
-    while !control.stop.load(Ordering::SeqCst) {
-        if client.read(&mut request)? == 0 {
-            return Ok(());
+    while !state.stop.load(Ordering::SeqCst) {
+        match client.read(&mut request) {
+            Ok(0) => return Ok(()),
+            Ok(_) => {}
+            Err(error) if error.kind() == io::ErrorKind::Interrupted => continue,
+            Err(error) => return Err(error),
         }
         if request[0] != REQUEST_FRAME {
             return Err(io::Error::new(

@@ -8,6 +8,7 @@ use super::error::{is_gone, CameraError};
 use super::yuyv::luma_from_yuyv;
 use super::{monotonic_now, Frame, FrameSource};
 use crate::daemon::config::{CameraConfig, FlipMode};
+use image::GrayImage;
 use std::io;
 use std::mem::ManuallyDrop;
 use std::time::{Duration, Instant};
@@ -23,6 +24,9 @@ use v4l::{Device, Format, FourCC};
 
 const YUYV: FourCC = FourCC { repr: *b"YUYV" };
 
+/// Extra patience for the first frame after STREAMON: sensors take a moment to start.
+const STARTUP_GRACE: Duration = Duration::from_secs(3);
+
 /// A V4L2 capture device streaming YUYV through mmap buffers.
 pub struct V4l2Source {
     device_name: String,
@@ -36,6 +40,8 @@ pub struct V4l2Source {
     /// After a timed-out dequeue the buffer handed out last is still queued: one buffer must
     /// be taken out before the stream may queue it again.
     requeue_pending: bool,
+    /// A frame has come since the stream started.
+    streaming: bool,
     clock_noted: bool,
 }
 
@@ -48,9 +54,8 @@ impl V4l2Source {
         let format = negotiate_format(&device, &name, config)?;
         let fps = set_frame_rate(&device, &name, config.fps);
         set_controls(&device, &name, config)?;
-        let mut stream = MmapStream::with_buffers(&device, Type::VideoCapture, config.buffers)
+        let stream = MmapStream::with_buffers(&device, Type::VideoCapture, config.buffers)
             .map_err(|e| io_error(&name, "allocating mmap buffers", e))?;
-        stream.set_timeout(Duration::from_millis(config.stall_timeout_ms));
         let description = format!(
             "V4L2 camera {name} ({card}, driver {driver}): {}x{} YUYV at {fps}, {} buffers, flip {}",
             format.width,
@@ -69,27 +74,58 @@ impl V4l2Source {
             rotate_180: config.flip == FlipMode::Software,
             stall_timeout: Duration::from_millis(config.stall_timeout_ms),
             requeue_pending: false,
+            streaming: false,
             clock_noted: false,
         })
     }
 
+    /// Maps a failed queue/dequeue. A dequeue that waited in vain (timeout, EAGAIN, a signal)
+    /// leaves the buffer handed out last queued, which is noted for the next call.
     fn stream_error(&mut self, error: io::Error) -> CameraError {
-        let waits =
-            error.kind() == io::ErrorKind::TimedOut || error.raw_os_error() == Some(libc::EAGAIN);
-        self.requeue_pending |= waits;
+        if waited_in_vain(&error) {
+            self.requeue_pending = true;
+        }
         if error.kind() == io::ErrorKind::TimedOut {
             return CameraError::Stalled {
                 device: self.device_name.clone(),
-                waited_ms: self.stall_timeout.as_millis() as u64,
-            };
-        }
-        if is_gone(&error) {
-            return CameraError::Disconnected {
-                device: self.device_name.clone(),
-                source: error,
+                waited_ms: self.timeout().as_millis() as u64,
             };
         }
         io_error(&self.device_name, "capturing a frame", error)
+    }
+
+    /// The longest wait for a frame: the stall timeout, with a grace for the first frame
+    /// while the sensor starts up.
+    fn timeout(&self) -> Duration {
+        match self.streaming {
+            true => self.stall_timeout,
+            false => self.stall_timeout.max(STARTUP_GRACE),
+        }
+    }
+
+    /// The next buffer's luma and metadata, or why the driver gave none.
+    fn capture(&mut self) -> Result<(Result<GrayImage, String>, Metadata), CameraError> {
+        if self.requeue_pending {
+            CaptureStream::dequeue(&mut *self.stream).map_err(|e| self.stream_error(e))?;
+            self.requeue_pending = false;
+        }
+        let (bytes, meta) = match CaptureStream::next(&mut *self.stream) {
+            Ok((bytes, meta)) => (bytes, *meta),
+            Err(error) => return Err(self.stream_error(error)),
+        };
+        let used = (meta.bytesused as usize).min(bytes.len());
+        let luma = match meta.flags.contains(BufferFlags::ERROR) {
+            true => Err("the driver marks it corrupted".to_string()),
+            false => luma_from_yuyv(
+                &bytes[..used],
+                self.width,
+                self.height,
+                self.stride,
+                self.rotate_180,
+            )
+            .map_err(|short| short.to_string()),
+        };
+        Ok((luma, meta))
     }
 }
 
@@ -98,33 +134,16 @@ impl FrameSource for V4l2Source {
         self.description.clone()
     }
 
-    /// Skips buffers the driver marks corrupted or short; no good one within the stall
-    /// timeout is a stall.
+    /// Skips buffers the driver marks corrupted or short and waits on through signals; no
+    /// good frame within the stall timeout is a stall.
     fn next_frame(&mut self) -> Result<Frame, CameraError> {
         let started = Instant::now();
+        let timeout = self.timeout();
+        self.stream.set_timeout(timeout);
         loop {
-            if self.requeue_pending {
-                CaptureStream::dequeue(&mut *self.stream).map_err(|e| self.stream_error(e))?;
-                self.requeue_pending = false;
-            }
-            let (bytes, meta) = match CaptureStream::next(&mut *self.stream) {
-                Ok((bytes, meta)) => (bytes, *meta),
-                Err(error) => return Err(self.stream_error(error)),
-            };
-            let used = (meta.bytesused as usize).min(bytes.len());
-            let luma = match meta.flags.contains(BufferFlags::ERROR) {
-                true => Err("the driver marks it corrupted".to_string()),
-                false => luma_from_yuyv(
-                    &bytes[..used],
-                    self.width,
-                    self.height,
-                    self.stride,
-                    self.rotate_180,
-                )
-                .map_err(|short| short.to_string()),
-            };
-            match luma {
-                Ok(luma) => {
+            match self.capture() {
+                Ok((Ok(luma), meta)) => {
+                    self.streaming = true;
                     let timestamp = frame_time(&meta, &self.device_name, &mut self.clock_noted);
                     return Ok(Frame {
                         luma,
@@ -132,11 +151,15 @@ impl FrameSource for V4l2Source {
                         sequence: meta.sequence,
                     });
                 }
-                Err(why) => {
+                Ok((Err(why), meta)) => {
                     debug!(device = %self.device_name, sequence = meta.sequence, "skipping a frame: {why}")
                 }
+                Err(CameraError::Io { source, .. }) if waited_in_vain(&source) => {
+                    debug!(device = %self.device_name, %source, "waiting on for a frame")
+                }
+                Err(error) => return Err(error),
             }
-            if started.elapsed() >= self.stall_timeout {
+            if started.elapsed() >= timeout {
                 return Err(CameraError::Stalled {
                     device: self.device_name.clone(),
                     waited_ms: started.elapsed().as_millis() as u64,
@@ -144,6 +167,12 @@ impl FrameSource for V4l2Source {
             }
         }
     }
+}
+
+/// A dequeue that found no buffer: EAGAIN or EINTR (the daemon's SIGUSR1) or a timeout.
+fn waited_in_vain(error: &io::Error) -> bool {
+    error.kind() == io::ErrorKind::TimedOut
+        || matches!(error.raw_os_error(), Some(libc::EAGAIN | libc::EINTR))
 }
 
 impl Drop for V4l2Source {
