@@ -366,3 +366,71 @@ fn flip_name(flip: FlipMode) -> &'static str {
         FlipMode::None => "none",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use v4l::Timestamp;
+
+    fn os(code: i32) -> io::Error {
+        io::Error::from_raw_os_error(code)
+    }
+
+    #[test]
+    fn open_failures_map_to_their_causes() {
+        let cause = |code| open_error("/dev/video-top", os(code));
+        assert!(matches!(cause(libc::ENOENT), CameraError::NotFound { .. }));
+        assert!(matches!(cause(libc::ENODEV), CameraError::NotFound { .. }));
+        assert!(matches!(
+            cause(libc::EACCES),
+            CameraError::PermissionDenied { .. }
+        ));
+        assert!(matches!(cause(libc::EBUSY), CameraError::Busy { .. }));
+        assert!(matches!(cause(libc::EISDIR), CameraError::NotV4l2 { .. }));
+        assert!(matches!(cause(libc::EMFILE), CameraError::Io { .. }));
+        assert!(cause(libc::EACCES).to_string().contains("video group"));
+    }
+
+    #[test]
+    fn streaming_failures_tell_gone_from_busy_from_other() {
+        let cause = |code| io_error("/dev/video-top", "capturing a frame", os(code));
+        assert!(matches!(
+            cause(libc::ENODEV),
+            CameraError::Disconnected { .. }
+        ));
+        assert!(matches!(cause(libc::EIO), CameraError::Disconnected { .. }));
+        assert!(matches!(cause(libc::EBUSY), CameraError::Busy { .. }));
+        assert!(matches!(cause(libc::EINVAL), CameraError::Io { .. }));
+        assert!(waited_in_vain(&os(libc::EINTR)) && waited_in_vain(&os(libc::EAGAIN)));
+        assert!(!waited_in_vain(&os(libc::ENODEV)));
+    }
+
+    #[test]
+    fn monotonic_buffer_timestamps_are_kept() {
+        let meta = Metadata {
+            flags: BufferFlags::TIMESTAMP_MONOTONIC | BufferFlags::TSTAMP_SRC_SOE,
+            timestamp: Timestamp::new(5, 250_000),
+            ..Metadata::default()
+        };
+        let mut noted = false;
+        assert_eq!(
+            frame_time(&meta, "test", &mut noted),
+            Duration::from_millis(5250)
+        );
+        assert!(!noted);
+    }
+
+    #[test]
+    fn other_clocks_are_replaced_by_the_dequeue_time() {
+        let meta = Metadata {
+            flags: BufferFlags::TIMESTAMP_COPY,
+            timestamp: Timestamp::new(5, 250_000),
+            ..Metadata::default()
+        };
+        let before = monotonic_now();
+        let mut noted = false;
+        let stamped = frame_time(&meta, "test", &mut noted);
+        assert!(stamped >= before && stamped <= monotonic_now());
+        assert!(noted);
+    }
+}
