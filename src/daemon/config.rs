@@ -1,11 +1,107 @@
 //! The daemon's configuration (`config/nao-camcal.toml`): one struct per table, every key
 //! with a default so that an empty file is a working NAO V6 configuration. Unknown keys are
 //! errors: a typo must stop the start, not be ignored.
+//!
+//! [`load`] reads and [`parse`] checks a file in two passes: serde for the shape (unknown keys,
+//! types), then [`validate`](self) for the values (ranges, pairs of keys, names that must
+//! exist). Either pass reports the first problem as one line with the file, the line and the
+//! key, because that line is all a person sees when the service refuses to start.
+
+mod locate;
+mod validate;
 
 use crate::calibration::Freedom;
+use locate::Document;
 use serde::Deserialize;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+pub use validate::FRAME_SIZES;
+
+/// Why a configuration was refused. Its message is one line naming the file, the line, the
+/// key and what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error(
+        "cannot read config {}: {reason} (give --config PATH or create it from config/nao-camcal.toml)",
+        path.display()
+    )]
+    Read {
+        /// The config file.
+        path: PathBuf,
+        /// The operating system's reason, like "No such file or directory".
+        reason: String,
+    },
+    /// The file is not TOML, has an unknown key, a value of the wrong type or out of range.
+    #[error("{}", describe(path, *line, key, problem))]
+    Invalid {
+        /// The config file.
+        path: PathBuf,
+        /// 1-based line of the offending key, when the file has it.
+        line: Option<usize>,
+        /// The key as `[table] key` (`key` at the top level); empty for a TOML syntax error.
+        key: String,
+        /// What was expected and what was found.
+        problem: String,
+    },
+}
+
+fn describe(path: &Path, line: Option<usize>, key: &str, problem: &str) -> String {
+    let at = match line {
+        Some(line) => format!("{}:{line}", path.display()),
+        None => path.display().to_string(),
+    };
+    if key.is_empty() {
+        format!("{at}: {problem}")
+    } else {
+        format!("{at}: {key}: {problem}")
+    }
+}
+
+/// Reads and checks the configuration at `path`.
+pub fn load(path: &Path) -> Result<DaemonConfig, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+        path: path.to_path_buf(),
+        reason: io_reason(&e),
+    })?;
+    parse(&text, path)
+}
+
+/// Checks the configuration `text`; `path` only names the file in errors.
+pub fn parse(text: &str, path: &Path) -> Result<DaemonConfig, ConfigError> {
+    let invalid = |line, key, problem| ConfigError::Invalid {
+        path: path.to_path_buf(),
+        line,
+        key,
+        problem,
+    };
+    let document = Document::parse(text).map_err(|e| {
+        let line = e.span().map(|s| locate::line_of(text, s.start));
+        invalid(line, String::new(), locate::one_line(e.message()))
+    })?;
+    let config: DaemonConfig = toml::from_str(text).map_err(|e| {
+        let at = e.span().map(|s| s.start);
+        let (line, key) = match at {
+            Some(at) => (Some(locate::line_of(text, at)), document.key_at(at)),
+            None => (None, String::new()),
+        };
+        invalid(line, key, locate::plain_serde_message(e.message()))
+    })?;
+    validate::check(&config).map_err(|p| {
+        let line = document.line_of_key(p.table, &p.key);
+        invalid(line, locate::key_name(p.table, &p.key), p.problem)
+    })?;
+    Ok(config)
+}
+
+/// An I/O error's reason without Rust's "(os error N)" suffix.
+fn io_reason(e: &std::io::Error) -> String {
+    let text = e.to_string();
+    match text.find(" (os error") {
+        Some(i) => text[..i].to_string(),
+        None => text,
+    }
+}
 
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]

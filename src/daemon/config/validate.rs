@@ -1,0 +1,390 @@
+//! The checks serde cannot make: ranges, keys that must agree, names that must exist. Each
+//! rule is written next to its key in `config/nao-camcal.toml`; the first broken one is
+//! reported, with the key it belongs to so that the error can point at its line.
+
+use super::{BodyFit, CameraConfig, DaemonConfig, FrameSourceKind, IntrinsicsConfig, OutputConfig};
+use crate::field::FieldDimensions;
+use std::path::Path;
+
+/// The frame sizes accepted: the NAO V6 upper camera's 4:3 modes at 30 fps
+/// (research/anchors.md §3.1); the default intrinsics and the gate's RMS scale from 640.
+pub const FRAME_SIZES: [(u32, u32); 2] = [(640, 480), (1280, 960)];
+
+/// Longest Unix socket path (`sun_path` is 108 bytes with the terminating zero).
+const MAX_SOCKET_PATH: usize = 107;
+
+/// A broken rule: the key it belongs to and what was expected.
+#[derive(Debug)]
+pub(super) struct Problem {
+    /// Dotted table name, "" for the top level.
+    pub table: &'static str,
+    /// The key in that table; "" for the table as a whole.
+    pub key: String,
+    /// "expected …, found …".
+    pub problem: String,
+}
+
+type Checked = Result<(), Problem>;
+
+fn problem(table: &'static str, key: &str, text: impl Into<String>) -> Problem {
+    Problem {
+        table,
+        key: key.to_string(),
+        problem: text.into(),
+    }
+}
+
+/// Every rule, table by table.
+pub(super) fn check(c: &DaemonConfig) -> Checked {
+    camera(&c.camera)?;
+    if let Some(i) = &c.intrinsics {
+        intrinsics(i, &c.camera)?;
+    }
+    let field = FieldDimensions::preset(&c.field.preset).map_err(|e| {
+        problem(
+            "field",
+            "preset",
+            e.to_string()
+                .replace("unknown field preset ", "unknown preset "),
+        )
+    })?;
+    placement(c, &field)?;
+    joints(c)?;
+    trigger(c)?;
+    calibration(c)?;
+    gate(c)?;
+    output(&c.output)?;
+    if let Some(dir) = &c.debug.dir {
+        if dir.as_os_str().is_empty() {
+            return Err(problem(
+                "debug",
+                "dir",
+                "expected a directory, found \"\" (leave the key out for no pictures)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn camera(c: &CameraConfig) -> Checked {
+    const T: &str = "camera";
+    let Some(&(_, height)) = FRAME_SIZES.iter().find(|(w, _)| *w == c.width) else {
+        return Err(problem(
+            T,
+            "width",
+            format!("expected 640 or 1280, found {}", c.width),
+        ));
+    };
+    if c.height != height {
+        return Err(problem(
+            T,
+            "height",
+            format!(
+                "expected {height} with width {}, found {}",
+                c.width, c.height
+            ),
+        ));
+    }
+    if !(1..=60).contains(&c.fps) {
+        return Err(problem(
+            T,
+            "fps",
+            format!("expected 1 to 60, found {}", c.fps),
+        ));
+    }
+    if !(2..=32).contains(&c.buffers) {
+        return Err(problem(
+            T,
+            "buffers",
+            format!("expected 2 to 32, found {}", c.buffers),
+        ));
+    }
+    let frame_ms = 1000 / u64::from(c.fps);
+    if c.stall_timeout_ms <= frame_ms {
+        return Err(problem(
+            T,
+            "stall_timeout_ms",
+            format!(
+                "expected more than one frame period ({frame_ms} ms at {} fps), found {}",
+                c.fps, c.stall_timeout_ms
+            ),
+        ));
+    }
+    match c.source {
+        FrameSourceKind::V4l2 if !c.device.is_absolute() => {
+            return Err(problem(
+                T,
+                "device",
+                format!(
+                    "expected an absolute device path like \"/dev/video-top\", found {:?}",
+                    c.device
+                ),
+            ))
+        }
+        FrameSourceKind::Sim => socket_path(T, "sim_socket", &c.sim_socket)?,
+        _ => {}
+    }
+    for name in c.controls.keys() {
+        let plain = !name.is_empty()
+            && name
+                .bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_');
+        if !plain {
+            return Err(problem(
+                "camera.controls",
+                name,
+                "expected a V4L2 control name in lower case with underscores, like auto_exposure",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn intrinsics(i: &IntrinsicsConfig, camera: &CameraConfig) -> Checked {
+    const T: &str = "intrinsics";
+    for (key, value) in [("fx", i.fx), ("fy", i.fy)] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(problem(
+                T,
+                key,
+                format!("expected a focal length > 0 px, found {value}"),
+            ));
+        }
+    }
+    for (key, value, size, axis) in [
+        ("cx", i.cx, camera.width, "width"),
+        ("cy", i.cy, camera.height, "height"),
+    ] {
+        if !(value.is_finite() && value > 0.0 && value < f64::from(size)) {
+            return Err(problem(
+                T,
+                key,
+                format!("expected a principal point inside the frame (0 to {size} px, the [camera] {axis}), found {value}"),
+            ));
+        }
+    }
+    if let Some(k) = i.distortion.iter().find(|k| !k.is_finite()) {
+        return Err(problem(
+            T,
+            "distortion",
+            format!("expected finite coefficients, found {k}"),
+        ));
+    }
+    Ok(())
+}
+
+fn placement(c: &DaemonConfig, field: &FieldDimensions) -> Checked {
+    const T: &str = "placement";
+    let p = &c.placement;
+    let half_x = field.length_mm / 2.0 + field.border_strip_width_mm;
+    let half_y = field.width_mm / 2.0 + field.border_strip_width_mm;
+    for (key, value, half) in [("x_mm", p.x_mm, half_x), ("y_mm", p.y_mm, half_y)] {
+        if !(value.is_finite() && value.abs() <= half) {
+            return Err(problem(
+                T,
+                key,
+                format!(
+                    "expected a position on the \"{}\" field and its border (-{half} to {half} mm), found {value}",
+                    c.field.preset
+                ),
+            ));
+        }
+    }
+    if !p.theta_deg.is_finite() {
+        return Err(problem(
+            T,
+            "theta_deg",
+            format!("expected a heading in degrees, found {}", p.theta_deg),
+        ));
+    }
+    Ok(())
+}
+
+fn joints(c: &DaemonConfig) -> Checked {
+    const T: &str = "joints";
+    if let Some(name) = &c.joints.shm_name {
+        let valid = name.len() >= 2
+            && name.len() <= 255
+            && name.starts_with('/')
+            && !name[1..].contains('/');
+        if !valid {
+            return Err(problem(
+                T,
+                "shm_name",
+                format!("expected a shared-memory name like \"/nao_camcal\" (one leading '/', no other), found {name:?}"),
+            ));
+        }
+    }
+    if c.joints.max_age_ms == 0 {
+        return Err(problem(T, "max_age_ms", "expected a time > 0 ms, found 0"));
+    }
+    Ok(())
+}
+
+fn trigger(c: &DaemonConfig) -> Checked {
+    const T: &str = "trigger";
+    let t = &c.trigger;
+    if !(t.gesture || t.signal || t.socket) {
+        return Err(problem(
+            T,
+            "",
+            "expected at least one of gesture, signal or socket = true, found all false (nothing could start a calibration)",
+        ));
+    }
+    if let Some(path) = &t.socket_path {
+        socket_path(T, "socket_path", path)?;
+    }
+    for (key, value) in [
+        ("chest_hold_ms", t.chest_hold_ms),
+        ("head_to_chest_ms", t.head_to_chest_ms),
+    ] {
+        if value == 0 {
+            return Err(problem(T, key, "expected a time > 0 ms, found 0"));
+        }
+    }
+    Ok(())
+}
+
+fn calibration(c: &DaemonConfig) -> Checked {
+    const T: &str = "calibration";
+    let k = &c.calibration;
+    if k.min_views == 0 {
+        return Err(problem(T, "min_views", "expected at least 1, found 0"));
+    }
+    if k.max_views < k.min_views {
+        return Err(problem(
+            T,
+            "max_views",
+            format!(
+                "expected at least min_views ({}), found {}",
+                k.min_views, k.max_views
+            ),
+        ));
+    }
+    if k.body == BodyFit::Free && k.max_views < 2 {
+        return Err(problem(
+            T,
+            "body",
+            format!("expected \"auto\" or \"fixed\" with max_views = {} (\"free\" needs two head poses or more), found \"free\"", k.max_views),
+        ));
+    }
+    positive(T, "collect_s", k.collect_s, "a time > 0 s")?;
+    positive(
+        T,
+        "still_speed_deg_s",
+        k.still_speed_deg_s,
+        "a speed > 0 deg/s",
+    )?;
+    not_negative(
+        T,
+        "min_pose_change_deg",
+        k.min_pose_change_deg,
+        "an angle >= 0 deg",
+    )?;
+    not_negative(
+        T,
+        "body_min_yaw_span_deg",
+        k.body_min_yaw_span_deg,
+        "an angle >= 0 deg",
+    )?;
+    Ok(())
+}
+
+fn gate(c: &DaemonConfig) -> Checked {
+    const T: &str = "gate";
+    let g = &c.gate;
+    positive(T, "max_rms_px", g.max_rms_px, "a bound > 0 px")?;
+    positive(T, "max_rotation_deg", g.max_rotation_deg, "a bound > 0 deg")?;
+    positive(
+        T,
+        "max_translation_mm",
+        g.max_translation_mm,
+        "a bound > 0 mm",
+    )?;
+    positive(
+        T,
+        "max_sigma_rotation_deg",
+        g.max_sigma_rotation_deg,
+        "a bound > 0 deg",
+    )?;
+    positive(
+        T,
+        "max_sigma_translation_mm",
+        g.max_sigma_translation_mm,
+        "a bound > 0 mm",
+    )?;
+    if g.min_points_per_direction == 0 {
+        return Err(problem(
+            T,
+            "min_points_per_direction",
+            "expected at least 1, found 0",
+        ));
+    }
+    Ok(())
+}
+
+fn output(o: &OutputConfig) -> Checked {
+    const T: &str = "output";
+    file_path(T, "path", &o.path)?;
+    if let Some(history) = &o.history {
+        file_path(T, "history", history)?;
+        if history == &o.path {
+            return Err(problem(
+                T,
+                "history",
+                "expected a file other than path, found the same file",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn positive(table: &'static str, key: &'static str, value: f64, expected: &str) -> Checked {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(problem(
+            table,
+            key,
+            format!("expected {expected}, found {value}"),
+        ))
+    }
+}
+
+fn not_negative(table: &'static str, key: &'static str, value: f64, expected: &str) -> Checked {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(problem(
+            table,
+            key,
+            format!("expected {expected}, found {value}"),
+        ))
+    }
+}
+
+/// A path that names a file: not empty, not ending in '/'.
+fn file_path(table: &'static str, key: &'static str, path: &Path) -> Checked {
+    let text = path.as_os_str().to_string_lossy();
+    if text.is_empty() || text.ends_with('/') || path.file_name().is_none() {
+        return Err(problem(
+            table,
+            key,
+            format!("expected a path with a file name, found {text:?}"),
+        ));
+    }
+    Ok(())
+}
+
+fn socket_path(table: &'static str, key: &'static str, path: &Path) -> Checked {
+    file_path(table, key, path)?;
+    let len = path.as_os_str().len();
+    if len > MAX_SOCKET_PATH {
+        return Err(problem(
+            table,
+            key,
+            format!("expected a socket path of at most {MAX_SOCKET_PATH} bytes, found {len}"),
+        ));
+    }
+    Ok(())
+}
