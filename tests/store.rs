@@ -1,0 +1,617 @@
+//! The offsets store on a real file system: files, backups and history after writes, nothing
+//! changed after failed writes, B-Human's format read back by an independent parser, and
+//! writers killed with SIGKILL at random moments never leaving a torn offsets file.
+
+use nao_camcal::calibration::{Calibration, OffsetSigma, Quality};
+use nao_camcal::daemon::config::{OutputConfig, OutputFormat};
+use nao_camcal::geometry::Offset;
+use nao_camcal::store::{
+    self, bhuman::upper_correction_deg, BodyCorrection, CalibrationRecord, StoreError,
+};
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+fn calibration(offset: Offset, points: usize) -> Calibration {
+    Calibration {
+        offset,
+        sigma: OffsetSigma {
+            yaw_deg: 0.02,
+            pitch_deg: 0.01,
+            roll_deg: 0.03,
+            translation_mm: [0.0; 3],
+        },
+        placement_mm: Some([12.0, -3.0]),
+        placement_sigma_mm: Some([2.0, 2.5]),
+        quality: Quality {
+            reprojection_rms_px: 0.31,
+            points,
+            views_used: 3,
+        },
+        views: Vec::new(),
+    }
+}
+
+fn record(yaw_deg: f64, body: Option<BodyCorrection>) -> CalibrationRecord {
+    CalibrationRecord {
+        calibration: calibration(
+            Offset {
+                yaw_deg,
+                pitch_deg: -1.2,
+                roll_deg: 0.3,
+                ..Offset::ZERO
+            },
+            48,
+        ),
+        body,
+        head_id: Some("HEAD-7".into()),
+        body_id: None,
+        at: UNIX_EPOCH + Duration::from_secs(1_752_485_412),
+        source: "/dev/video-top".into(),
+    }
+}
+
+fn output(dir: &Path, format: OutputFormat) -> OutputConfig {
+    OutputConfig {
+        path: dir.join("offsets"),
+        format,
+        backup: true,
+        history: None,
+    }
+}
+
+fn history_lines(path: &Path) -> Vec<String> {
+    match fs::read_to_string(path) {
+        Ok(text) => text.lines().map(str::to_string).collect(),
+        Err(_) => Vec::new(),
+    }
+}
+
+fn temporaries(dir: &Path) -> Vec<String> {
+    fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp-"))
+        .collect()
+}
+
+fn toml_of(path: &Path) -> toml::Table {
+    toml::from_str(&fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn the_cli_write_replaces_the_file_and_leaves_no_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("offsets.toml");
+    let c = |yaw_deg| {
+        calibration(
+            Offset {
+                yaw_deg,
+                ..Offset::ZERO
+            },
+            48,
+        )
+    };
+    store::write_offsets(&path, &c(0.9), Path::new("scene.toml"), UNIX_EPOCH).unwrap();
+    let parsed = toml_of(&path);
+    assert_eq!(parsed["offsets"]["yaw_deg"].as_float(), Some(0.9));
+    assert_eq!(parsed["sigma"]["pitch_deg"].as_float(), Some(0.01));
+    assert_eq!(parsed["quality"]["points"].as_integer(), Some(48));
+    assert_eq!(parsed["source"].as_str(), Some("scene.toml"));
+    assert_eq!(
+        parsed["calibrated_at"].as_str(),
+        Some("1970-01-01T00:00:00Z")
+    );
+    assert_eq!(parsed["placement"]["sigma_mm"][1].as_float(), Some(2.5));
+    assert!(parsed.get("head_id").is_none() && parsed.get("body").is_none());
+    store::write_offsets(&path, &c(-0.4), Path::new("scene.toml"), UNIX_EPOCH).unwrap();
+    assert_eq!(toml_of(&path)["offsets"]["yaw_deg"].as_float(), Some(-0.4));
+    assert!(temporaries(dir.path()).is_empty());
+    assert!(
+        !store::backup_path(&path).exists(),
+        "the CLI keeps no backup"
+    );
+}
+
+#[test]
+fn a_write_creates_the_file_keeps_the_previous_as_backup_and_appends_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = output(dir.path(), OutputFormat::Toml);
+    let body = BodyCorrection {
+        roll_deg: 0.2,
+        pitch_deg: -0.4,
+        sigma_roll_deg: 0.05,
+        sigma_pitch_deg: 0.06,
+    };
+    let first = store::write_calibration(&out, &record(0.9, None)).unwrap();
+    assert_eq!(first.offsets, out.path);
+    assert_eq!(first.backup, None, "nothing to back up yet");
+    assert_eq!(first.history, dir.path().join("offsets.history"));
+    let second = store::write_calibration(&out, &record(-0.5, Some(body))).unwrap();
+    assert_eq!(second.backup, Some(dir.path().join("offsets.bak")));
+
+    let now = toml_of(&out.path);
+    assert_eq!(now["offsets"]["yaw_deg"].as_float(), Some(-0.5));
+    assert_eq!(now["calibrated_at"].as_str(), Some("2025-07-14T09:30:12Z"));
+    assert_eq!(now["source"].as_str(), Some("/dev/video-top"));
+    assert_eq!(now["head_id"].as_str(), Some("HEAD-7"));
+    assert!(now.get("body_id").is_none(), "unknown ids are left out");
+    assert_eq!(now["body"]["pitch_deg"].as_float(), Some(-0.4));
+    assert_eq!(now["body"]["sigma_pitch_deg"].as_float(), Some(0.06));
+    let before = toml_of(&dir.path().join("offsets.bak"));
+    assert_eq!(before["offsets"]["yaw_deg"].as_float(), Some(0.9));
+    assert!(before.get("body").is_none());
+
+    let lines = history_lines(&second.history);
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    let entries: Vec<serde_json::Value> = lines
+        .iter()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(entries[0]["offsets"]["yaw_deg"], 0.9);
+    assert_eq!(entries[1]["offsets"]["yaw_deg"], -0.5);
+    let e = &entries[1];
+    assert_eq!(e["time"], "2025-07-14T09:30:12Z");
+    assert_eq!(e["head_id"], "HEAD-7");
+    assert!(e["body_id"].is_null());
+    assert_eq!(e["format"], "toml");
+    assert_eq!(e["file"], out.path.display().to_string());
+    assert_eq!(e["sigma"]["roll_deg"], 0.03);
+    assert_eq!(e["quality"]["reprojection_rms_px"], 0.31);
+    assert_eq!(e["quality"]["points"], 48);
+    assert_eq!(e["quality"]["views_used"], 3);
+    assert_eq!(e["body"]["sigma_roll_deg"], 0.05);
+    assert_eq!(e["placement"]["correction_mm"][0], 12.0);
+    assert!(temporaries(dir.path()).is_empty());
+}
+
+#[test]
+fn backups_off_and_a_configured_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = OutputConfig {
+        backup: false,
+        history: Some(dir.path().join("log").join("calibrations.jsonl")),
+        ..output(dir.path(), OutputFormat::Toml)
+    };
+    fs::create_dir(dir.path().join("log")).unwrap();
+    store::write_calibration(&out, &record(0.1, None)).unwrap();
+    let w = store::write_calibration(&out, &record(0.2, None)).unwrap();
+    assert_eq!(w.backup, None);
+    assert!(!dir.path().join("offsets.bak").exists());
+    assert_eq!(history_lines(out.history.as_ref().unwrap()).len(), 2);
+}
+
+#[test]
+fn a_history_line_torn_by_a_crash_does_not_swallow_the_next() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = output(dir.path(), OutputFormat::Toml);
+    let history = store::history_path(&out);
+    fs::write(&history, "{\"time\":\"2025-07-1").unwrap();
+    store::write_calibration(&out, &record(0.7, None)).unwrap();
+    let lines = history_lines(&history);
+    assert_eq!(lines.len(), 2);
+    let last: serde_json::Value = serde_json::from_str(&lines[1]).unwrap();
+    assert_eq!(last["offsets"]["yaw_deg"], 0.7);
+}
+
+#[test]
+fn failed_writes_leave_the_old_file_untouched_and_write_no_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = output(dir.path(), OutputFormat::Toml);
+    store::write_calibration(&out, &record(0.9, None)).unwrap();
+    let snapshot = || -> BTreeMap<String, Vec<u8>> {
+        fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap())
+            .filter(|e| e.file_type().unwrap().is_file())
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect()
+    };
+    let before = snapshot();
+
+    // The history's directory is missing: refused before the offsets are touched.
+    let no_history_dir = OutputConfig {
+        history: Some(dir.path().join("missing").join("h.jsonl")),
+        ..out.clone()
+    };
+    let e = store::write_calibration(&no_history_dir, &record(5.0, None))
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("cannot write offsets: the history "), "{e}");
+    assert!(
+        e.contains("cannot be opened: No such file or directory"),
+        "{e}"
+    );
+    assert_eq!(snapshot(), before);
+
+    // The backup cannot be put in place (a directory is in its way).
+    fs::create_dir(dir.path().join("offsets.bak")).unwrap();
+    fs::write(dir.path().join("offsets.bak").join("x"), "").unwrap();
+    let e = store::write_calibration(&out, &record(5.0, None))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("renaming the backup into place failed"), "{e}");
+    assert_eq!(snapshot(), before);
+    assert!(temporaries(dir.path()).is_empty());
+    fs::remove_dir_all(dir.path().join("offsets.bak")).unwrap();
+
+    // The offsets' directory is missing.
+    let elsewhere = OutputConfig {
+        path: dir.path().join("gone").join("offsets"),
+        history: None,
+        ..out.clone()
+    };
+    let e = store::write_calibration(&elsewhere, &record(5.0, None)).unwrap_err();
+    assert!(matches!(e, StoreError::NoDirectory { .. }), "{e}");
+    assert!(!dir.path().join("gone").exists());
+    assert_eq!(snapshot(), before);
+
+    // Directory not writable: only meaningful without root (root ignores permissions).
+    use std::os::unix::fs::PermissionsExt;
+    fs::set_permissions(dir.path(), fs::Permissions::from_mode(0o555)).unwrap();
+    let privileged = fs::write(dir.path().join("probe"), "").is_ok();
+    let result = store::write_calibration(&out, &record(5.0, None));
+    fs::set_permissions(dir.path(), fs::Permissions::from_mode(0o755)).unwrap();
+    if privileged {
+        let _ = fs::remove_file(dir.path().join("probe"));
+    } else {
+        let e = result.unwrap_err().to_string();
+        assert!(e.contains("creating the temporary file"), "{e}");
+        assert_eq!(snapshot(), before);
+    }
+}
+
+/// B-Human's config syntax, read independently of the store: `name = value;` where a value
+/// is `{ ... }` or a token; flattened to dotted paths.
+fn bhuman_entries(text: &str) -> BTreeMap<String, String> {
+    let compact: String = text.chars().filter(|c| !c.is_whitespace()).collect();
+    let mut entries = BTreeMap::new();
+    let mut path: Vec<String> = Vec::new();
+    let mut rest = compact.as_str();
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix("};") {
+            path.pop().expect("balanced braces");
+            rest = r;
+            continue;
+        }
+        let (name, r) = rest.split_once('=').expect("name = value");
+        if let Some(r) = r.strip_prefix('{') {
+            path.push(name.to_string());
+            rest = r;
+        } else {
+            let (value, r) = r.split_once(';').expect("value;");
+            let key = path
+                .iter()
+                .chain([&name.to_string()])
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(".");
+            entries.insert(key, value.to_string());
+            rest = r;
+        }
+    }
+    assert!(path.is_empty(), "unclosed record in {text}");
+    entries
+}
+
+fn degrees(value: &str) -> f64 {
+    value
+        .strip_suffix("deg")
+        .expect("angles in deg")
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn the_bhuman_file_holds_the_offset_keeps_the_lower_camera_and_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut out = output(dir.path(), OutputFormat::Bhuman);
+    out.path = dir.path().join("cameraCalibration.cfg");
+    fs::write(
+        &out.path,
+        "cameraRotationCorrections = {\n  upper = {x = 0deg; y = -3.5deg; z = 0deg;};\n  \
+         lower = {x = 0.6707deg; y = -3.08001deg; z = 0.25deg;};\n};\n\
+         bodyRotationCorrection = {x = 0.1deg; y = 0.2deg;};\n",
+    )
+    .unwrap();
+    let body = BodyCorrection {
+        roll_deg: 0.35,
+        pitch_deg: -0.45,
+        sigma_roll_deg: 0.1,
+        sigma_pitch_deg: 0.1,
+    };
+    let r = record(0.9, Some(body));
+    let written = store::write_calibration(&out, &r).unwrap();
+    let text = fs::read_to_string(&out.path).unwrap();
+    let e = bhuman_entries(&text);
+    let keys: Vec<&str> = e.keys().map(String::as_str).collect();
+    assert_eq!(
+        keys,
+        [
+            "bodyRotationCorrection.x",
+            "bodyRotationCorrection.y",
+            "cameraRotationCorrections.lower.x",
+            "cameraRotationCorrections.lower.y",
+            "cameraRotationCorrections.lower.z",
+            "cameraRotationCorrections.upper.x",
+            "cameraRotationCorrections.upper.y",
+            "cameraRotationCorrections.upper.z",
+        ]
+    );
+    let expected = upper_correction_deg(&r.calibration.offset);
+    for (axis, want) in ["x", "y", "z"].iter().zip(expected) {
+        let got = degrees(&e[&format!("cameraRotationCorrections.upper.{axis}")]);
+        assert!((got - want).abs() <= 5e-7, "upper {axis}: {got} vs {want}");
+    }
+    // Small angles: x ≈ roll, y ≈ pitch, z ≈ yaw.
+    assert!((degrees(&e["cameraRotationCorrections.upper.y"]) - (-1.2)).abs() < 0.01);
+    assert_eq!(e["cameraRotationCorrections.lower.x"], "0.6707deg");
+    assert_eq!(e["cameraRotationCorrections.lower.y"], "-3.08001deg");
+    assert_eq!(e["cameraRotationCorrections.lower.z"], "0.25deg");
+    assert_eq!(e["bodyRotationCorrection.x"], "0.35deg");
+    assert_eq!(e["bodyRotationCorrection.y"], "-0.45deg");
+    // The previous file is the backup, word for word; the history has the full record.
+    assert!(fs::read_to_string(written.backup.unwrap())
+        .unwrap()
+        .contains("upper = {x = 0deg; y = -3.5deg"));
+    let line: serde_json::Value =
+        serde_json::from_str(&history_lines(&written.history)[0]).unwrap();
+    assert_eq!(line["format"], "bhuman");
+    assert_eq!(line["offsets"]["yaw_deg"], 0.9);
+
+    // Without a fitted body the body entry is zero (the offset was measured without one).
+    store::write_calibration(&out, &record(0.9, None)).unwrap();
+    let e = bhuman_entries(&fs::read_to_string(&out.path).unwrap());
+    assert_eq!(e["bodyRotationCorrection.x"], "0deg");
+    assert_eq!(e["cameraRotationCorrections.lower.y"], "-3.08001deg");
+}
+
+#[test]
+fn an_unreadable_bhuman_file_is_not_replaced() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = output(dir.path(), OutputFormat::Bhuman);
+    fs::write(&out.path, "cameraRotationCorrections = {\n").unwrap();
+    let e = store::write_calibration(&out, &record(0.9, None))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("the existing file's entries cannot be read (expected '}' before the end)"),
+        "{e}"
+    );
+    assert!(
+        e.ends_with("fix it or move it away to start from zero"),
+        "{e}"
+    );
+    assert_eq!(
+        fs::read_to_string(&out.path).unwrap(),
+        "cameraRotationCorrections = {\n"
+    );
+    assert!(!store::history_path(&out).exists());
+}
+
+// --- SIGKILL during writes -------------------------------------------------------------
+
+const CHILD_DIR: &str = "NAO_CAMCAL_STORE_CHILD_DIR";
+const CHILD_FORMAT: &str = "NAO_CAMCAL_STORE_CHILD_FORMAT";
+const CHILD_START: &str = "NAO_CAMCAL_STORE_CHILD_START";
+/// Each child numbers its records from its own start, this far apart.
+const PER_CHILD: u64 = 1_000_000;
+
+fn looped_record(seq: u64, format: OutputFormat) -> CalibrationRecord {
+    match format {
+        // yaw, points and source all carry the sequence number: a mixed file shows.
+        OutputFormat::Toml => CalibrationRecord {
+            calibration: calibration(
+                Offset {
+                    yaw_deg: seq as f64,
+                    ..Offset::ZERO
+                },
+                seq as usize,
+            ),
+            body: None,
+            head_id: None,
+            body_id: None,
+            at: SystemTime::now(),
+            source: format!("loop {seq}"),
+        },
+        // upper roll and body roll carry it.
+        OutputFormat::Bhuman => {
+            let r = (seq % 5000) as f64 * 0.001;
+            CalibrationRecord {
+                calibration: calibration(
+                    Offset {
+                        roll_deg: r,
+                        ..Offset::ZERO
+                    },
+                    1,
+                ),
+                body: Some(BodyCorrection {
+                    roll_deg: r,
+                    pitch_deg: -r,
+                    sigma_roll_deg: 0.0,
+                    sigma_pitch_deg: 0.0,
+                }),
+                head_id: None,
+                body_id: None,
+                at: SystemTime::now(),
+                source: "loop".into(),
+            }
+        }
+    }
+}
+
+/// Not a test by itself: the writer that [`killed_writers_never_leave_a_torn_file`] starts
+/// as a child process and kills. Without its environment it returns at once.
+#[test]
+#[ignore = "run as a child process by the SIGKILL tests"]
+fn child_writes_in_a_loop() {
+    let Ok(dir) = std::env::var(CHILD_DIR) else {
+        return;
+    };
+    let format = match std::env::var(CHILD_FORMAT).unwrap().as_str() {
+        "bhuman" => OutputFormat::Bhuman,
+        _ => OutputFormat::Toml,
+    };
+    let start: u64 = std::env::var(CHILD_START).unwrap().parse().unwrap();
+    let out = output(Path::new(&dir), format);
+    for seq in start.. {
+        store::write_calibration(&out, &looped_record(seq, format)).unwrap();
+    }
+}
+
+/// The sequence number of a whole offsets file; panics on a torn or mixed one.
+fn sequence_of(path: &Path, format: OutputFormat) -> Option<u64> {
+    let text = fs::read_to_string(path).ok()?;
+    match format {
+        OutputFormat::Toml => {
+            let t: toml::Table =
+                toml::from_str(&text).unwrap_or_else(|e| panic!("torn file: {e}\n{text}"));
+            let yaw = t["offsets"]["yaw_deg"].as_float().expect("yaw");
+            let points = t["quality"]["points"].as_integer().expect("points");
+            let source = t["source"].as_str().expect("source");
+            assert!(t["sigma"]["roll_deg"].as_float().is_some(), "{text}");
+            assert_eq!(source, format!("loop {points}"), "{text}");
+            assert_eq!(yaw, points as f64, "{text}");
+            Some(points as u64)
+        }
+        OutputFormat::Bhuman => {
+            let e = bhuman_entries(&text);
+            assert_eq!(e.len(), 8, "{text}");
+            let upper = degrees(&e["cameraRotationCorrections.upper.x"]);
+            assert_eq!(degrees(&e["bodyRotationCorrection.x"]), upper, "{text}");
+            assert_eq!(degrees(&e["bodyRotationCorrection.y"]), -upper, "{text}");
+            assert_eq!(
+                e["cameraRotationCorrections.lower.x"], "1.25deg",
+                "lower kept: {text}"
+            );
+            assert_eq!(
+                e["cameraRotationCorrections.lower.y"], "-2.5deg",
+                "lower kept: {text}"
+            );
+            Some((upper * 1000.0).round() as u64)
+        }
+    }
+}
+
+/// A small deterministic generator for the kill moments (xorshift64).
+struct Moments(u64);
+
+impl Moments {
+    fn next_us(&mut self, below: u64) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0 % below
+    }
+}
+
+fn kill_writers_repeatedly(format: OutputFormat, kills: u64) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = output(dir.path(), format);
+    let history = store::history_path(&out);
+    if format == OutputFormat::Bhuman {
+        fs::write(
+            &out.path,
+            "cameraRotationCorrections = {\n  upper = {x = 0deg; y = 0deg; z = 0deg;};\n  \
+             lower = {x = 1.25deg; y = -2.5deg; z = 0deg;};\n};\n\
+             bodyRotationCorrection = {x = 0deg; y = 0deg;};\n",
+        )
+        .unwrap();
+    }
+    let mut moments = Moments(0x9e37_79b9_7f4a_7c15);
+    let mut previous = sequence_of(&out.path, format);
+    let exe = std::env::current_exe().unwrap();
+    for round in 0..kills {
+        let start = (round + 1) * PER_CHILD;
+        let lines_before = history_lines(&history).len();
+        let mut child = Command::new(&exe)
+            .args([
+                "child_writes_in_a_loop",
+                "--exact",
+                "--ignored",
+                "--test-threads=1",
+            ])
+            .env(CHILD_DIR, dir.path())
+            .env(
+                CHILD_FORMAT,
+                if format == OutputFormat::Bhuman {
+                    "bhuman"
+                } else {
+                    "toml"
+                },
+            )
+            .env(CHILD_START, start.to_string())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // Wait until the child has written once, so that it is in its loop; then kill it
+        // at a random moment of the next few milliseconds, i.e. somewhere in a write.
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while history_lines(&history).len() <= lines_before {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "the child writer exited"
+            );
+            assert!(Instant::now() < deadline, "the child writer wrote nothing");
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        std::thread::sleep(Duration::from_micros(moments.next_us(4000)));
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+
+        let now = sequence_of(&out.path, format).expect("the offsets file exists");
+        if format == OutputFormat::Toml {
+            let old = previous == Some(now);
+            let new = (start..start + PER_CHILD).contains(&now);
+            assert!(
+                old || new,
+                "round {round}: {now} is neither the old {previous:?} nor this child's"
+            );
+            if let Some(backup) = sequence_of(&store::backup_path(&out.path), format) {
+                assert!(
+                    backup <= now,
+                    "round {round}: backup {backup} newer than {now}"
+                );
+            }
+        } else {
+            sequence_of(&store::backup_path(&out.path), format);
+        }
+        previous = Some(now);
+    }
+    // Killed writers may leave temporaries and at most one torn history line each; the
+    // next write removes the temporaries, and every other history line reads.
+    let lines = history_lines(&history);
+    let torn = lines
+        .iter()
+        .filter(|l| serde_json::from_str::<serde_json::Value>(l).is_err())
+        .count();
+    assert!(
+        torn as u64 <= kills,
+        "{torn} torn history lines after {kills} kills"
+    );
+    store::write_calibration(&out, &looped_record(0, format)).unwrap();
+    assert!(
+        temporaries(dir.path()).is_empty(),
+        "{:?}",
+        temporaries(dir.path())
+    );
+    assert_eq!(sequence_of(&out.path, format), Some(0));
+}
+
+#[test]
+fn killed_writers_never_leave_a_torn_file() {
+    kill_writers_repeatedly(OutputFormat::Toml, 50);
+}
+
+#[test]
+fn killed_bhuman_writers_never_leave_a_torn_file_nor_lose_the_lower_camera() {
+    kill_writers_repeatedly(OutputFormat::Bhuman, 25);
+}
