@@ -3,7 +3,7 @@
 //! errors: a typo must stop the start, not be ignored.
 //!
 //! [`load`] reads and [`parse`] checks a file in two passes: serde for the shape (unknown keys,
-//! types), then [`validate`](self) for the values (ranges, pairs of keys, names that must
+//! types), then `config/validate.rs` for the values (ranges, pairs of keys, names that must
 //! exist). Either pass reports the first problem as one line with the file, the line and the
 //! key, because that line is all a person sees when the service refuses to start.
 
