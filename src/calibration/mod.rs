@@ -117,8 +117,9 @@ pub struct OffsetSigma {
 }
 
 /// The fitted roll and pitch correction of the torso: the true torso is the nominal one
-/// (IMU tilt applied) turned by `Ry(pitch) · Rx(roll)` in the torso frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// (IMU tilt applied) turned by `Ry(pitch) · Rx(roll)` in the torso frame, as B-Human's
+/// `bodyRotationCorrection` (x = roll, y = pitch) is applied.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct BodyCorrection {
     /// Roll about the torso's x axis (deg).
     pub roll_deg: f64,
