@@ -1,0 +1,304 @@
+//! A POSIX shared-memory object mapped into this process (`shm_open` + `mmap`).
+//!
+//! Readers map read-only: the daemon is a second reader next to the team framework and must
+//! never write into the framework's memory (libbhuman's and Nao Devils' own readers *do*
+//! write a reservation index or swap flags; doing that here would steal their samples).
+//! Every access goes through atomic loads and stores of at most 32 bits, which are plain
+//! moves on x86 and sound on read-only pages; 64-bit values are read as two words inside a
+//! consistency check (seqlock or index re-check) instead.
+//!
+//! Known limit: if the publisher shrinks the object with `ftruncate` while it is mapped, a
+//! read past the new end raises SIGBUS. Publishers recreate (unlink + create) or keep the
+//! size, as all three layouts' writers do.
+
+use std::ffi::CString;
+use std::io;
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::sync::atomic::{AtomicU32, AtomicU8, Ordering};
+use std::time::{Duration, Instant};
+
+/// Why an object could not be mapped.
+#[derive(Debug)]
+pub(crate) enum OpenFailure {
+    /// No object of that name exists.
+    NotFound,
+    /// The object exists but a system call failed (`action` names it).
+    Os(&'static str, io::Error),
+}
+
+/// A mapped shared-memory object; unmapped on drop.
+pub(crate) struct ShmMap {
+    ptr: *mut u8,
+    len: usize,
+    fd: OwnedFd,
+}
+
+// SAFETY: the mapping is process-wide memory; all accesses are atomic loads/stores, so moving
+// the owner to another thread is sound.
+unsafe impl Send for ShmMap {}
+
+impl ShmMap {
+    /// Maps an existing object read-only, as large as it currently is.
+    pub(crate) fn open_read_only(name: &str) -> Result<Self, OpenFailure> {
+        let c_name = c_name(name);
+        // SAFETY: c_name is a valid NUL-terminated string.
+        let raw = unsafe { libc::shm_open(c_name.as_ptr(), libc::O_RDONLY | libc::O_CLOEXEC, 0) };
+        if raw < 0 {
+            let err = io::Error::last_os_error();
+            return Err(match err.raw_os_error() {
+                Some(libc::ENOENT) => OpenFailure::NotFound,
+                _ => OpenFailure::Os("shm_open", err),
+            });
+        }
+        // SAFETY: raw is a fresh descriptor we own.
+        let fd = unsafe { OwnedFd::from_raw_fd(raw) };
+        let len = object_size(&fd).map_err(|e| OpenFailure::Os("fstat", e))?;
+        Self::map(fd, len, libc::PROT_READ).map_err(|e| OpenFailure::Os("mmap", e))
+    }
+
+    /// Creates a fresh object of `len` zero bytes, replacing any object of that name (readers
+    /// still mapping the old one see it unlinked and reopen), and maps it read-write.
+    pub(crate) fn create(name: &str, len: usize) -> io::Result<Self> {
+        let c_name = c_name(name);
+        // SAFETY: c_name is a valid NUL-terminated string; ENOENT is fine here.
+        unsafe { libc::shm_unlink(c_name.as_ptr()) };
+        // SAFETY: as above.
+        let raw = unsafe {
+            libc::shm_open(
+                c_name.as_ptr(),
+                libc::O_RDWR | libc::O_CREAT | libc::O_EXCL | libc::O_CLOEXEC,
+                0o644 as libc::mode_t,
+            )
+        };
+        if raw < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        // SAFETY: raw is a fresh descriptor we own.
+        let fd = unsafe { OwnedFd::from_raw_fd(raw) };
+        // SAFETY: fd is valid.
+        if unsafe { libc::ftruncate(fd.as_raw_fd(), len as libc::off_t) } != 0 {
+            let err = io::Error::last_os_error();
+            // SAFETY: as above.
+            unsafe { libc::shm_unlink(c_name.as_ptr()) };
+            return Err(err);
+        }
+        Self::map(fd, len, libc::PROT_READ | libc::PROT_WRITE)
+    }
+
+    fn map(fd: OwnedFd, len: usize, prot: libc::c_int) -> io::Result<Self> {
+        if len == 0 {
+            // mmap refuses length 0; an empty object is reported as too small by the caller.
+            return Ok(Self {
+                ptr: std::ptr::null_mut(),
+                len,
+                fd,
+            });
+        }
+        // SAFETY: fd is a valid shm descriptor; we ask the kernel for a fresh shared mapping.
+        let ptr = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                len,
+                prot,
+                libc::MAP_SHARED,
+                fd.as_raw_fd(),
+                0,
+            )
+        };
+        if ptr == libc::MAP_FAILED {
+            return Err(io::Error::last_os_error());
+        }
+        Ok(Self {
+            ptr: ptr.cast(),
+            len,
+            fd,
+        })
+    }
+
+    /// Size of the mapping in bytes (the object's size when it was opened).
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True once the object was unlinked (its publisher replaced or removed it): reading on
+    /// would only ever see the last sample of a dead object.
+    pub(crate) fn is_unlinked(&self) -> bool {
+        // SAFETY: fstat into a zeroed stat buffer on a descriptor we own.
+        let mut stat: libc::stat = unsafe { std::mem::zeroed() };
+        let ok = unsafe { libc::fstat(self.fd.as_raw_fd(), &mut stat) } == 0;
+        ok && stat.st_nlink == 0
+    }
+
+    /// True if `name` still refers to this very object (same inode), so unlinking it removes
+    /// ours and not a successor's.
+    pub(crate) fn is_named(&self, name: &str) -> bool {
+        let Ok(other) = Self::open_read_only(name) else {
+            return false;
+        };
+        match (inode(&self.fd), inode(&other.fd)) {
+            (Some(a), Some(b)) => a == b,
+            _ => false,
+        }
+    }
+
+    fn check(&self, offset: usize, size: usize, align: usize) {
+        assert!(
+            offset % align == 0 && offset + size <= self.len,
+            "shared-memory access at {offset}+{size} outside the {} mapped bytes",
+            self.len
+        );
+    }
+
+    /// An atomic byte load.
+    pub(crate) fn load_u8(&self, offset: usize, order: Ordering) -> u8 {
+        self.check(offset, 1, 1);
+        // SAFETY: in bounds (checked); AtomicU8 has alignment 1; loads are fine on read-only pages.
+        unsafe { AtomicU8::from_ptr(self.ptr.add(offset)) }.load(order)
+    }
+
+    /// An atomic 32-bit load (native byte order, little-endian on the NAO).
+    pub(crate) fn load_u32(&self, offset: usize, order: Ordering) -> u32 {
+        self.check(offset, 4, 4);
+        // SAFETY: in bounds and 4-aligned (checked; the mapping is page-aligned).
+        unsafe { AtomicU32::from_ptr(self.ptr.add(offset).cast()) }.load(order)
+    }
+
+    /// An atomic 32-bit store; only on a mapping made by `create`.
+    pub(crate) fn store_u32(&self, offset: usize, value: u32, order: Ordering) {
+        self.check(offset, 4, 4);
+        // SAFETY: in bounds and aligned; `create` maps read-write.
+        unsafe { AtomicU32::from_ptr(self.ptr.add(offset).cast()) }.store(value, order)
+    }
+
+    /// Relaxed word-by-word copy of `out.len()` 32-bit words starting at `offset`.
+    pub(crate) fn copy_words(&self, offset: usize, out: &mut [u32]) {
+        self.check(offset, out.len() * 4, 4);
+        for (i, word) in out.iter_mut().enumerate() {
+            *word = self.load_u32(offset + 4 * i, Ordering::Relaxed);
+        }
+    }
+
+    /// Relaxed byte-by-byte copy (for the unaligned id strings of other frameworks).
+    pub(crate) fn copy_bytes(&self, offset: usize, out: &mut [u8]) {
+        self.check(offset, out.len(), 1);
+        for (i, byte) in out.iter_mut().enumerate() {
+            *byte = self.load_u8(offset + i, Ordering::Relaxed);
+        }
+    }
+}
+
+impl Drop for ShmMap {
+    fn drop(&mut self) {
+        if !self.ptr.is_null() {
+            // SAFETY: ptr/len are exactly what mmap returned.
+            unsafe { libc::munmap(self.ptr.cast(), self.len) };
+        }
+    }
+}
+
+/// Removes the name `name` (the object lives on while mapped).
+pub(crate) fn unlink(name: &str) {
+    let c_name = c_name(name);
+    // SAFETY: valid NUL-terminated string.
+    unsafe { libc::shm_unlink(c_name.as_ptr()) };
+}
+
+fn c_name(name: &str) -> CString {
+    // Names are checked by `check_name` before they get here; a NUL cannot pass it.
+    CString::new(name).unwrap_or_default()
+}
+
+fn object_size(fd: &OwnedFd) -> io::Result<usize> {
+    // SAFETY: fstat into a zeroed stat buffer on a valid descriptor.
+    let mut stat: libc::stat = unsafe { std::mem::zeroed() };
+    if unsafe { libc::fstat(fd.as_raw_fd(), &mut stat) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(usize::try_from(stat.st_size).unwrap_or(0))
+}
+
+fn inode(fd: &OwnedFd) -> Option<(u64, u64)> {
+    // SAFETY: as in object_size.
+    let mut stat: libc::stat = unsafe { std::mem::zeroed() };
+    (unsafe { libc::fstat(fd.as_raw_fd(), &mut stat) } == 0)
+        .then(|| (stat.st_dev as u64, stat.st_ino as u64))
+}
+
+/// How long a consistent copy may take before it is retried. Both foreign layouts can only
+/// hand a torn buffer to a checker that looks at an index before and after the copy if the
+/// writer published twice meanwhile (an A-B-A of the index); their writers publish once per
+/// LoLA cycle (12 ms), so a copy shorter than this cannot see that.
+pub(crate) const ABA_GUARD: Duration = Duration::from_millis(1);
+
+/// How long a reader keeps retrying a copy that was overwritten or caught mid-write. A real
+/// publisher writes a few hundred bytes in well under a microsecond; a sample still changing
+/// after this window means a publisher that hangs mid-write (or a starved reader).
+pub(crate) const RETRY_WINDOW: Duration = Duration::from_millis(3);
+
+/// Runs `attempt` until it yields a consistent copy, for at least 4 tries and at most
+/// `RETRY_WINDOW`; `Err(attempts)` when it never did.
+pub(crate) fn retry_consistent<T>(mut attempt: impl FnMut() -> Option<T>) -> Result<T, u32> {
+    let start = Instant::now();
+    let mut attempts = 0u32;
+    loop {
+        attempts += 1;
+        if let Some(value) = attempt() {
+            return Ok(value);
+        }
+        if attempts >= 4 && start.elapsed() > RETRY_WINDOW {
+            return Err(attempts);
+        }
+        if attempts < 16 {
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unique(tag: &str) -> String {
+        format!("/nao_camcal_shmtest_{tag}_{}", std::process::id())
+    }
+
+    #[test]
+    fn a_created_object_is_seen_by_a_read_only_mapping_and_unlinking_is_noticed() {
+        let name = unique("basic");
+        let writer = ShmMap::create(&name, 64).expect("create");
+        writer.store_u32(8, 0xDEAD_BEEF, Ordering::Release);
+        let reader = ShmMap::open_read_only(&name).map_err(|_| ()).expect("open");
+        assert_eq!(reader.len(), 64);
+        assert_eq!(reader.load_u32(8, Ordering::Acquire), 0xDEAD_BEEF);
+        assert_eq!(reader.load_u8(8, Ordering::Relaxed), 0xEF, "little-endian");
+        assert!(writer.is_named(&name));
+        assert!(!reader.is_unlinked());
+        unlink(&name);
+        assert!(reader.is_unlinked());
+        assert!(!writer.is_named(&name));
+    }
+
+    #[test]
+    fn a_missing_object_is_not_found() {
+        assert!(matches!(
+            ShmMap::open_read_only(&unique("missing")),
+            Err(OpenFailure::NotFound)
+        ));
+    }
+
+    #[test]
+    fn retries_stop_after_the_window_and_report_the_attempts() {
+        let attempts = retry_consistent(|| None::<()>).unwrap_err();
+        assert!(attempts >= 4);
+        let mut n = 0;
+        assert_eq!(
+            retry_consistent(|| {
+                n += 1;
+                (n == 3).then_some(n)
+            }),
+            Ok(3)
+        );
+    }
+}
