@@ -146,7 +146,7 @@ impl JointSource for LbhReader {
 
     fn read(&mut self) -> Result<JointSample, JointError> {
         match self.read_once() {
-            Err(e) if e.is_transient() && self.map.is_unlinked() => {
+            Err(e) if super::outlived_its_publisher(&e) && self.map.is_unlinked() => {
                 tracing::debug!(name = %self.name, "joint memory was replaced, reopening");
                 let name = self.name.clone();
                 *self = Self::open(&name, self.max_age)?;

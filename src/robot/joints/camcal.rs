@@ -81,8 +81,8 @@ fn get_id(w: &Payload, offset: usize) -> Option<String> {
 }
 
 fn decode(w: &Payload) -> JointSample {
-    let ns = u64::from(w[word(OFF_TIMESTAMP_NS)])
-        | (u64::from(w[word(OFF_TIMESTAMP_NS) + 1]) << 32);
+    let ns =
+        u64::from(w[word(OFF_TIMESTAMP_NS)]) | (u64::from(w[word(OFF_TIMESTAMP_NS) + 1]) << 32);
     let f = |offset: usize, i: usize| f32::from_bits(w[word(offset) + i]);
     JointSample {
         timestamp: Duration::from_nanos(ns),
@@ -236,7 +236,7 @@ impl JointSource for CamcalReader {
         match self.read_once() {
             // A restarted publisher replaces the object; follow it instead of reporting the
             // dead one's last sample as stale forever.
-            Err(e) if e.is_transient() && self.map.is_unlinked() => {
+            Err(e) if super::outlived_its_publisher(&e) && self.map.is_unlinked() => {
                 tracing::debug!(name = %self.name, "joint memory was replaced, reopening");
                 let name = self.name.clone();
                 *self = Self::open(&name, self.max_age)?;
@@ -295,7 +295,8 @@ impl CamcalShmWriter {
         self.map.store_u32(OFF_SEQUENCE, writing, Ordering::Relaxed);
         fence(Ordering::Release);
         for (i, w) in words.iter().enumerate() {
-            self.map.store_u32(OFF_PAYLOAD + 4 * i, *w, Ordering::Relaxed);
+            self.map
+                .store_u32(OFF_PAYLOAD + 4 * i, *w, Ordering::Relaxed);
         }
         fence(Ordering::Release);
         self.map.store_u32(OFF_SEQUENCE, done, Ordering::Relaxed);
@@ -342,7 +343,11 @@ mod tests {
         assert_eq!(w[(132 - 16) / 4], 1, "imu_valid at 132");
         assert_eq!(w[(136 - 16) / 4 + 1], 1.0f32.to_bits(), "touch at 136");
         assert_eq!(w[(192 - 16) / 4].to_le_bytes(), *b"P000", "head id at 192");
-        assert_eq!(w[(216 - 16) / 4 + 1].to_le_bytes(), *b"0074", "body id at 216");
+        assert_eq!(
+            w[(216 - 16) / 4 + 1].to_le_bytes(),
+            *b"0074",
+            "body id at 216"
+        );
         assert_eq!(decode(&w), s);
     }
 
@@ -352,7 +357,11 @@ mod tests {
         s.head_id = Some("é".repeat(20));
         s.imu_angles_rad = None;
         let back = decode(&encode(&s));
-        assert_eq!(back.head_id, Some("é".repeat(11)), "22 of 23 bytes, whole chars");
+        assert_eq!(
+            back.head_id,
+            Some("é".repeat(11)),
+            "22 of 23 bytes, whole chars"
+        );
         assert_eq!(back.imu_angles_rad, None);
     }
 
@@ -402,6 +411,9 @@ mod tests {
         second.publish(&newer);
         assert_eq!(reader.read().expect("follows the new object"), newer);
         drop(first);
-        assert!(second.map.is_named(&name), "dropping the old writer keeps the new name");
+        assert!(
+            second.map.is_named(&name),
+            "dropping the old writer keeps the new name"
+        );
     }
 }

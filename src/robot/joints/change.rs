@@ -122,10 +122,19 @@ mod tests {
             clock.observe(&[1, 2], 30 * MS),
             Freshness::Unconfirmed { since: 10 * MS }
         );
-        assert_eq!(clock.observe(&[1, 3], 42 * MS), Freshness::Seen { since: 42 * MS });
+        assert_eq!(
+            clock.observe(&[1, 3], 42 * MS),
+            Freshness::Seen { since: 42 * MS }
+        );
         // Unchanged content keeps its first-seen time, so its age grows until it is stale.
-        assert_eq!(clock.observe(&[1, 3], 500 * MS), Freshness::Seen { since: 42 * MS });
+        assert_eq!(
+            clock.observe(&[1, 3], 500 * MS),
+            Freshness::Seen { since: 42 * MS }
+        );
         // Going back to an older content is still a change (a restarted writer).
-        assert_eq!(clock.observe(&[1, 2], 510 * MS), Freshness::Seen { since: 510 * MS });
+        assert_eq!(
+            clock.observe(&[1, 2], 510 * MS),
+            Freshness::Seen { since: 510 * MS }
+        );
     }
 }

@@ -215,7 +215,9 @@ mod tests {
             found: 0x1234,
             expected: 0x4A43_434E,
         };
-        assert!(magic.to_string().contains("0x00001234, expected 0x4a43434e"));
+        assert!(magic
+            .to_string()
+            .contains("0x00001234, expected 0x4a43434e"));
         for e in [stale, missing, magic] {
             assert!(!e.to_string().contains('\n'), "{e}");
         }

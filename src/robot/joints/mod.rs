@@ -176,6 +176,16 @@ fn check_name(backend: &'static str, name: &str) -> Result<(), JointError> {
     Ok(())
 }
 
+/// A stale or empty object that has also been unlinked was replaced by a restarted
+/// publisher (or removed): the reader reopens the name rather than report the dead object.
+/// Busy is not among them: a publisher caught mid-write is alive.
+fn outlived_its_publisher(error: &JointError) -> bool {
+    matches!(
+        error,
+        JointError::Stale { .. } | JointError::NoSample { .. }
+    )
+}
+
 /// The text of a fixed-size, NUL-padded id field; `None` when empty.
 fn id_from_bytes(bytes: &[u8]) -> Option<String> {
     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
@@ -224,7 +234,10 @@ mod tests {
     fn names_are_checked_before_any_system_call() {
         for bad in ["", "/", "nao_camcal", "/a/b", "/a\0b"] {
             assert!(
-                matches!(check_name("nao-camcal", bad), Err(JointError::BadName { .. })),
+                matches!(
+                    check_name("nao-camcal", bad),
+                    Err(JointError::BadName { .. })
+                ),
                 "{bad:?}"
             );
         }
@@ -244,7 +257,13 @@ mod tests {
             max_age_ms: 100,
         };
         let err = open(&config).err().expect("no such memory");
-        assert!(matches!(err, JointError::NotFound { backend: "naodevils", .. }));
+        assert!(matches!(
+            err,
+            JointError::NotFound {
+                backend: "naodevils",
+                ..
+            }
+        ));
         assert_eq!(
             backend_names(JointBackendKind::BhumanLbh),
             ("bhuman-lbh", "/bhuman_mem")
@@ -253,7 +272,10 @@ mod tests {
 
     #[test]
     fn ids_stop_at_the_first_nul_and_empty_is_none() {
-        assert_eq!(id_from_bytes(b"P0000074A04S8C700011\0\0"), Some("P0000074A04S8C700011".into()));
+        assert_eq!(
+            id_from_bytes(b"P0000074A04S8C700011\0\0"),
+            Some("P0000074A04S8C700011".into())
+        );
         assert_eq!(id_from_bytes(b"ABC"), Some("ABC".into()));
         assert_eq!(id_from_bytes(&[0; 21]), None);
     }

@@ -91,10 +91,8 @@ impl NdReader {
                 Ok(Some(index)) => index,
                 other => return Some(other.map(|_| false)),
             };
-            self.map.copy_words(
-                OFF_SENSOR_BUFFERS + index * SENSOR_DATA_BYTES,
-                &mut data,
-            );
+            self.map
+                .copy_words(OFF_SENSOR_BUFFERS + index * SENSOR_DATA_BYTES, &mut data);
             fence(Ordering::Acquire);
             let again = self.map.load_u8(OFF_SENSOR_FLAGS, Ordering::Relaxed);
             (again == flags && start.elapsed() < ABA_GUARD).then_some(Ok(true))
@@ -151,7 +149,7 @@ impl JointSource for NdReader {
 
     fn read(&mut self) -> Result<JointSample, JointError> {
         match self.read_once() {
-            Err(e) if e.is_transient() && self.map.is_unlinked() => {
+            Err(e) if super::outlived_its_publisher(&e) && self.map.is_unlinked() => {
                 tracing::debug!(name = %self.name, "joint memory was replaced, reopening");
                 let name = self.name.clone();
                 *self = Self::open(&name, self.max_age)?;

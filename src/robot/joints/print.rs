@@ -117,7 +117,10 @@ mod tests {
         assert_eq!(v["head_pitch_deg"], -10.0);
         assert_eq!(v["imu"]["pitch_deg"], -2.0);
         assert_eq!(v["pressed"], json!(["chest_button", "head_front"]));
-        assert_eq!(v["touch"]["head_rear"].as_f64().map(|x| x as f32), Some(0.2));
+        assert_eq!(
+            v["touch"]["head_rear"].as_f64().map(|x| x as f32),
+            Some(0.2)
+        );
         assert_eq!(v["joints_deg"]["r_hand"], 28.65);
         assert_eq!(v["head_id"], "HEAD1");
         assert!(v["body_id"].is_null());
@@ -138,6 +141,9 @@ mod tests {
         idle.touch = [0.0; 14];
         idle.imu_angles_rad = None;
         let line = idle.summary("nao-camcal", Duration::ZERO);
-        assert!(line.contains("IMU angles not published; pressed: none;"), "{line}");
+        assert!(
+            line.contains("IMU angles not published; pressed: none;"),
+            "{line}"
+        );
     }
 }

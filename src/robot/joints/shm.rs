@@ -143,7 +143,7 @@ impl ShmMap {
 
     fn check(&self, offset: usize, size: usize, align: usize) {
         assert!(
-            offset % align == 0 && offset + size <= self.len,
+            offset.is_multiple_of(align) && offset + size <= self.len,
             "shared-memory access at {offset}+{size} outside the {} mapped bytes",
             self.len
         );
@@ -221,7 +221,7 @@ fn inode(fd: &OwnedFd) -> Option<(u64, u64)> {
     // SAFETY: as in object_size.
     let mut stat: libc::stat = unsafe { std::mem::zeroed() };
     (unsafe { libc::fstat(fd.as_raw_fd(), &mut stat) } == 0)
-        .then(|| (stat.st_dev as u64, stat.st_ino as u64))
+        .then_some((stat.st_dev as u64, stat.st_ino as u64))
 }
 
 /// How long a consistent copy may take before it is retried. Both foreign layouts can only

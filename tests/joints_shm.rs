@@ -1,0 +1,938 @@
+//! The three joint-memory readers against writers that follow the *documented* layouts byte
+//! for byte (docs/shm-abi.md, docs/shm-bhuman-lbh.md, docs/shm-naodevils.md): raw offsets
+//! into a real POSIX shared-memory mapping, written here independently of the readers' code.
+//!
+//! Soak tests publish at 83 Hz (the LoLA rate) for 10 s with a slow, two-part write (a pause in
+//! the middle of each sample) and a pattern in which every value derives from one counter, so
+//! any torn or mis-mapped read is caught; the reader polls concurrently and must never accept
+//! a torn, outdated or stale sample. The foreign layouts also run the framework's own reader
+//! (libbhuman's reservation index, Nao Devils' snap/clean swap) beside ours, as on a robot.
+
+use nao_camcal::daemon::config::{JointBackendKind, JointsConfig};
+use nao_camcal::robot::joints::{self, monotonic_now, JointError, JointSample, JointSource};
+use std::process::Command;
+use std::sync::atomic::{fence, AtomicBool, AtomicU32, AtomicU8, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::thread;
+use std::time::{Duration, Instant};
+
+const PERIOD: Duration = Duration::from_micros(12_048); // 83 Hz
+const SOAK: Duration = Duration::from_secs(10);
+const MID_WRITE_PAUSE: Duration = Duration::from_micros(200);
+const READ_GAP: Duration = Duration::from_micros(300);
+const MAX_AGE_MS: u64 = 100;
+
+fn unique(tag: &str) -> String {
+    format!("/ncj_test_{tag}_{}", std::process::id())
+}
+
+fn config(source: JointBackendKind, name: &str) -> JointsConfig {
+    JointsConfig {
+        source,
+        shm_name: Some(name.to_string()),
+        max_age_ms: MAX_AGE_MS,
+    }
+}
+
+/// A read-write mapping made the way the frameworks make theirs; unlinked on drop.
+struct RawShm {
+    name: String,
+    ptr: *mut u8,
+    len: usize,
+}
+
+// SAFETY: shared memory accessed only through atomics.
+unsafe impl Send for RawShm {}
+unsafe impl Sync for RawShm {}
+
+impl RawShm {
+    fn create(name: &str, len: usize) -> Self {
+        let c = std::ffi::CString::new(name).unwrap();
+        unsafe {
+            libc::shm_unlink(c.as_ptr());
+            let fd = libc::shm_open(
+                c.as_ptr(),
+                libc::O_CREAT | libc::O_EXCL | libc::O_RDWR,
+                0o600,
+            );
+            assert!(
+                fd >= 0,
+                "shm_open {name}: {}",
+                std::io::Error::last_os_error()
+            );
+            assert_eq!(libc::ftruncate(fd, len as libc::off_t), 0);
+            let ptr = libc::mmap(
+                std::ptr::null_mut(),
+                len.max(1),
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED,
+                fd,
+                0,
+            );
+            assert_ne!(ptr, libc::MAP_FAILED);
+            libc::close(fd);
+            Self {
+                name: name.to_string(),
+                ptr: ptr.cast(),
+                len,
+            }
+        }
+    }
+
+    fn word(&self, offset: usize) -> &AtomicU32 {
+        assert!(offset.is_multiple_of(4) && offset + 4 <= self.len);
+        unsafe { AtomicU32::from_ptr(self.ptr.add(offset).cast()) }
+    }
+
+    fn byte(&self, offset: usize) -> &AtomicU8 {
+        assert!(offset < self.len);
+        unsafe { AtomicU8::from_ptr(self.ptr.add(offset)) }
+    }
+
+    fn put_u32(&self, offset: usize, value: u32) {
+        self.word(offset).store(value, Ordering::Relaxed);
+    }
+
+    fn put_f32(&self, offset: usize, value: f32) {
+        self.put_u32(offset, value.to_bits());
+    }
+
+    fn put_bytes(&self, offset: usize, bytes: &[u8]) {
+        for (i, b) in bytes.iter().enumerate() {
+            self.byte(offset + i).store(*b, Ordering::Relaxed);
+        }
+    }
+}
+
+impl RawShm {
+    fn unlink_name(&self) {
+        let c = std::ffi::CString::new(self.name.clone()).unwrap();
+        unsafe { libc::shm_unlink(c.as_ptr()) };
+    }
+}
+
+impl Drop for RawShm {
+    fn drop(&mut self) {
+        let c = std::ffi::CString::new(self.name.clone()).unwrap();
+        unsafe {
+            libc::munmap(self.ptr.cast(), self.len.max(1));
+            libc::shm_unlink(c.as_ptr());
+        }
+    }
+}
+
+/// The value every joint `l` (LoLA order) carries in sample `c`: exact in f32.
+fn joint_value(c: u64, l: usize) -> f32 {
+    c as f32 + l as f32 / 32.0
+}
+
+/// Touch `k` (LoLA order) in sample `c`: a pattern that differs between neighbours.
+fn touch_value(c: u64, k: usize) -> f32 {
+    if (c + k as u64).is_multiple_of(3) {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+fn imu_value(c: u64) -> [f32; 2] {
+    [c as f32 * 0.5, -(c as f32)]
+}
+
+/// The counter a consistent, correctly mapped sample was made from, or what is wrong with it.
+fn counter_of(s: &JointSample, head: &str, body: &str) -> Result<u64, String> {
+    let c = s.positions_rad[0] as u64;
+    for l in 0..25 {
+        if s.positions_rad[l] != joint_value(c, l) {
+            return Err(format!("joint {l} = {} in sample {c}", s.positions_rad[l]));
+        }
+    }
+    for k in 0..14 {
+        if s.touch[k] != touch_value(c, k) {
+            return Err(format!("touch {k} = {} in sample {c}", s.touch[k]));
+        }
+    }
+    if s.imu_angles_rad != Some(imu_value(c)) {
+        return Err(format!("imu {:?} in sample {c}", s.imu_angles_rad));
+    }
+    if s.head_id.as_deref() != Some(head) || s.body_id.as_deref() != Some(body) {
+        return Err(format!("ids {:?} / {:?}", s.head_id, s.body_id));
+    }
+    Ok(c)
+}
+
+/// When each sample's publication completed, in order.
+#[derive(Default)]
+struct PublishLog(Mutex<Vec<(Duration, u64)>>);
+
+impl PublishLog {
+    fn push(&self, c: u64) {
+        self.0.lock().unwrap().push((monotonic_now(), c));
+    }
+
+    /// The newest counter whose publication had completed by `t` (0: none).
+    fn newest_by(&self, t: Duration) -> u64 {
+        let log = self.0.lock().unwrap();
+        let n = log.partition_point(|(at, _)| *at <= t);
+        if n == 0 {
+            0
+        } else {
+            log[n - 1].1
+        }
+    }
+
+    fn count(&self) -> usize {
+        self.0.lock().unwrap().len()
+    }
+
+    fn last_time(&self) -> Duration {
+        self.0
+            .lock()
+            .unwrap()
+            .last()
+            .map(|e| e.0)
+            .unwrap_or_default()
+    }
+}
+
+/// Stops the writer and framework threads when a test ends, also by a panic, so they drop
+/// their mappings and unlink the memory.
+struct StopOnDrop(Arc<AtomicBool>);
+
+impl Drop for StopOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Runs `publish(c)` for c = 1, 2, ... at 83 Hz until `stop`, logging each completion.
+fn spawn_writer(
+    stop: Arc<AtomicBool>,
+    log: Arc<PublishLog>,
+    mut publish: impl FnMut(u64) + Send + 'static,
+) -> thread::JoinHandle<()> {
+    thread::spawn(move || {
+        let start = Instant::now();
+        let mut c = 0u64;
+        while !stop.load(Ordering::Relaxed) {
+            c += 1;
+            publish(c);
+            log.push(c);
+            let next = start + PERIOD * c as u32;
+            if let Some(wait) = next.checked_duration_since(Instant::now()) {
+                thread::sleep(wait);
+            }
+        }
+    })
+}
+
+/// Runs `step` every `period` until `stop` (a framework's own reader).
+fn spawn_framework(
+    stop: Arc<AtomicBool>,
+    period: Duration,
+    mut step: impl FnMut() + Send + 'static,
+) -> thread::JoinHandle<()> {
+    thread::spawn(move || {
+        while !stop.load(Ordering::Relaxed) {
+            step();
+            thread::sleep(period);
+        }
+    })
+}
+
+fn wait_for_first(log: &PublishLog) {
+    let start = Instant::now();
+    while log.count() == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "writer never published"
+        );
+        thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Polls `reader` for `SOAK` while the writer runs; panics on any torn, mis-mapped, outdated,
+/// stale or backwards sample, or any error but a rare "busy".
+fn soak(reader: &mut dyn JointSource, log: &PublishLog, head: &str, body: &str) {
+    let max_age = Duration::from_millis(MAX_AGE_MS);
+    let start = Instant::now();
+    let (mut reads, mut accepted, mut busy, mut distinct) = (0u64, 0u64, 0u64, 0u64);
+    let mut last = 0u64;
+    while start.elapsed() < SOAK {
+        let before = monotonic_now();
+        reads += 1;
+        match reader.read() {
+            Ok(sample) => {
+                let c = counter_of(&sample, head, body)
+                    .unwrap_or_else(|e| panic!("{} accepted a torn sample: {e}", reader.backend()));
+                let age = before.saturating_sub(sample.timestamp);
+                assert!(age <= max_age, "accepted a stale sample: {age:?} old");
+                let due = log.newest_by(before.saturating_sub(max_age));
+                assert!(
+                    c >= due,
+                    "accepted sample {c}, but {due} was out {max_age:?} before"
+                );
+                assert!(c >= last, "went back from sample {last} to {c}");
+                if c != last {
+                    distinct += 1;
+                }
+                last = c;
+                accepted += 1;
+            }
+            Err(JointError::Busy { .. }) => busy += 1,
+            Err(e) => panic!(
+                "{}: unexpected error during the soak: {e}",
+                reader.backend()
+            ),
+        }
+        thread::sleep(READ_GAP);
+    }
+    let published = log.count() as u64;
+    eprintln!(
+        "{}: {reads} reads, {accepted} accepted, {busy} busy, {distinct} of {published} samples seen",
+        reader.backend()
+    );
+    assert!(reads >= 5_000, "only {reads} reads in {SOAK:?}");
+    assert!(busy * 20 <= reads, "{busy} of {reads} reads were busy");
+    assert!(
+        published >= 700,
+        "the writer published only {published} samples"
+    );
+    assert!(
+        distinct * 10 >= published * 9,
+        "saw only {distinct} of {published} samples"
+    );
+}
+
+/// The three soaks, started together by whichever soak test runs first, so they overlap
+/// however few test threads libtest uses (2 on a 2-core machine); each test joins its own.
+struct Soaks {
+    camcal: Mutex<Option<thread::JoinHandle<()>>>,
+    bhuman: Mutex<Option<thread::JoinHandle<()>>>,
+    naodevils: Mutex<Option<thread::JoinHandle<()>>>,
+}
+
+static SOAKS: OnceLock<Soaks> = OnceLock::new();
+
+fn join_soak(pick: fn(&Soaks) -> &Mutex<Option<thread::JoinHandle<()>>>) {
+    let soaks = SOAKS.get_or_init(|| Soaks {
+        camcal: Mutex::new(Some(thread::spawn(camcal_soak))),
+        bhuman: Mutex::new(Some(thread::spawn(bhuman_soak))),
+        naodevils: Mutex::new(Some(thread::spawn(naodevils_soak))),
+    });
+    let handle = pick(soaks)
+        .lock()
+        .unwrap()
+        .take()
+        .expect("each soak is joined once");
+    if let Err(panic) = handle.join() {
+        std::panic::resume_unwind(panic);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// nao-camcal, docs/shm-abi.md
+
+const CC_SIZE: usize = 240;
+const CC_HEAD: &str = "CCHEAD00000000000001";
+const CC_BODY: &str = "CCBODY00000000000002";
+
+fn camcal_header(shm: &RawShm, magic: u32, version: u32, size: u32) {
+    shm.put_u32(4, version);
+    shm.put_u32(8, size);
+    shm.put_u32(12, 0);
+    shm.word(0).store(magic, Ordering::Release);
+}
+
+/// One seqlocked sample at the documented offsets; pauses mid-write.
+fn camcal_publish(shm: &RawShm, c: u64, stamp: Duration) {
+    let seq = shm.word(12).load(Ordering::Relaxed);
+    shm.put_u32(12, seq + 1);
+    fence(Ordering::Release);
+    let ns = stamp.as_nanos() as u64;
+    shm.put_u32(16, ns as u32);
+    shm.put_u32(20, (ns >> 32) as u32);
+    for l in 0..12 {
+        shm.put_f32(24 + 4 * l, joint_value(c, l));
+    }
+    thread::sleep(MID_WRITE_PAUSE);
+    for l in 12..25 {
+        shm.put_f32(24 + 4 * l, joint_value(c, l));
+    }
+    let imu = imu_value(c);
+    shm.put_f32(124, imu[0]);
+    shm.put_f32(128, imu[1]);
+    shm.put_u32(132, 1);
+    for k in 0..14 {
+        shm.put_f32(136 + 4 * k, touch_value(c, k));
+    }
+    let mut id = [0u8; 24];
+    id[..20].copy_from_slice(CC_HEAD.as_bytes());
+    shm.put_bytes(192, &id);
+    id[..20].copy_from_slice(CC_BODY.as_bytes());
+    shm.put_bytes(216, &id);
+    fence(Ordering::Release);
+    shm.put_u32(12, seq + 2);
+}
+
+fn camcal_memory(name: &str) -> Arc<RawShm> {
+    let shm = Arc::new(RawShm::create(name, CC_SIZE));
+    camcal_header(&shm, 0x4A43_434E, 1, CC_SIZE as u32);
+    shm
+}
+
+/// Catches: a seqlock that accepts a copy taken while the sequence was odd or changed.
+#[test]
+fn camcal_reader_never_accepts_a_torn_or_stale_sample_in_a_10_s_soak() {
+    join_soak(|soaks| &soaks.camcal);
+}
+
+fn camcal_soak() {
+    let name = unique("cc_soak");
+    let shm = camcal_memory(&name);
+    let (stop, log) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(PublishLog::default()),
+    );
+    let _stop_on_panic = StopOnDrop(stop.clone());
+    let writer = {
+        let shm = shm.clone();
+        spawn_writer(stop.clone(), log.clone(), move |c| {
+            camcal_publish(&shm, c, monotonic_now())
+        })
+    };
+    wait_for_first(&log);
+    let mut reader = joints::open(&config(JointBackendKind::NaoCamcal, &name)).expect("open");
+    assert_eq!(reader.backend(), "nao-camcal");
+    // Both sides are mapped: drop the name now, so nothing is left behind even if the process
+    // exits before this soak's test joins it (when the other soaks' tests are filtered out).
+    shm.unlink_name();
+    soak(reader.as_mut(), &log, CC_HEAD, CC_BODY);
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+}
+
+#[test]
+fn camcal_memory_that_stops_being_written_turns_stale_at_the_limit() {
+    let name = unique("cc_stale");
+    let shm = camcal_memory(&name);
+    let mut reader = joints::open(&config(JointBackendKind::NaoCamcal, &name)).expect("open");
+    let err = reader.read().unwrap_err();
+    assert!(matches!(err, JointError::NoSample { .. }), "{err}");
+    assert!(err.to_string().contains(&name));
+    let writer_shm = shm.clone();
+    stale_after_writer_stops(reader.as_mut(), false, move |c| {
+        camcal_publish(&writer_shm, c, monotonic_now())
+    });
+    drop(shm);
+}
+
+/// Publishes at 83 Hz for 0.3 s while polling every ms (all reads good), stops, keeps polling:
+/// reads stay good until the limit and turn stale within a few ms after it.
+///
+/// `dated_by_look`: the layout has no timestamp and the reader dates a sample by the first look
+/// that saw it, which is no later than the first read started after the last publication
+/// (with a timestamp the date is no later than the publication itself).
+fn stale_after_writer_stops(
+    reader: &mut dyn JointSource,
+    dated_by_look: bool,
+    publish: impl FnMut(u64) + Send + 'static,
+) {
+    let (stop, log) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(PublishLog::default()),
+    );
+    let _stop_on_panic = StopOnDrop(stop.clone());
+    let mut writer = Some(spawn_writer(stop.clone(), log.clone(), publish));
+    wait_for_first(&log);
+    let started = Instant::now();
+    let limit = Duration::from_millis(MAX_AGE_MS);
+    let mut last = None;
+    let mut dated_by = None;
+    loop {
+        if last.is_none() && started.elapsed() > Duration::from_millis(300) {
+            stop.store(true, Ordering::Relaxed);
+            writer.take().unwrap().join().unwrap();
+            last = Some(log.last_time());
+        }
+        let before = monotonic_now();
+        if let (Some(last), None) = (last, dated_by) {
+            dated_by = Some(if dated_by_look { before } else { last });
+        }
+        match (reader.read(), last) {
+            (Ok(_), None) | (Err(JointError::Busy { .. }), _) => {}
+            (Ok(_), Some(last)) => assert!(
+                before <= dated_by.unwrap() + limit,
+                "{}: accepted a sample {:?} after the last publication",
+                reader.backend(),
+                before - last
+            ),
+            (Err(e @ JointError::Stale { .. }), Some(last)) => {
+                let after = monotonic_now();
+                // Dated no later than the start of the last write (camcal) or the look that saw
+                // it (change detection): never stale before the limit, at most a few ms late.
+                assert!(
+                    after + Duration::from_millis(1) >= last + limit,
+                    "stale too early: {:?}",
+                    after - last
+                );
+                assert!(
+                    before <= dated_by.unwrap() + limit + Duration::from_millis(40),
+                    "stale reported late: {:?} after the last sample",
+                    before - last
+                );
+                let text = e.to_string();
+                assert!(
+                    text.contains("is stale") && text.contains("limit 100 ms"),
+                    "{text}"
+                );
+                assert!(text.contains(reader.backend()), "{text}");
+                return;
+            }
+            (Err(e), None) => panic!("error while the writer runs: {e}"),
+            (Err(e), Some(_)) => panic!("unexpected error after the writer stopped: {e}"),
+        }
+        thread::sleep(Duration::from_millis(1));
+    }
+}
+
+#[test]
+fn camcal_memory_with_a_foreign_magic_version_or_size_is_refused() {
+    let name = unique("cc_header");
+    let shm = RawShm::create(&name, CC_SIZE);
+    let open = || {
+        joints::open(&config(JointBackendKind::NaoCamcal, &name))
+            .err()
+            .expect("refused")
+    };
+
+    camcal_header(&shm, 0xDEAD_BEEF, 1, CC_SIZE as u32);
+    let err = open();
+    assert!(
+        matches!(
+            err,
+            JointError::WrongMagic {
+                found: 0xDEAD_BEEF,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("0xdeadbeef") && err.to_string().contains(&name));
+
+    camcal_header(&shm, 0x4A43_434E, 2, CC_SIZE as u32);
+    let err = open();
+    assert!(
+        matches!(
+            err,
+            JointError::WrongVersion {
+                found: 2,
+                expected: 1,
+                ..
+            }
+        ),
+        "{err}"
+    );
+
+    camcal_header(&shm, 0x4A43_434E, 1, 244);
+    let err = open();
+    assert!(
+        matches!(
+            err,
+            JointError::WrongSize {
+                found: 244,
+                expected: 240,
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn too_small_memories_are_refused_with_the_size_each_layout_needs() {
+    for (kind, needed, tag) in [
+        (JointBackendKind::NaoCamcal, 240, "cc_small"),
+        (JointBackendKind::BhumanLbh, 1732, "lbh_small"),
+        (JointBackendKind::Naodevils, 1992, "nd_small"),
+    ] {
+        let name = unique(tag);
+        let _shm = RawShm::create(&name, needed - 1);
+        let err = joints::open(&config(kind, &name)).err().expect("too small");
+        assert!(
+            matches!(err, JointError::TooSmall { actual, required, .. } if actual == needed - 1 && required == needed),
+            "{err}"
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains(&name) && text.contains(&format!("needs at least {needed}")),
+            "{text}"
+        );
+        // An empty object (created, never sized) is too small as well, not a mapping failure.
+        let name = unique(&format!("{tag}0"));
+        let _empty = RawShm::create(&name, 0);
+        assert!(matches!(
+            joints::open(&config(kind, &name)),
+            Err(JointError::TooSmall { actual: 0, .. })
+        ));
+    }
+}
+
+#[test]
+fn missing_memories_name_the_memory_the_backend_and_the_fix() {
+    for kind in [
+        JointBackendKind::NaoCamcal,
+        JointBackendKind::BhumanLbh,
+        JointBackendKind::Naodevils,
+    ] {
+        let name = unique("missing");
+        let err = joints::open(&config(kind, &name)).err().expect("missing");
+        let (backend, _) = joints::backend_names(kind);
+        assert_eq!(
+            err.to_string(),
+            format!(
+                "joint memory {name} not found (backend {backend}): is the team framework \
+                 (or `nao-camcal sim`) running and publishing it?"
+            )
+        );
+    }
+}
+
+/// Catches a header that drifted from the Rust layout: a C program built from
+/// include/nao_camcal_shm.h publishes, the reader must read exactly its values.
+#[test]
+fn a_c_publisher_built_from_the_header_is_read_back() {
+    let Ok(cc) = which_cc() else {
+        eprintln!("no C compiler (cc) found; header check not run");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let source = dir.path().join("publish.c");
+    let binary = dir.path().join("publish");
+    let name = unique("c_header");
+    std::fs::write(
+        &source,
+        format!(
+            r#"#include "nao_camcal_shm.h"
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <unistd.h>
+int main(void) {{
+  shm_unlink("{name}");
+  int fd = shm_open("{name}", O_CREAT | O_EXCL | O_RDWR, 0644);
+  if (fd < 0 || ftruncate(fd, sizeof(struct nao_camcal_shm)) != 0) return 1;
+  struct nao_camcal_shm *shm = mmap(NULL, sizeof *shm, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+  if (shm == MAP_FAILED) return 2;
+  close(fd);
+  nao_camcal_shm_init(shm);
+  strcpy(shm->head_id, "CHEAD");
+  strcpy(shm->body_id, "CBODY");
+  nao_camcal_shm_begin_write(shm);
+  shm->timestamp_ns = nao_camcal_shm_now_ns();
+  for (int i = 0; i < NAO_CAMCAL_SHM_JOINTS; ++i) shm->positions[i] = 0.01f * (float)i;
+  shm->imu_angles[0] = 0.125f;
+  shm->imu_angles[1] = -0.25f;
+  shm->imu_valid = 1;
+  shm->touch[1] = 1.0f;
+  nao_camcal_shm_end_write(shm);
+  return 0;
+}}
+"#
+        ),
+    )
+    .unwrap();
+    let include = concat!(env!("CARGO_MANIFEST_DIR"), "/include");
+    let status = Command::new(cc)
+        .args(["-std=c11", "-Wall", "-Werror", "-I", include])
+        .arg(&source)
+        .arg("-o")
+        .arg(&binary)
+        .arg("-lrt")
+        .status()
+        .unwrap();
+    assert!(status.success(), "the header does not compile as C11");
+    assert!(
+        Command::new(&binary).status().unwrap().success(),
+        "publisher failed"
+    );
+    struct Unlink(String);
+    impl Drop for Unlink {
+        fn drop(&mut self) {
+            let c = std::ffi::CString::new(self.0.clone()).unwrap();
+            unsafe { libc::shm_unlink(c.as_ptr()) };
+        }
+    }
+    let _unlink = Unlink(name.clone());
+    let mut reader = joints::open(&config(JointBackendKind::NaoCamcal, &name)).expect("open");
+    let sample = reader.read().expect("fresh sample from C");
+    assert_eq!(sample.positions_rad[24], 0.24f32);
+    assert_eq!(sample.imu_angles_rad, Some([0.125, -0.25]));
+    assert!(sample.head_front_pressed() && !sample.chest_pressed());
+    assert_eq!(sample.head_id.as_deref(), Some("CHEAD"));
+    assert_eq!(sample.body_id.as_deref(), Some("CBODY"));
+}
+
+fn which_cc() -> Result<&'static str, ()> {
+    for cc in ["cc", "gcc", "clang"] {
+        if Command::new(cc).arg("--version").output().is_ok() {
+            return Ok(cc);
+        }
+    }
+    Err(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// bhuman-lbh, docs/shm-bhuman-lbh.md
+
+const LBH_SIZE: usize = 3596;
+const LBH_ROW: usize = 76;
+const LBH_ROW_BYTES: usize = 552;
+const LBH_HEAD: &str = "LBHHEAD0000000000001";
+const LBH_BODY: &str = "LBHBODY0000000000002";
+/// The doc's joint table: LoLA index of B-Human joint j.
+const LBH_LOLA_OF_JOINT: [usize; 25] = [
+    0, 1, 2, 3, 4, 5, 6, 23, 18, 19, 20, 21, 22, 24, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17,
+];
+/// The doc's touch table: LoLA touch index of sensors 100..=113.
+const LBH_LOLA_OF_TOUCH: [usize; 14] = [1, 2, 3, 6, 7, 8, 11, 12, 13, 4, 5, 9, 10, 0];
+
+fn lbh_memory(name: &str) -> Arc<RawShm> {
+    let shm = Arc::new(RawShm::create(name, LBH_SIZE));
+    shm.put_bytes(16, LBH_BODY.as_bytes());
+    shm.put_bytes(37, LBH_HEAD.as_bytes());
+    shm
+}
+
+/// libbhuman's publish: fill the row that is neither newest nor reserved, then make it newest.
+fn lbh_publish(shm: &RawShm, c: u64) {
+    let reading = shm.word(0).load(Ordering::Acquire);
+    let newest = shm.word(4).load(Ordering::Acquire);
+    let row = (0..3).find(|&r| r != newest && r != reading).unwrap() as usize;
+    let at = |index: usize| LBH_ROW + row * LBH_ROW_BYTES + 4 * index;
+    for (j, &l) in LBH_LOLA_OF_JOINT.iter().enumerate() {
+        if j == 12 {
+            thread::sleep(MID_WRITE_PAUSE);
+        }
+        shm.put_f32(at(4 * j), joint_value(c, l));
+        for k in 1..4 {
+            shm.put_f32(at(4 * j + k), c as f32); // current, temperature, status
+        }
+    }
+    for (i, &k) in LBH_LOLA_OF_TOUCH.iter().enumerate() {
+        shm.put_f32(at(100 + i), touch_value(c, k));
+    }
+    for index in 114..138 {
+        shm.put_f32(at(index), c as f32); // gyro, acc, battery, fsr
+    }
+    let imu = imu_value(c);
+    shm.put_f32(at(120), imu[0]);
+    shm.put_f32(at(121), imu[1]);
+    shm.word(4).store(row as u32, Ordering::Release);
+}
+
+/// B-Human's process reserving the newest row for itself.
+fn lbh_framework_reserve(shm: &RawShm) {
+    let newest = shm.word(4).load(Ordering::Acquire);
+    shm.word(0).store(newest, Ordering::Release);
+}
+
+/// Catches: reading the reserved or the being-written row, a wrong joint or touch mapping,
+/// and writing into the framework's reservation (the framework's index would be overwritten
+/// with ours and the writer would pick a row the framework reads).
+#[test]
+fn bhuman_reader_never_accepts_a_torn_or_stale_sample_in_a_10_s_soak() {
+    join_soak(|soaks| &soaks.bhuman);
+}
+
+fn bhuman_soak() {
+    let name = unique("lbh_soak");
+    let shm = lbh_memory(&name);
+    let (stop, log) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(PublishLog::default()),
+    );
+    let _stop_on_panic = StopOnDrop(stop.clone());
+    let writer = {
+        let shm = shm.clone();
+        spawn_writer(stop.clone(), log.clone(), move |c| lbh_publish(&shm, c))
+    };
+    let framework = {
+        let shm = shm.clone();
+        spawn_framework(stop.clone(), Duration::from_micros(11_000), move || {
+            lbh_framework_reserve(&shm)
+        })
+    };
+    wait_for_first(&log);
+    let mut reader = joints::open(&config(JointBackendKind::BhumanLbh, &name)).expect("open");
+    assert_eq!(reader.backend(), "bhuman-lbh");
+    // Both sides are mapped: drop the name now, so nothing is left behind even if the process
+    // exits before this soak's test joins it (when the other soaks' tests are filtered out).
+    shm.unlink_name();
+    soak(reader.as_mut(), &log, LBH_HEAD, LBH_BODY);
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+    framework.join().unwrap();
+}
+
+#[test]
+fn bhuman_memory_nobody_writes_is_stale_and_a_stopped_writer_turns_stale_at_the_limit() {
+    let name = unique("lbh_stale");
+    let shm = lbh_memory(&name);
+    let mut reader = joints::open(&config(JointBackendKind::BhumanLbh, &name)).expect("open");
+    // No timestamp in LBHData: the first read waits for one change and gives up at the limit.
+    let start = Instant::now();
+    let err = reader.read().unwrap_err();
+    assert!(matches!(err, JointError::Stale { .. }), "{err}");
+    assert!(start.elapsed() >= Duration::from_millis(MAX_AGE_MS));
+    let writer_shm = shm.clone();
+    stale_after_writer_stops(reader.as_mut(), true, move |c| lbh_publish(&writer_shm, c));
+    drop(shm);
+}
+
+#[test]
+fn bhuman_memory_with_an_impossible_buffer_index_is_refused() {
+    let name = unique("lbh_index");
+    let shm = lbh_memory(&name);
+    shm.word(4).store(7, Ordering::Release);
+    let mut reader = joints::open(&config(JointBackendKind::BhumanLbh, &name)).expect("open");
+    let err = reader.read().unwrap_err();
+    assert!(
+        matches!(
+            err,
+            JointError::BadIndex {
+                what: "newestSensors",
+                found: 7,
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// naodevils, docs/shm-naodevils.md
+
+const ND_SIZE: usize = 3696;
+const ND_FLAGS: usize = 44;
+const ND_BUFFERS: usize = 48;
+const ND_DATA_BYTES: usize = 648;
+const ND_HEAD: &str = "NDHEAD00000000000001";
+const ND_BODY: &str = "NDBODY00000000000002";
+
+fn nd_memory(name: &str) -> Arc<RawShm> {
+    let shm = Arc::new(RawShm::create(name, ND_SIZE));
+    shm.put_bytes(0, ND_BODY.as_bytes());
+    shm.put_bytes(21, ND_HEAD.as_bytes());
+    shm.byte(ND_FLAGS).store(0x06, Ordering::Release); // their constructor
+    shm
+}
+
+/// naodevilsbase's publish: write the dirty buffer, then set new-write and swap clean/dirty.
+fn nd_publish(shm: &RawShm, c: u64) {
+    let flags = shm.byte(ND_FLAGS).load(Ordering::Acquire);
+    let dirty = usize::from((flags >> 4) & 3);
+    let at = |offset: usize| ND_BUFFERS + dirty * ND_DATA_BYTES + offset;
+    for i in 0..3 {
+        shm.put_f32(at(4 * i), c as f32); // acc
+    }
+    let imu = imu_value(c);
+    shm.put_f32(at(12), imu[0]);
+    shm.put_f32(at(16), imu[1]);
+    for i in 0..25 {
+        shm.put_f32(at(36 + 4 * i), c as f32); // current
+    }
+    for l in 0..25 {
+        if l == 12 {
+            thread::sleep(MID_WRITE_PAUSE);
+        }
+        shm.put_f32(at(180 + 4 * l), joint_value(c, l));
+    }
+    for k in 0..14 {
+        shm.put_f32(at(488 + 4 * k), touch_value(c, k));
+    }
+    shm.put_u32(at(644), 5 + 12 * c as u32); // ms since their start
+    let word = shm.byte(ND_FLAGS);
+    let mut now = word.load(Ordering::Relaxed);
+    loop {
+        let next = 0x40 | ((now & 0x0C) << 2) | ((now & 0x30) >> 2) | (now & 0x03);
+        match word.compare_exchange_weak(now, next, Ordering::Release, Ordering::Relaxed) {
+            Ok(_) => break,
+            Err(actual) => now = actual,
+        }
+    }
+}
+
+/// Their framework's beginRead: swap snap and clean if there is a new write.
+fn nd_framework_begin_read(shm: &RawShm) {
+    let word = shm.byte(ND_FLAGS);
+    let mut now = word.load(Ordering::Acquire);
+    while now & 0x40 != 0 {
+        let next = (now & 0x30) | ((now & 0x03) << 2) | ((now & 0x0C) >> 2);
+        match word.compare_exchange_weak(now, next, Ordering::AcqRel, Ordering::Acquire) {
+            Ok(_) => break,
+            Err(actual) => now = actual,
+        }
+    }
+}
+
+/// Catches: reading the dirty buffer, not re-checking the flags after the copy, reading the
+/// stale snap while a newer clean buffer waits, and swapping the flags ourselves.
+#[test]
+fn naodevils_reader_never_accepts_a_torn_or_stale_sample_in_a_10_s_soak() {
+    join_soak(|soaks| &soaks.naodevils);
+}
+
+fn naodevils_soak() {
+    let name = unique("nd_soak");
+    let shm = nd_memory(&name);
+    let (stop, log) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(PublishLog::default()),
+    );
+    let _stop_on_panic = StopOnDrop(stop.clone());
+    let writer = {
+        let shm = shm.clone();
+        spawn_writer(stop.clone(), log.clone(), move |c| nd_publish(&shm, c))
+    };
+    let framework = {
+        let shm = shm.clone();
+        spawn_framework(stop.clone(), Duration::from_micros(13_000), move || {
+            nd_framework_begin_read(&shm)
+        })
+    };
+    wait_for_first(&log);
+    let mut reader = joints::open(&config(JointBackendKind::Naodevils, &name)).expect("open");
+    assert_eq!(reader.backend(), "naodevils");
+    // Both sides are mapped: drop the name now, so nothing is left behind even if the process
+    // exits before this soak's test joins it (when the other soaks' tests are filtered out).
+    shm.unlink_name();
+    soak(reader.as_mut(), &log, ND_HEAD, ND_BODY);
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+    framework.join().unwrap();
+}
+
+#[test]
+fn naodevils_memory_before_the_first_packet_has_no_sample_and_a_stopped_writer_turns_stale() {
+    let name = unique("nd_stale");
+    let shm = nd_memory(&name);
+    let mut reader = joints::open(&config(JointBackendKind::Naodevils, &name)).expect("open");
+    let err = reader.read().unwrap_err();
+    assert!(matches!(err, JointError::NoSample { .. }), "{err}");
+    let writer_shm = shm.clone();
+    stale_after_writer_stops(reader.as_mut(), true, move |c| nd_publish(&writer_shm, c));
+    drop(shm);
+}
+
+#[test]
+fn naodevils_memory_with_impossible_flags_is_refused() {
+    let name = unique("nd_flags");
+    let shm = nd_memory(&name);
+    shm.byte(ND_FLAGS).store(0x15, Ordering::Release); // buffer 1 is both snap and clean
+    let mut reader = joints::open(&config(JointBackendKind::Naodevils, &name)).expect("open");
+    let err = reader.read().unwrap_err();
+    assert!(
+        matches!(err, JointError::BadIndex { found: 0x15, .. }),
+        "{err}"
+    );
+}
