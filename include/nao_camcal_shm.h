@@ -18,7 +18,7 @@
  *   int fd = shm_open(NAO_CAMCAL_SHM_NAME, O_CREAT | O_EXCL | O_RDWR, 0644);
  *   ftruncate(fd, sizeof(struct nao_camcal_shm));
  *   struct nao_camcal_shm *shm = mmap(NULL, sizeof *shm, PROT_READ | PROT_WRITE,
- *                                     MAP_SHARED, fd, 0);
+ *                                     MAP_SHARED, fd, 0);  // C++: cast the result
  *   close(fd);
  *   nao_camcal_shm_init(shm);
  *

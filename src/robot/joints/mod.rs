@@ -106,7 +106,7 @@ impl JointSample {
         f64::from(self.positions_rad[1]).to_degrees()
     }
 
-    /// Whether touch sensor `index` (LoLA order) is pressed.
+    /// Whether touch sensor `index` (LoLA order, below 14) is pressed.
     pub fn pressed(&self, index: usize) -> bool {
         self.touch[index] >= PRESSED_THRESHOLD
     }
