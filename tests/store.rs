@@ -5,9 +5,7 @@
 use nao_camcal::calibration::{BodyCorrection, Calibration, OffsetSigma, Quality};
 use nao_camcal::daemon::config::{OutputConfig, OutputFormat};
 use nao_camcal::geometry::Offset;
-use nao_camcal::store::{
-    self, bhuman::upper_correction_deg, CalibrationRecord, StoreError,
-};
+use nao_camcal::store::{self, bhuman::upper_correction_deg, CalibrationRecord, StoreError};
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::Path;

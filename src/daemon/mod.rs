@@ -5,4 +5,6 @@ pub mod config;
 pub mod gesture;
 pub mod logging;
 pub mod notify;
+pub mod service;
+pub mod session;
 pub mod trigger;

@@ -68,7 +68,7 @@ impl JointHistory {
     pub fn nearest(&self, t: Duration) -> Option<(&JointSample, Duration)> {
         self.samples
             .iter()
-            .map(|s| (s, abs_diff(s.timestamp, t)))
+            .map(|s| (s, s.timestamp.abs_diff(t)))
             .min_by_key(|(_, d)| *d)
     }
 
@@ -83,7 +83,8 @@ impl JointHistory {
             .collect();
         let first = inside.first()?;
         let last = inside.last()?;
-        let covered = first.timestamp <= from + MAX_SAMPLE_GAP && last.timestamp + MAX_JOINT_GAP >= t;
+        let covered =
+            first.timestamp <= from + MAX_SAMPLE_GAP && last.timestamp + MAX_JOINT_GAP >= t;
         let gapless = inside
             .windows(2)
             .all(|w| w[1].timestamp - w[0].timestamp <= MAX_SAMPLE_GAP);
@@ -103,14 +104,6 @@ impl JointHistory {
             spread(JointSample::head_yaw_deg),
             spread(JointSample::head_pitch_deg),
         ))
-    }
-}
-
-fn abs_diff(a: Duration, b: Duration) -> Duration {
-    if a > b {
-        a - b
-    } else {
-        b - a
     }
 }
 
@@ -307,13 +300,13 @@ pub fn body_state(joints: &JointSample) -> BodyState {
             ankle_roll_deg: deg(5),
         }
     };
-    let posture = if joints.positions_rad[LEFT_LEG[3]] == 0.0 && joints.positions_rad[RIGHT_LEG[3]] == 0.0
-    {
-        // A backend that publishes no leg joints: the documented standing height.
-        LegPosture::DEFAULT
-    } else {
-        LegPosture::from_legs(&leg(LEFT_LEG), &leg(RIGHT_LEG))
-    };
+    let posture =
+        if joints.positions_rad[LEFT_LEG[3]] == 0.0 && joints.positions_rad[RIGHT_LEG[3]] == 0.0 {
+            // A backend that publishes no leg joints: the documented standing height.
+            LegPosture::DEFAULT
+        } else {
+            LegPosture::from_legs(&leg(LEFT_LEG), &leg(RIGHT_LEG))
+        };
     let (roll, pitch) = match joints.imu_angles_rad {
         Some([r, p]) => (f64::from(r).to_degrees(), f64::from(p).to_degrees()),
         None => (posture.torso_roll_deg, posture.torso_pitch_deg),

@@ -12,6 +12,7 @@ mod placement;
 mod props;
 mod render;
 mod rng;
+pub mod robot;
 mod scenario;
 #[cfg(test)]
 mod scenario_tests;

@@ -10,10 +10,17 @@ use super::props::Props;
 use super::render::render_frame;
 use super::rng::Rng;
 use crate::daemon::config::DaemonConfig;
+use crate::daemon::config::JointBackendKind;
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, Offset, World};
 use crate::kinematics::{BodyState, CameraName, LegJoints, Placement, TorsoSplit};
+use crate::robot::camera::{monotonic_now, Frame, FrameServer};
+use crate::robot::joints::{CamcalShmWriter, JointSample};
 use serde::{Deserialize, Serialize};
+use std::os::unix::net::UnixListener;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// LoLA's cycle: the shared memory is written at this period (83 Hz).
@@ -35,7 +42,7 @@ impl SimTruth {
     /// A truth drawn from a seed: offset angles within ±3°, placement within ±20 mm, torso
     /// tilt within ±0.8°, as a robot on a plate after a fall.
     pub fn draw(seed: u64) -> Self {
-        let mut rng = Rng::new(seed ^ 0x5EED_0F_5151);
+        let mut rng = Rng::new(seed ^ 0x005E_ED0F_5151);
         let mut u = |a: f64| rng.uniform(-a, a);
         Self {
             offset: Offset {
@@ -173,7 +180,8 @@ pub struct SimWorld {
 impl SimWorld {
     /// The world of a daemon configuration with a truth.
     pub fn new(config: &DaemonConfig, truth: SimTruth, seed: u64) -> Result<Self, String> {
-        let dimensions = FieldDimensions::preset(&config.field.preset).map_err(|e| e.to_string())?;
+        let dimensions =
+            FieldDimensions::preset(&config.field.preset).map_err(|e| e.to_string())?;
         let model = FieldModel::new(dimensions);
         let (w, h) = (config.camera.width, config.camera.height);
         let intrinsics = match &config.intrinsics {
@@ -252,6 +260,139 @@ pub fn standing_leg_positions_rad() -> [(usize, f32); 11] {
         out[6 + k] = (13 + k, deg.to_radians() as f32);
     }
     out
+}
+
+/// A running simulated robot: the joint publisher thread and the frame server.
+pub struct SimRobot {
+    stop: Arc<AtomicBool>,
+    publisher: Option<std::thread::JoinHandle<()>>,
+    frames: Option<FrameServer>,
+    socket: PathBuf,
+    /// The hidden truth.
+    pub truth: SimTruth,
+}
+
+impl SimRobot {
+    /// Starts publishing joints into the configured `nao-camcal` memory and serving frames
+    /// on the configured socket; the script's clock starts now.
+    pub fn start(
+        config: &DaemonConfig,
+        world: SimWorld,
+        script: HeadScript,
+        seed: u64,
+    ) -> Result<Self, String> {
+        let shm_name = config.joints.shm_name.clone().unwrap_or_else(|| {
+            crate::robot::joints::backend_names(JointBackendKind::NaoCamcal)
+                .1
+                .to_string()
+        });
+        let mut writer = CamcalShmWriter::create(&shm_name).map_err(|e| e.to_string())?;
+        let socket = config.camera.sim_socket.clone();
+        if let Some(dir) = socket.parent() {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        }
+        match std::fs::remove_file(&socket) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(format!(
+                    "cannot remove the old socket {}: {e}",
+                    socket.display()
+                ))
+            }
+        }
+        let listener = UnixListener::bind(&socket)
+            .map_err(|e| format!("cannot listen on {}: {e}", socket.display()))?;
+        let start = monotonic_now();
+        let stop = Arc::new(AtomicBool::new(false));
+        let truth = world.truth;
+        let publisher = {
+            let (stop, script) = (stop.clone(), script.clone());
+            std::thread::Builder::new()
+                .name("sim-joints".into())
+                .spawn(move || {
+                    let mut next = std::time::Instant::now();
+                    while !stop.load(Ordering::Relaxed) {
+                        let now = monotonic_now();
+                        let head = script.state_at((now - start).as_secs_f64());
+                        writer.publish(&joint_sample(&head, now));
+                        next += JOINT_PERIOD;
+                        let wait = next.saturating_duration_since(std::time::Instant::now());
+                        std::thread::sleep(wait);
+                    }
+                })
+                .map_err(|e| format!("cannot start the joint publisher: {e}"))?
+        };
+        let mut sequence = 0u32;
+        let frames = FrameServer::spawn(listener, move || {
+            let now = monotonic_now();
+            let head = script.state_at((now - start).as_secs_f64());
+            sequence = sequence.wrapping_add(1);
+            Frame {
+                luma: world.render(&head, seed.wrapping_add(u64::from(sequence))),
+                timestamp: now,
+                sequence,
+            }
+        })
+        .map_err(|e| format!("cannot start the frame server: {e}"))?;
+        tracing::info!(
+            joints = %shm_name,
+            frames = %socket.display(),
+            "simulated robot running"
+        );
+        Ok(Self {
+            stop,
+            publisher: Some(publisher),
+            frames: Some(frames),
+            socket,
+            truth,
+        })
+    }
+
+    /// Stops both threads and removes the socket (the memory goes with the writer).
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(p) = self.publisher.take() {
+            let _ = p.join();
+        }
+        if let Some(f) = self.frames.take() {
+            let _ = f.stop();
+        }
+        let _ = std::fs::remove_file(&self.socket);
+    }
+}
+
+impl Drop for SimRobot {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+/// What the robot's sensors read at a head state: head joints, standing legs, a level IMU
+/// (the hidden body error is what it does not see), the two buttons of the gesture.
+fn joint_sample(head: &HeadState, now: Duration) -> JointSample {
+    let mut positions_rad = [0.0f32; 25];
+    positions_rad[0] = head.yaw_deg.to_radians() as f32;
+    positions_rad[1] = head.pitch_deg.to_radians() as f32;
+    for (i, v) in standing_leg_positions_rad() {
+        positions_rad[i] = v;
+    }
+    let mut touch = [0.0f32; 14];
+    touch[0] = if head.chest { 1.0 } else { 0.0 };
+    touch[1] = if head.head_front { 1.0 } else { 0.0 };
+    JointSample {
+        timestamp: now,
+        positions_rad,
+        imu_angles_rad: Some([0.0, 0.0]),
+        touch,
+        head_id: Some("SIMULATED-HEAD".to_string()),
+        body_id: Some("SIMULATED-BODY".to_string()),
+    }
 }
 
 #[cfg(test)]

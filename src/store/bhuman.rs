@@ -39,7 +39,10 @@ impl BhumanCalibration {
         Self {
             upper_deg: upper_correction_deg(&record.calibration.offset),
             lower_deg: existing.map_or([0.0; 3], |e| e.lower_deg),
-            body_deg: record.calibration.body.map_or([0.0; 2], |b| [b.roll_deg, b.pitch_deg]),
+            body_deg: record
+                .calibration
+                .body
+                .map_or([0.0; 2], |b| [b.roll_deg, b.pitch_deg]),
         }
     }
 

@@ -6,8 +6,8 @@
 //! as it is; the next line starts on a fresh line, so every other line stays readable.
 
 use super::record::CalibrationRecord;
-use crate::calibration::BodyCorrection;
 use super::{rfc3339_utc, PlacementRecord, StoreError};
+use crate::calibration::BodyCorrection;
 use crate::daemon::config::OutputFormat;
 use crate::report::{OffsetJson, QualityJson};
 use serde::Serialize;

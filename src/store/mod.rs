@@ -19,9 +19,7 @@ pub use atomic::{backup_path, check_target, write_atomically};
 pub use bhuman::BhumanCalibration;
 pub use history::HistoryEntry;
 pub use offsets_toml::{OffsetsFile, PlacementRecord};
-pub use record::{
-    history_path, write_calibration, CalibrationRecord, WrittenFiles,
-};
+pub use record::{history_path, write_calibration, CalibrationRecord, WrittenFiles};
 pub use time::rfc3339_utc;
 
 use crate::calibration::Calibration;

@@ -29,8 +29,8 @@
 //! ```
 
 use super::record::CalibrationRecord;
-use crate::calibration::BodyCorrection;
 use super::{rfc3339_utc, StoreError};
+use crate::calibration::BodyCorrection;
 use crate::calibration::Calibration;
 use crate::report::{OffsetJson, QualityJson};
 use serde::Serialize;

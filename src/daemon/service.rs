@@ -1,0 +1,540 @@
+//! The service loop of `nao-camcal run`: joints are polled on a thread of their own (for the
+//! gesture and the head-still test), triggers arrive on one channel, and each calibration
+//! runs on a blocking thread — camera open, views, the core's fit, the files — while the
+//! loop keeps the systemd watchdog fed. The camera is opened only while a calibration runs,
+//! so the team framework has it the rest of the time.
+
+use super::config::DaemonConfig;
+use super::gesture::{GestureDetector, GestureEvent};
+use super::notify::{watchdog_interval, Notifier};
+use super::session::{JointHistory, Offer, ViewCollector};
+use super::trigger::{self, CalibrationClaim, TriggerSender, TriggerSource};
+use crate::calibration::{calibrate, Calibration, CalibrationError};
+use crate::debug::{DebugDir, DebugSink, NoDebug};
+use crate::field::{FieldDimensions, FieldModel};
+use crate::geometry::Intrinsics;
+use crate::robot::camera::{monotonic_now, ReopeningSource};
+use crate::robot::joints::{self, JointSample, JointSource};
+use crate::store::{self, CalibrationRecord, WrittenFiles};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime};
+use tracing::{info, warn};
+
+/// How often the joint memory is read: a little faster than LoLA's 83 Hz.
+const JOINT_POLL: Duration = Duration::from_millis(6);
+/// How long joint samples are kept for the stillness test.
+const JOINT_HISTORY: Duration = Duration::from_secs(3);
+/// How long to wait between attempts to open the joint memory.
+const JOINT_RETRY: Duration = Duration::from_secs(1);
+
+/// Everything a calibration needs that does not change between calibrations.
+#[derive(Debug, Clone)]
+pub struct Context {
+    /// The configuration.
+    pub config: DaemonConfig,
+    /// Intrinsics of the configured frames.
+    pub intrinsics: Intrinsics,
+    /// The field.
+    pub field: FieldModel,
+}
+
+impl Context {
+    /// The context of a configuration (already validated by `config::load`).
+    pub fn new(config: DaemonConfig) -> Result<Self, String> {
+        let (w, h) = (config.camera.width, config.camera.height);
+        let intrinsics = match &config.intrinsics {
+            Some(k) => Intrinsics {
+                width: w,
+                height: h,
+                fx: k.fx,
+                fy: k.fy,
+                cx: k.cx,
+                cy: k.cy,
+                distortion: k.distortion,
+            },
+            None => Intrinsics::nao_v6_upper(w, h),
+        };
+        let dimensions =
+            FieldDimensions::preset(&config.field.preset).map_err(|e| e.to_string())?;
+        Ok(Self {
+            config,
+            intrinsics,
+            field: FieldModel::new(dimensions),
+        })
+    }
+}
+
+/// What one calibration ended with.
+#[derive(Debug, Clone)]
+pub enum Outcome {
+    /// Accepted and written.
+    Written {
+        /// The result.
+        calibration: Box<Calibration>,
+        /// The files written.
+        files: WrittenFiles,
+    },
+    /// No result; nothing was written.
+    Failed(String),
+}
+
+/// The joint samples shared between the polling thread and calibrations.
+#[derive(Debug)]
+pub struct Joints {
+    history: Mutex<JointHistory>,
+    /// Why the joint memory cannot be read now, if it cannot.
+    problem: Mutex<Option<String>>,
+}
+
+impl Joints {
+    fn new() -> Self {
+        Self {
+            history: Mutex::new(JointHistory::new(JOINT_HISTORY)),
+            problem: Mutex::new(Some("no joint sample read yet".to_string())),
+        }
+    }
+
+    fn history(&self) -> std::sync::MutexGuard<'_, JointHistory> {
+        self.history.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn problem(&self) -> Option<String> {
+        self.problem
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    fn set_problem(&self, problem: Option<String>) {
+        *self.problem.lock().unwrap_or_else(|e| e.into_inner()) = problem;
+    }
+}
+
+/// Reads the joint memory until `stop`: keeps the history, feeds the gesture detector and
+/// fires gesture triggers. A missing or stale memory is logged once when it starts and once
+/// when it ends, and retried.
+fn poll_joints(context: &Context, joints: &Joints, sender: &TriggerSender, stop: &AtomicBool) {
+    let config = &context.config;
+    let mut gesture = GestureDetector::new(&config.trigger);
+    let mut source: Option<Box<dyn JointSource>> = None;
+    let mut logged_problem: Option<String> = None;
+    let mut report = |problem: Option<String>| {
+        if problem != logged_problem {
+            match &problem {
+                Some(p) => warn!(problem = %p, "joint memory unavailable"),
+                None => info!("joint memory readable: {}", describe_joints(config)),
+            }
+            logged_problem = problem.clone();
+        }
+        joints.set_problem(problem);
+    };
+    while !stop.load(Ordering::Relaxed) {
+        let Some(reader) = source.as_mut() else {
+            match joints::open(&config.joints) {
+                Ok(s) => source = Some(s),
+                Err(e) => {
+                    report(Some(e.to_string()));
+                    sleep_unless_stopped(JOINT_RETRY, stop);
+                }
+            }
+            continue;
+        };
+        match reader.read() {
+            Ok(sample) => {
+                report(None);
+                if config.trigger.gesture {
+                    on_gesture(
+                        gesture.update(
+                            sample.timestamp,
+                            sample.head_front_pressed(),
+                            sample.chest_pressed(),
+                        ),
+                        sender,
+                    );
+                }
+                joints.history().push(sample);
+            }
+            Err(e) => {
+                report(Some(e.to_string()));
+                // A stale memory may come back (framework restarted); reopen it to follow a
+                // recreated segment.
+                source = None;
+                sleep_unless_stopped(Duration::from_millis(100), stop);
+                continue;
+            }
+        }
+        std::thread::sleep(JOINT_POLL);
+    }
+}
+
+fn on_gesture(event: Option<GestureEvent>, sender: &TriggerSender) {
+    match event {
+        Some(GestureEvent::Triggered) => {
+            info!("calibration gesture: front head button, then chest button held");
+            // Refusals are logged by the sender.
+            let _ = sender.fire(TriggerSource::Gesture);
+        }
+        Some(GestureEvent::HeadArmed) => {
+            info!("front head button pressed: hold the chest button for the calibration")
+        }
+        Some(other) => tracing::debug!(?other, "gesture"),
+        None => {}
+    }
+}
+
+fn describe_joints(config: &DaemonConfig) -> String {
+    let (backend, default_name) = joints::backend_names(config.joints.source);
+    let name = config.joints.shm_name.as_deref().unwrap_or(default_name);
+    format!("{name} (backend {backend})")
+}
+
+fn sleep_unless_stopped(total: Duration, stop: &AtomicBool) {
+    let until = Instant::now() + total;
+    while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Progress reports of a calibration (sd_notify STATUS= and the claim's view count).
+struct Progress<'a> {
+    claim: &'a CalibrationClaim,
+    notifier: &'a Notifier,
+    max_views: usize,
+}
+
+impl Progress<'_> {
+    fn views(&self, n: usize) {
+        self.claim.set_views(n);
+        self.status(&format!("calibrating: view {n}/{}", self.max_views));
+    }
+
+    fn status(&self, text: &str) {
+        if let Err(e) = self.notifier.status(text) {
+            tracing::debug!(error = %e, "sd_notify status");
+        }
+    }
+}
+
+/// One calibration: views from the camera while the head stands still at new poses, the
+/// core's fit, the files. Never writes anything unless the result passed the gate.
+pub fn calibrate_once(
+    context: &Context,
+    joints: &Joints,
+    claim: &CalibrationClaim,
+    notifier: &Notifier,
+    mut camera: ReopeningSource,
+) -> Outcome {
+    let config = &context.config;
+    let progress = Progress {
+        claim,
+        notifier,
+        max_views: config.calibration.max_views,
+    };
+    progress.status("calibrating: waiting for views");
+    if let Some(problem) = joints.problem() {
+        drop(camera);
+        return Outcome::Failed(format!("cannot calibrate without head joints: {problem}"));
+    }
+    let started = monotonic_now();
+    let deadline = Instant::now() + Duration::from_secs_f64(config.calibration.collect_s);
+    let mut collector = ViewCollector::new(&config.calibration, &config.placement);
+    let (mut frames, mut moving, mut stale) = (0usize, 0usize, 0usize);
+    let mut last_camera_error: Option<String> = None;
+    while !collector.is_full() && Instant::now() < deadline {
+        let frame = match camera.next_frame_until(deadline) {
+            Ok(f) => f,
+            // The collection time ran out while waiting: the normal end.
+            Err(_) if Instant::now() >= deadline && frames > 0 => break,
+            Err(e) => {
+                last_camera_error = Some(e.to_string());
+                break;
+            }
+        };
+        // Buffers queued before the calibration started show the head as it was then.
+        if frame.timestamp < started {
+            stale += 1;
+            continue;
+        }
+        frames += 1;
+        let offer = collector.offer(frame, &joints.history());
+        match offer {
+            Offer::Taken(n) => {
+                let v = &collector.views()[n - 1];
+                info!(
+                    view = n,
+                    head_yaw_deg = v.body.head_yaw_deg,
+                    head_pitch_deg = v.body.head_pitch_deg,
+                    "view {n} taken at head yaw {:+.1}°, pitch {:+.1}°",
+                    v.body.head_yaw_deg,
+                    v.body.head_pitch_deg
+                );
+                progress.views(n);
+            }
+            Offer::Moving(_) => moving += 1,
+            Offer::NoJoints | Offer::SamePose(_) | Offer::Full => {}
+        }
+    }
+    drop(camera);
+    let taken = collector.views().len();
+    tracing::debug!(frames, moving, stale, taken, "views collected");
+    if taken < config.calibration.min_views.max(1) {
+        let why = match (&last_camera_error, frames) {
+            (Some(e), _) => format!("the camera failed: {e}"),
+            (None, 0) => "the camera delivered no frame".to_string(),
+            (None, _) if moving == frames => {
+                "the head never stood still (hold it still for a moment at each pose)".to_string()
+            }
+            (None, _) => "no joint sample matched the frames' capture times".to_string(),
+        };
+        return Outcome::Failed(format!(
+            "{taken} view(s) taken, {} needed: {why}",
+            config.calibration.min_views.max(1)
+        ));
+    }
+    let (fit, note) = collector.fit_options();
+    if let Some(note) = note {
+        info!("{note}");
+    }
+    let ids = collector
+        .views()
+        .first()
+        .map(|v| (v.joints.head_id.clone(), v.joints.body_id.clone()));
+    let input = collector.into_input(
+        context.intrinsics,
+        context.field.clone(),
+        config.gate.into(),
+        fit,
+    );
+    progress.status(&format!("calibrating: fitting {taken} views"));
+    let clock = Instant::now();
+    let result = match debug_sink(config) {
+        Some(mut sink) => calibrate(&input, &mut sink),
+        None => calibrate(&input, &mut NoDebug),
+    };
+    let fit_ms = clock.elapsed().as_secs_f64() * 1e3;
+    let calibration = match result {
+        Ok(c) => c,
+        Err(e) => {
+            if let CalibrationError::Gate { views, .. } = &e {
+                for v in views {
+                    log_view(v);
+                }
+            }
+            return Outcome::Failed(e.to_string());
+        }
+    };
+    for v in &calibration.views {
+        log_view(v);
+    }
+    let (head_id, body_id) = ids.unwrap_or((None, None));
+    let record = CalibrationRecord {
+        calibration: calibration.clone(),
+        head_id,
+        body_id,
+        at: SystemTime::now(),
+        source: crate::robot::camera::source_name(&config.camera),
+    };
+    match store::write_calibration(&config.output, &record) {
+        Ok(files) => {
+            log_result(&calibration, &files, fit_ms);
+            Outcome::Written {
+                calibration: Box::new(calibration),
+                files,
+            }
+        }
+        Err(e) => Outcome::Failed(format!("the result could not be written: {e}")),
+    }
+}
+
+fn debug_sink(config: &DaemonConfig) -> Option<DebugDir> {
+    let dir = config.debug.dir.as_ref()?;
+    let stamp = store::rfc3339_utc(SystemTime::now()).replace(':', "-");
+    let path = dir.join(format!("calibration-{stamp}"));
+    match DebugDir::new(&path) {
+        Ok(sink) => {
+            info!(dir = %path.display(), "debug pictures of this calibration go to {}", path.display());
+            Some(sink)
+        }
+        Err(e) => {
+            warn!(dir = %path.display(), error = %e, "cannot create the debug directory; calibrating without pictures");
+            None
+        }
+    }
+}
+
+fn log_view(v: &crate::calibration::ViewReport) {
+    match &v.failure {
+        None => info!(
+            view = %v.name,
+            lines = v.lines,
+            points = v.points,
+            rms_px = v.reprojection_rms_px.unwrap_or(f64::NAN),
+            "{}: {} lines, {} points, RMS {:.2} px",
+            v.name,
+            v.lines,
+            v.points,
+            v.reprojection_rms_px.unwrap_or(f64::NAN)
+        ),
+        Some(why) => info!(view = %v.name, reason = %why, "{} left out: {why}", v.name),
+    }
+}
+
+fn log_result(c: &Calibration, files: &WrittenFiles, fit_ms: f64) {
+    let (o, s) = (&c.offset, &c.sigma);
+    info!(
+        offset_yaw_deg = o.yaw_deg,
+        offset_pitch_deg = o.pitch_deg,
+        offset_roll_deg = o.roll_deg,
+        sigma_yaw_deg = s.yaw_deg,
+        sigma_pitch_deg = s.pitch_deg,
+        sigma_roll_deg = s.roll_deg,
+        rms_px = c.quality.reprojection_rms_px,
+        points = c.quality.points,
+        views_used = c.quality.views_used,
+        fit_ms,
+        "calibrated: yaw {:+.3} ± {:.3}°, pitch {:+.3} ± {:.3}°, roll {:+.3} ± {:.3}°, RMS {:.2} px over {} points in {} views",
+        o.yaw_deg, s.yaw_deg, o.pitch_deg, s.pitch_deg, o.roll_deg, s.roll_deg,
+        c.quality.reprojection_rms_px, c.quality.points, c.quality.views_used
+    );
+    if let Some(b) = &c.body {
+        info!(
+            body_roll_deg = b.roll_deg,
+            body_pitch_deg = b.pitch_deg,
+            "body (torso) correction: roll {:+.3} ± {:.3}°, pitch {:+.3} ± {:.3}°",
+            b.roll_deg,
+            b.sigma_roll_deg,
+            b.pitch_deg,
+            b.sigma_pitch_deg
+        );
+    }
+    if let Some([dx, dy]) = c.placement_mm {
+        info!(
+            placement_dx_mm = dx,
+            placement_dy_mm = dy,
+            "robot stands {dx:+.0} mm, {dy:+.0} mm off its plate"
+        );
+    }
+    info!(file = %files.offsets.display(), "offsets written to {}", files.offsets.display());
+}
+
+/// How a service run ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RunLimits {
+    /// Stop after this many calibrations (the demo and tests); run until a signal otherwise.
+    pub calibrations: Option<usize>,
+}
+
+/// Runs the service until SIGTERM/SIGINT (or the limits); returns the calibrations' outcomes.
+pub async fn serve(
+    context: Context,
+    notifier: Notifier,
+    limits: RunLimits,
+) -> Result<Vec<Outcome>, String> {
+    let context = Arc::new(context);
+    let config = &context.config;
+    let (sender, mut events) = trigger::channel(config.calibration.max_views);
+    let listeners = trigger::listen(&config.trigger, &sender).map_err(|e| e.to_string())?;
+    if let Some(path) = listeners.socket_path() {
+        info!(socket = %path.display(), "trigger socket: nao-camcal trigger (or systemctl kill -s USR1 nao-camcal)");
+    }
+    let joints = Arc::new(Joints::new());
+    let stop = Arc::new(AtomicBool::new(false));
+    let poller = {
+        let (context, joints, sender, stop) = (
+            context.clone(),
+            joints.clone(),
+            sender.clone(),
+            stop.clone(),
+        );
+        std::thread::Builder::new()
+            .name("joints".into())
+            .spawn(move || poll_joints(&context, &joints, &sender, &stop))
+            .map_err(|e| format!("cannot start the joint thread: {e}"))?
+    };
+    let notifier = Arc::new(notifier);
+    let watchdog = watchdog_interval().map(|interval| {
+        let notifier = notifier.clone();
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(interval / 2);
+            loop {
+                tick.tick().await;
+                let _ = notifier.watchdog();
+            }
+        })
+    });
+    let _ = notifier.ready();
+    let _ = notifier.status("idle: waiting for a trigger");
+    info!(
+        camera = %crate::robot::camera::source_name(&config.camera),
+        joints = %describe_joints(config),
+        output = %config.output.path.display(),
+        "nao-camcal ready: waiting for the calibration gesture (front head button, then chest button held 1 s)"
+    );
+    let mut outcomes = Vec::new();
+    let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .map_err(|e| format!("cannot watch SIGTERM: {e}"))?;
+    loop {
+        if limits.calibrations.is_some_and(|n| outcomes.len() >= n) {
+            break;
+        }
+        let event = tokio::select! {
+            e = events.recv() => match e { Some(e) => e, None => break },
+            _ = terminate.recv() => { info!("SIGTERM: stopping"); break }
+            _ = tokio::signal::ctrl_c() => { info!("SIGINT: stopping"); break }
+        };
+        info!(trigger = %event.source, "calibration triggered by {}", event.source);
+        let (task_context, task_joints, task_notifier) =
+            (context.clone(), joints.clone(), notifier.clone());
+        let outcome = tokio::task::spawn_blocking(move || {
+            let camera = ReopeningSource::new(&task_context.config.camera);
+            let outcome = calibrate_once(
+                &task_context,
+                &task_joints,
+                &event.claim,
+                &task_notifier,
+                camera,
+            );
+            drop(event);
+            outcome
+        })
+        .await
+        .unwrap_or_else(|e| Outcome::Failed(format!("the calibration panicked: {e}")));
+        match &outcome {
+            Outcome::Written { .. } => {
+                let _ = notifier.status("idle: last calibration written");
+            }
+            Outcome::Failed(why) => {
+                warn!(reason = %why, "calibration failed, nothing written: {why}");
+                let _ = notifier.status("idle: last calibration failed (see the journal)");
+            }
+        }
+        outcomes.push(outcome);
+    }
+    let _ = notifier.stopping();
+    stop.store(true, Ordering::Relaxed);
+    drop(listeners);
+    if let Some(w) = watchdog {
+        w.abort();
+    }
+    let _ = poller.join();
+    Ok(outcomes)
+}
+
+/// The newest joint sample of a source, waiting up to `patience` for a fresh one.
+pub fn read_fresh(
+    source: &mut dyn JointSource,
+    patience: Duration,
+) -> Result<JointSample, joints::JointError> {
+    let until = Instant::now() + patience;
+    loop {
+        match source.read() {
+            Ok(s) => return Ok(s),
+            Err(e) if Instant::now() >= until => return Err(e),
+            Err(_) => std::thread::sleep(Duration::from_millis(10)),
+        }
+    }
+}
+
+#[allow(dead_code)]
+fn _assert_sink_object_safe(_: &mut dyn DebugSink) {}
