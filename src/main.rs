@@ -2,6 +2,7 @@
 
 use clap::{ArgAction, Parser, Subcommand};
 use nao_camcal::cli::{init_logging, run_calibrate, usage_error, CalibrateArgs};
+use nao_camcal::daemon::cli as daemon;
 use nao_camcal::sim::{run_render, RenderArgs};
 use std::process::ExitCode;
 
@@ -22,6 +23,18 @@ enum Command {
     Calibrate(CalibrateArgs),
     /// Render scenes with a hidden, known offset (frames, scene.toml, truth.toml).
     Render(RenderArgs),
+    /// Run the on-robot service: wait for the calibration gesture, calibrate, write offsets.
+    Run(daemon::RunArgs),
+    /// Ask the running service to calibrate now.
+    Trigger(daemon::TriggerArgs),
+    /// Print one fresh sample from the joint memory.
+    Joints(daemon::JointsArgs),
+    /// Check what a calibration needs: config, camera, joints, output, unit.
+    Doctor(daemon::DoctorArgs),
+    /// Play a simulated robot: joint memory, gesture, head motion and rendered frames.
+    Sim(daemon::SimArgs),
+    /// The simulated robot and the service together, end to end: true against measured.
+    Demo(daemon::DemoArgs),
     /// Time each stage and the whole calibration on rendered frames.
     Bench {
         /// Repetitions per measurement (the median is printed).
@@ -35,9 +48,21 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => return usage_error(e),
     };
-    init_logging(cli.verbose);
+    // The service and the demo log one line per step (to the journal when there is one).
+    if !matches!(
+        cli.command,
+        Command::Run(_) | Command::Demo(_) | Command::Sim(_)
+    ) {
+        init_logging(cli.verbose);
+    }
     match cli.command {
         Command::Calibrate(args) => run_calibrate(&args),
+        Command::Run(args) => daemon::run(&args, cli.verbose),
+        Command::Trigger(args) => daemon::trigger(&args),
+        Command::Joints(args) => daemon::joints(&args),
+        Command::Doctor(args) => daemon::doctor(&args),
+        Command::Sim(args) => daemon::sim(&args, cli.verbose),
+        Command::Demo(args) => daemon::demo(&args, cli.verbose),
         Command::Bench { runs } => match nao_camcal::bench::run(runs.max(1)) {
             Ok(report) => {
                 print!("{report}");

@@ -43,12 +43,14 @@ pub enum LogTarget {
     AlreadySet,
 }
 
-/// Installs the daemon's global subscriber: info by default, `-v` debug, `-vv` trace;
+/// Installs the daemon's global subscriber: one line per step by default (the core's
+/// per-stage lines only from `-v` on), `-v` info everywhere, `-vv` debug, `-vvv` trace;
 /// `RUST_LOG` (tracing-subscriber's filter syntax) wins when set.
 pub fn init_daemon_logging(verbosity: u8) -> LogTarget {
     let level = match verbosity {
-        0 => "info",
-        1 => "debug",
+        0 => "info,nao_camcal::calibration=warn,nao_camcal::pipeline=warn",
+        1 => "info",
+        2 => "debug",
         _ => "trace",
     };
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));

@@ -1,0 +1,487 @@
+//! The daemon's subcommands: `run`, `trigger`, `joints`, `doctor`, `sim` and `demo`. Each
+//! parses nothing itself (clap does) and prints one line per error naming the thing and the
+//! fix.
+
+use super::config::{self, DaemonConfig, FrameSourceKind, JointBackendKind};
+use super::logging::init_daemon_logging;
+use super::notify::Notifier;
+use super::service::{read_fresh, serve, Context, Outcome, RunLimits};
+use super::trigger::{client_socket_path, send_trigger};
+use crate::robot::joints;
+use crate::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Where the config is looked for when `--config` is not given, in order.
+pub fn default_config_paths() -> Vec<PathBuf> {
+    let mut paths = Vec::new();
+    if let Some(home) = std::env::var_os("HOME") {
+        paths.push(Path::new(&home).join(".config/nao-camcal/nao-camcal.toml"));
+    }
+    paths.push(PathBuf::from("/etc/nao-camcal/nao-camcal.toml"));
+    paths
+}
+
+/// The configuration: the file given, else the first default path that exists, else the
+/// built-in defaults (an empty file is a working NAO V6 configuration).
+fn load_config(given: &Option<PathBuf>) -> Result<(DaemonConfig, String), String> {
+    if let Some(path) = given {
+        return config::load(path)
+            .map(|c| (c, path.display().to_string()))
+            .map_err(|e| e.to_string());
+    }
+    for path in default_config_paths() {
+        if path.exists() {
+            return config::load(&path)
+                .map(|c| (c, path.display().to_string()))
+                .map_err(|e| e.to_string());
+        }
+    }
+    Ok((DaemonConfig::default(), "built-in defaults".to_string()))
+}
+
+fn fail(code: u8, message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::from(code)
+}
+
+/// `nao-camcal run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Configuration file (default: ~/.config/nao-camcal/nao-camcal.toml, then
+    /// /etc/nao-camcal/nao-camcal.toml, then built-in defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// Runs the service until SIGTERM.
+pub fn run(args: &RunArgs, verbose: u8) -> ExitCode {
+    init_daemon_logging(verbose);
+    let (config, from) = match load_config(&args.config) {
+        Ok(c) => c,
+        Err(e) => {
+            tracing::error!("{e}");
+            return fail(2, e);
+        }
+    };
+    tracing::info!(config = %from, "configuration from {from}");
+    let context = match Context::new(config) {
+        Ok(c) => c,
+        Err(e) => return fail(2, e),
+    };
+    let notifier = match Notifier::from_env() {
+        Ok(n) => n,
+        Err(e) => return fail(2, e),
+    };
+    match runtime().and_then(|rt| rt.block_on(serve(context, notifier, RunLimits::default()))) {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e}");
+            fail(1, e)
+        }
+    }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, String> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| format!("cannot start the async runtime: {e}"))
+}
+
+/// `nao-camcal trigger`.
+#[derive(Debug, Args)]
+pub struct TriggerArgs {
+    /// Configuration file (for the trigger socket's path).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// Asks the running daemon to calibrate; exit 0 when accepted, 3 when refused.
+pub fn trigger(args: &TriggerArgs) -> ExitCode {
+    let (config, _) = match load_config(&args.config) {
+        Ok(c) => c,
+        Err(e) => return fail(2, e),
+    };
+    match send_trigger(&client_socket_path(&config.trigger)) {
+        Ok(reply) if reply == "accepted" => {
+            println!("calibration started: follow it with journalctl -fu nao-camcal");
+            ExitCode::SUCCESS
+        }
+        Ok(reply) => {
+            println!("{reply}");
+            ExitCode::from(3)
+        }
+        Err(e) => fail(1, e),
+    }
+}
+
+/// `nao-camcal joints`.
+#[derive(Debug, Args)]
+pub struct JointsArgs {
+    /// Configuration file (for the joint backend).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Backend to read instead of the configured one: nao-camcal, bhuman-lbh or naodevils.
+    #[arg(long)]
+    pub source: Option<String>,
+    /// Print JSON instead of a line for a person.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn backend_of(name: &str) -> Result<JointBackendKind, String> {
+    match name {
+        "nao-camcal" => Ok(JointBackendKind::NaoCamcal),
+        "bhuman-lbh" => Ok(JointBackendKind::BhumanLbh),
+        "naodevils" => Ok(JointBackendKind::Naodevils),
+        other => Err(format!(
+            "unknown joint source \"{other}\": choose nao-camcal, bhuman-lbh or naodevils"
+        )),
+    }
+}
+
+/// Prints one fresh joint sample.
+pub fn joints(args: &JointsArgs) -> ExitCode {
+    let (mut config, _) = match load_config(&args.config) {
+        Ok(c) => c,
+        Err(e) => return fail(2, e),
+    };
+    if let Some(name) = &args.source {
+        match backend_of(name) {
+            Ok(kind) => {
+                config.joints.source = kind;
+                config.joints.shm_name = None;
+            }
+            Err(e) => return fail(2, e),
+        }
+    }
+    match fresh_sample(&config) {
+        Ok((sample, backend)) => {
+            let age = joints::monotonic_now().saturating_sub(sample.timestamp);
+            if args.json {
+                println!("{}", sample.to_json(backend, age));
+            } else {
+                println!("{}", sample.summary(backend, age));
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(1, e),
+    }
+}
+
+fn fresh_sample(config: &DaemonConfig) -> Result<(joints::JointSample, &'static str), String> {
+    let mut source = joints::open(&config.joints).map_err(|e| e.to_string())?;
+    let backend = source.backend();
+    let patience = Duration::from_millis(config.joints.max_age_ms.max(100) * 2);
+    read_fresh(source.as_mut(), patience)
+        .map(|s| (s, backend))
+        .map_err(|e| e.to_string())
+}
+
+/// `nao-camcal doctor`.
+#[derive(Debug, Args)]
+pub struct DoctorArgs {
+    /// Configuration file to check.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// Checks in one go what a calibration needs; exit 1 when any check fails.
+pub fn doctor(args: &DoctorArgs) -> ExitCode {
+    let mut failed = 0;
+    let mut line = |ok: bool, what: &str, detail: String| {
+        if !ok {
+            failed += 1;
+        }
+        println!("{} {what:<8} {detail}", if ok { "pass" } else { "FAIL" });
+    };
+    let config = match load_config(&args.config) {
+        Ok((c, from)) => {
+            line(true, "config", format!("parses ({from})"));
+            c
+        }
+        Err(e) => {
+            line(false, "config", e);
+            println!("1 check failed; the others need a config that parses");
+            return ExitCode::from(1);
+        }
+    };
+    match crate::robot::camera::open(&config.camera).and_then(|mut c| c.next_frame()) {
+        Ok(f) => line(
+            true,
+            "camera",
+            format!(
+                "{} delivers {}×{} frames",
+                crate::robot::camera::source_name(&config.camera),
+                f.luma.width(),
+                f.luma.height()
+            ),
+        ),
+        Err(e) => line(false, "camera", e.to_string()),
+    }
+    match fresh_sample(&config) {
+        Ok((s, backend)) => line(
+            true,
+            "joints",
+            format!(
+                "{backend} fresh: head yaw {:+.1}°, pitch {:+.1}°",
+                s.head_yaw_deg(),
+                s.head_pitch_deg()
+            ),
+        ),
+        Err(e) => line(false, "joints", e),
+    }
+    match check_writable(&config.output.path) {
+        Ok(()) => line(
+            true,
+            "output",
+            format!("{} can be written", config.output.path.display()),
+        ),
+        Err(e) => line(false, "output", e),
+    }
+    match installed_unit() {
+        Some(path) => line(true, "unit", format!("installed at {}", path.display())),
+        None => line(
+            false,
+            "unit",
+            "nao-camcal.service is not installed: copy systemd/nao-camcal.service to /etc/systemd/system/ (or systemd/nao-camcal-user.service to /nao/etc/systemd/user/ on NAO OS 2.8)".to_string(),
+        ),
+    }
+    if failed == 0 {
+        println!("all checks passed");
+        ExitCode::SUCCESS
+    } else {
+        println!("{failed} check(s) failed");
+        ExitCode::from(1)
+    }
+}
+
+/// Whether a file can be created next to the offsets file (and removed again).
+fn check_writable(path: &Path) -> Result<(), String> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(format!(
+            "directory {} does not exist: create it or set [output] path",
+            dir.display()
+        ));
+    }
+    let probe = dir.join(format!(".nao-camcal-doctor-{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(|e| {
+            format!(
+                "cannot write in {}: {e} (fix its owner or permissions, or set [output] path)",
+                dir.display()
+            )
+        })
+}
+
+fn installed_unit() -> Option<PathBuf> {
+    let mut candidates = vec![
+        PathBuf::from("/etc/systemd/system/nao-camcal.service"),
+        PathBuf::from("/nao/etc/systemd/user/nao-camcal.service"),
+        PathBuf::from("/usr/lib/systemd/system/nao-camcal.service"),
+    ];
+    if let Some(home) = std::env::var_os("HOME") {
+        candidates.push(Path::new(&home).join(".config/systemd/user/nao-camcal.service"));
+    }
+    candidates.into_iter().find(|p| p.exists())
+}
+
+/// `nao-camcal sim`.
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// Daemon configuration the simulated robot serves (joint memory name, frame socket,
+    /// camera size, field, placement).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Seed of the hidden truth and of the rendering.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write the hidden truth here (TOML) for comparison.
+    #[arg(long)]
+    pub truth_out: Option<PathBuf>,
+    /// Play the gesture and head motion again every this many seconds.
+    #[arg(long)]
+    pub repeat_s: Option<f64>,
+    /// Do not play the gesture (trigger with `nao-camcal trigger` instead).
+    #[arg(long)]
+    pub no_gesture: bool,
+    /// Stop after this many seconds (default: run until Ctrl-C).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+/// Runs the simulated robot.
+pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
+    crate::cli::init_logging(verbose.max(1));
+    let (mut config, _) = match load_config(&args.config) {
+        Ok(c) => c,
+        Err(e) => return fail(2, e),
+    };
+    config.camera.source = FrameSourceKind::Sim;
+    let truth = SimTruth::draw(args.seed);
+    let script = HeadScript {
+        gesture: !args.no_gesture,
+        period_s: args.repeat_s,
+        ..HeadScript::default()
+    };
+    let robot = match SimWorld::new(&config, truth, args.seed)
+        .and_then(|w| SimRobot::start(&config, w, script, args.seed))
+    {
+        Ok(r) => r,
+        Err(e) => return fail(1, e),
+    };
+    if let Some(path) = &args.truth_out {
+        let text = toml::to_string(&truth).unwrap_or_default();
+        if let Err(e) = crate::store::write_atomically(path, text.as_bytes()) {
+            return fail(1, e);
+        }
+    }
+    println!(
+        "simulated robot: joints in {}, frames on {}; hidden offset yaw {:+.3}°, pitch {:+.3}°, roll {:+.3}°",
+        config
+            .joints
+            .shm_name
+            .as_deref()
+            .unwrap_or(joints::backend_names(JointBackendKind::NaoCamcal).1),
+        config.camera.sim_socket.display(),
+        truth.offset.yaw_deg,
+        truth.offset.pitch_deg,
+        truth.offset.roll_deg
+    );
+    match args.duration_s {
+        Some(s) => std::thread::sleep(Duration::from_secs_f64(s.max(0.0))),
+        None => loop {
+            std::thread::sleep(Duration::from_secs(3600));
+        },
+    }
+    robot.stop();
+    ExitCode::SUCCESS
+}
+
+/// `nao-camcal demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Seed of the simulated robot's hidden truth.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Keep the offsets, backup, history (and debug pictures) in this directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// The simulated robot and the daemon together: gesture, views, offsets; true against
+/// measured.
+pub fn demo(args: &DemoArgs, verbose: u8) -> ExitCode {
+    init_daemon_logging(verbose);
+    let temp = match tempdir() {
+        Ok(t) => t,
+        Err(e) => return fail(1, e),
+    };
+    let out = args.out.clone().unwrap_or_else(|| temp.clone());
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        return fail(1, format!("cannot create {}: {e}", out.display()));
+    }
+    let mut config = DaemonConfig::default();
+    config.camera.source = FrameSourceKind::Sim;
+    config.camera.sim_socket = temp.join("frames.sock");
+    config.joints.shm_name = Some(format!("/nao_camcal_demo_{}", std::process::id()));
+    config.trigger.signal = false;
+    config.trigger.socket_path = Some(temp.join("trigger.sock"));
+    config.output.path = out.join("offsets.toml");
+    config.calibration.max_views = HeadScript::default().poses.len();
+    if args.out.is_some() {
+        config.debug.dir = Some(out.join("debug"));
+    }
+    let truth = SimTruth::draw(args.seed);
+    println!(
+        "simulated NAO on its plate at ({:.0}, {:.0}) mm facing {:.0}°, hidden camera offset, placement and torso tilt; it makes the calibration gesture and turns its head through {} poses",
+        config.placement.x_mm,
+        config.placement.y_mm,
+        config.placement.theta_deg,
+        HeadScript::default().poses.len()
+    );
+    let robot = match SimWorld::new(&config, truth, args.seed)
+        .and_then(|w| SimRobot::start(&config, w, HeadScript::default(), args.seed))
+    {
+        Ok(r) => r,
+        Err(e) => return fail(1, e),
+    };
+    let context = match Context::new(config.clone()) {
+        Ok(c) => c,
+        Err(e) => return fail(1, e),
+    };
+    let limits = RunLimits {
+        calibrations: Some(1),
+    };
+    let outcome =
+        runtime().and_then(|rt| rt.block_on(serve(context, Notifier::disabled(), limits)));
+    robot.stop();
+    let code = match outcome.as_deref() {
+        Ok([Outcome::Written { calibration, files }]) => {
+            print_comparison(&truth, calibration);
+            println!("offsets written to {}", files.offsets.display());
+            ExitCode::SUCCESS
+        }
+        Ok([Outcome::Failed(why)]) => fail(3, format!("the calibration failed: {why}")),
+        Ok(_) => fail(1, "the daemon stopped before calibrating"),
+        Err(e) => fail(1, e),
+    };
+    if args.out.is_none() {
+        let _ = std::fs::remove_dir_all(&temp);
+    }
+    code
+}
+
+fn tempdir() -> Result<PathBuf, String> {
+    let dir = std::env::temp_dir().join(format!("nao-camcal-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)
+        .map(|()| dir.clone())
+        .map_err(|e| format!("cannot create {}: {e}", dir.display()))
+}
+
+fn print_comparison(truth: &SimTruth, c: &crate::calibration::Calibration) {
+    let (o, s, t) = (&c.offset, &c.sigma, &truth.offset);
+    println!("                 true      measured ± 1σ");
+    let row = |name: &str, t: f64, m: f64, s: f64, unit: &str| {
+        println!("  {name:<14} {t:+8.3}  {m:+8.3} ± {s:.3} {unit}");
+    };
+    row("yaw", t.yaw_deg, o.yaw_deg, s.yaw_deg, "°");
+    row("pitch", t.pitch_deg, o.pitch_deg, s.pitch_deg, "°");
+    row("roll", t.roll_deg, o.roll_deg, s.roll_deg, "°");
+    if let Some(b) = &c.body {
+        row(
+            "torso roll",
+            truth.body_error_deg[0],
+            b.roll_deg,
+            b.sigma_roll_deg,
+            "°",
+        );
+        row(
+            "torso pitch",
+            truth.body_error_deg[1],
+            b.pitch_deg,
+            b.sigma_pitch_deg,
+            "°",
+        );
+    }
+    if let (Some([dx, dy]), Some([sx, sy])) = (c.placement_mm, c.placement_sigma_mm) {
+        row("placement dx", truth.placement_error_mm[0], dx, sx, "mm");
+        row("placement dy", truth.placement_error_mm[1], dy, sy, "mm");
+    }
+    let error = (o.to_isometry().inner.rotation.inverse() * t.to_isometry().inner.rotation)
+        .angle()
+        .to_degrees();
+    println!(
+        "camera rotation error {error:.3}°; RMS {:.2} px over {} points in {} views",
+        c.quality.reprojection_rms_px, c.quality.points, c.quality.views_used
+    );
+}
