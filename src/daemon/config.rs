@@ -129,6 +129,25 @@ pub struct DaemonConfig {
     pub debug: DebugConfig,
 }
 
+impl DaemonConfig {
+    /// Intrinsics of the configured frames: `[intrinsics]`, else the NAO V6 upper camera.
+    pub fn intrinsics(&self) -> crate::geometry::Intrinsics {
+        let (width, height) = (self.camera.width, self.camera.height);
+        match &self.intrinsics {
+            Some(k) => crate::geometry::Intrinsics {
+                width,
+                height,
+                fx: k.fx,
+                fy: k.fy,
+                cx: k.cx,
+                cy: k.cy,
+                distortion: k.distortion,
+            },
+            None => crate::geometry::Intrinsics::nao_v6_upper(width, height),
+        }
+    }
+}
+
 /// Which frame source.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -240,6 +259,17 @@ pub struct PlacementConfig {
     pub y_mm: f64,
     /// Heading of the robot (deg).
     pub theta_deg: f64,
+}
+
+impl PlacementConfig {
+    /// The placement in the kinematics' terms.
+    pub fn placement(&self) -> crate::kinematics::Placement {
+        crate::kinematics::Placement {
+            x_mm: self.x_mm,
+            y_mm: self.y_mm,
+            theta_deg: self.theta_deg,
+        }
+    }
 }
 
 impl Default for PlacementConfig {

@@ -42,19 +42,7 @@ pub struct Context {
 impl Context {
     /// The context of a configuration (already validated by `config::load`).
     pub fn new(config: DaemonConfig) -> Result<Self, String> {
-        let (w, h) = (config.camera.width, config.camera.height);
-        let intrinsics = match &config.intrinsics {
-            Some(k) => Intrinsics {
-                width: w,
-                height: h,
-                fx: k.fx,
-                fy: k.fy,
-                cx: k.cx,
-                cy: k.cy,
-                distortion: k.distortion,
-            },
-            None => Intrinsics::nao_v6_upper(w, h),
-        };
+        let intrinsics = config.intrinsics();
         let dimensions =
             FieldDimensions::preset(&config.field.preset).map_err(|e| e.to_string())?;
         Ok(Self {

@@ -150,11 +150,7 @@ impl ViewCollector {
     pub fn new(config: &CalibrationConfig, placement: &PlacementConfig) -> Self {
         Self {
             config: config.clone(),
-            placement: Placement {
-                x_mm: placement.x_mm,
-                y_mm: placement.y_mm,
-                theta_deg: placement.theta_deg,
-            },
+            placement: placement.placement(),
             views: Vec::new(),
         }
     }

@@ -183,19 +183,7 @@ impl SimWorld {
         let dimensions =
             FieldDimensions::preset(&config.field.preset).map_err(|e| e.to_string())?;
         let model = FieldModel::new(dimensions);
-        let (w, h) = (config.camera.width, config.camera.height);
-        let intrinsics = match &config.intrinsics {
-            Some(k) => Intrinsics {
-                width: w,
-                height: h,
-                fx: k.fx,
-                fy: k.fy,
-                cx: k.cx,
-                cy: k.cy,
-                distortion: k.distortion,
-            },
-            None => Intrinsics::nao_v6_upper(w, h),
-        };
+        let intrinsics = config.intrinsics();
         let mut rng = Rng::new(seed);
         let props = Props {
             goals: true,
@@ -203,16 +191,11 @@ impl SimWorld {
             boards: draw_boards(&model, &mut rng),
             ..Props::default()
         };
-        let options = draw_render_options(EffectLevel::Mild, w, &mut rng);
-        let p = &config.placement;
+        let options = draw_render_options(EffectLevel::Mild, intrinsics.width, &mut rng);
         Ok(Self {
             model,
             intrinsics,
-            placement: Placement {
-                x_mm: p.x_mm,
-                y_mm: p.y_mm,
-                theta_deg: p.theta_deg,
-            },
+            placement: config.placement.placement(),
             truth,
             props,
             options,

@@ -12,6 +12,7 @@ mod socket;
 mod v4l2;
 mod yuyv;
 
+pub use super::monotonic_now;
 pub use controls::control_key;
 pub use error::CameraError;
 pub use reopen::{Backoff, ReopeningSource};
@@ -57,20 +58,6 @@ pub fn source_name(config: &CameraConfig) -> String {
         FrameSourceKind::V4l2 => config.device.display().to_string(),
         FrameSourceKind::Sim => config.sim_socket.display().to_string(),
     }
-}
-
-/// Now on CLOCK_MONOTONIC, the clock of V4L2 buffer timestamps (uvcvideo, vivid).
-pub fn monotonic_now() -> Duration {
-    let mut now = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut now) };
-    Duration::new(
-        now.tv_sec.max(0) as u64,
-        now.tv_nsec.clamp(0, 999_999_999) as u32,
-    )
 }
 
 /// Values no camera can meet, refused before any device is touched.

@@ -22,6 +22,7 @@ mod naodevils;
 mod print;
 mod shm;
 
+pub use super::monotonic_now;
 pub use camcal::CamcalShmWriter;
 pub use error::JointError;
 
@@ -151,17 +152,6 @@ pub fn backend_names(kind: JointBackendKind) -> (&'static str, &'static str) {
         JointBackendKind::BhumanLbh => (bhuman_lbh::BACKEND, bhuman_lbh::DEFAULT_NAME),
         JointBackendKind::Naodevils => (naodevils::BACKEND, naodevils::DEFAULT_NAME),
     }
-}
-
-/// CLOCK_MONOTONIC now: the clock every sample and the daemon's frames are dated on.
-pub fn monotonic_now() -> Duration {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: valid out-pointer; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
 }
 
 /// POSIX portable form: one leading '/', 1..=254 further characters, no '/' or NUL.
