@@ -48,16 +48,39 @@ fn gesture_views_offsets_backup_and_history() {
     // An old calibration in place: it must become the backup.
     std::fs::write(&config.output.path, "# the previous calibration\n").unwrap();
     let context = Context::new(config.clone()).unwrap();
+    // systemd's side of sd_notify: a datagram socket the service reports to.
+    let notify_path = dir.path().join("notify.sock");
+    let systemd = std::os::unix::net::UnixDatagram::bind(&notify_path).unwrap();
+    systemd.set_nonblocking(true).unwrap();
     let outcomes = runtime()
         .block_on(serve(
             context,
-            Notifier::disabled(),
+            Notifier::new(&notify_path).unwrap(),
             RunLimits {
                 calibrations: Some(1),
             },
         ))
         .unwrap();
     robot.stop();
+    let mut notes = Vec::new();
+    let mut buf = [0u8; 512];
+    while let Ok(n) = systemd.recv(&mut buf) {
+        notes.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+    }
+    for expected in [
+        "READY=1",
+        "STATUS=idle: waiting for a trigger",
+        "STATUS=calibrating: view 1/5",
+        "STATUS=calibrating: view 5/5",
+        "STATUS=calibrating: fitting 5 views",
+        "STATUS=idle: last calibration written",
+        "STOPPING=1",
+    ] {
+        assert!(
+            notes.iter().any(|n| n == expected),
+            "no {expected} in {notes:?}"
+        );
+    }
     let Outcome::Written { calibration, files } = &outcomes[0] else {
         panic!("calibration failed: {:?}", outcomes[0]);
     };
@@ -128,4 +151,100 @@ fn socket_trigger_without_joint_memory_fails_and_writes_nothing() {
     };
     assert!(why.contains("joint"), "{why}");
     assert!(!config.output.path.exists(), "nothing may be written");
+}
+
+/// Triggers a calibration through the socket and returns the service's outcomes.
+fn trigger_and_serve(config: DaemonConfig, socket: std::path::PathBuf) -> Vec<Outcome> {
+    let context = Context::new(config).unwrap();
+    runtime().block_on(async move {
+        let service = tokio::spawn(serve(
+            context,
+            Notifier::disabled(),
+            RunLimits {
+                calibrations: Some(1),
+            },
+        ));
+        let reply = tokio::task::spawn_blocking(move || {
+            // The joint thread needs a moment to see the memory before a calibration.
+            std::thread::sleep(Duration::from_millis(500));
+            send_trigger(&socket)
+        })
+        .await
+        .unwrap()
+        .unwrap();
+        assert_eq!(reply, "accepted");
+        service.await.unwrap().unwrap()
+    })
+}
+
+#[test]
+fn a_camera_missing_at_the_trigger_is_waited_for_and_used_when_it_appears() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = config(dir.path(), "latecamera");
+    config.trigger.gesture = false;
+    config.calibration.max_views = 1;
+    let script = HeadScript {
+        poses: vec![[0.0, 18.0]],
+        gesture: false,
+        ..HeadScript::default()
+    };
+    let truth = SimTruth {
+        body_error_deg: [0.0; 2],
+        ..SimTruth::draw(5)
+    };
+    let robot = SimRobot::start(
+        &config,
+        SimWorld::new(&config, truth, 5).unwrap(),
+        script,
+        5,
+    )
+    .unwrap();
+    // The daemon looks for its camera where there is none yet; it appears 1.5 s later.
+    let served = config.camera.sim_socket.clone();
+    let late = dir.path().join("late-camera.sock");
+    config.camera.sim_socket = late.clone();
+    let appear = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(1500));
+        std::os::unix::fs::symlink(&served, &late).unwrap();
+    });
+    let outcomes = trigger_and_serve(config.clone(), dir.path().join("trigger.sock"));
+    appear.join().unwrap();
+    robot.stop();
+    let Outcome::Written { calibration, .. } = &outcomes[0] else {
+        panic!("no calibration once the camera appeared: {:?}", outcomes[0]);
+    };
+    let error = angle_between(&calibration.offset, &truth.offset);
+    assert!(error < 0.2, "off by {error:.3}°");
+}
+
+#[test]
+fn a_head_that_never_stands_still_gives_a_clear_failure_and_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = config(dir.path(), "moving");
+    config.trigger.gesture = false;
+    config.calibration.collect_s = 3.0;
+    // Sweeping between two poses without holding: never still.
+    let script = HeadScript {
+        poses: (0..40)
+            .map(|i| [if i % 2 == 0 { -30.0 } else { 30.0 }, 18.0])
+            .collect(),
+        hold_s: 0.0,
+        speed_deg_s: 40.0,
+        gesture: false,
+        period_s: None,
+    };
+    let robot = SimRobot::start(
+        &config,
+        SimWorld::new(&config, SimTruth::draw(9), 9).unwrap(),
+        script,
+        9,
+    )
+    .unwrap();
+    let outcomes = trigger_and_serve(config.clone(), dir.path().join("trigger.sock"));
+    robot.stop();
+    let Outcome::Failed(why) = &outcomes[0] else {
+        panic!("calibrated from a moving head: {:?}", outcomes[0]);
+    };
+    assert!(why.contains("never stood still"), "{why}");
+    assert!(!config.output.path.exists());
 }
