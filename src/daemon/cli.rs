@@ -61,10 +61,8 @@ pub fn run(args: &RunArgs, verbose: u8) -> ExitCode {
     init_daemon_logging(verbose);
     let (config, from) = match load_config(&args.config) {
         Ok(c) => c,
-        Err(e) => {
-            tracing::error!("{e}");
-            return fail(2, e);
-        }
+        // stderr reaches the journal under systemd: one line, not a log record too.
+        Err(e) => return fail(2, e),
     };
     tracing::info!(config = %from, "configuration from {from}");
     let context = match Context::new(config) {
@@ -77,10 +75,7 @@ pub fn run(args: &RunArgs, verbose: u8) -> ExitCode {
     };
     match runtime().and_then(|rt| rt.block_on(serve(context, notifier, RunLimits::default()))) {
         Ok(_) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e}");
-            fail(1, e)
-        }
+        Err(e) => fail(1, e),
     }
 }
 
