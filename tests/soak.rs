@@ -28,7 +28,8 @@ fn a_thousand_triggers_without_errors_or_memory_growth() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1000);
-    let warm_up = (triggers / 10).clamp(1, 50);
+    // Allocator arenas and thread pools settle within the first hundred calibrations.
+    let warm_up = (triggers / 10).clamp(1, 100);
     let dir = tempfile::tempdir().unwrap();
     let mut config = DaemonConfig::default();
     config.camera.source = FrameSourceKind::Sim;
