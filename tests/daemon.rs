@@ -32,6 +32,13 @@ fn runtime() -> tokio::runtime::Runtime {
         .unwrap()
 }
 
+/// A service that has not finished within a minute has hung: fail instead of waiting.
+async fn within_a_minute<T>(f: impl std::future::Future<Output = T>) -> T {
+    tokio::time::timeout(Duration::from_secs(60), f)
+        .await
+        .expect("the service did not finish within a minute")
+}
+
 fn angle_between(a: &nao_camcal::geometry::Offset, b: &nao_camcal::geometry::Offset) -> f64 {
     (a.to_isometry().inner.rotation.inverse() * b.to_isometry().inner.rotation)
         .angle()
@@ -53,13 +60,13 @@ fn gesture_views_offsets_backup_and_history() {
     let systemd = std::os::unix::net::UnixDatagram::bind(&notify_path).unwrap();
     systemd.set_nonblocking(true).unwrap();
     let outcomes = runtime()
-        .block_on(serve(
+        .block_on(within_a_minute(serve(
             context,
             Notifier::new(&notify_path).unwrap(),
             RunLimits {
                 calibrations: Some(1),
             },
-        ))
+        )))
         .unwrap();
     robot.stop();
     let mut notes = Vec::new();
@@ -144,12 +151,13 @@ fn socket_trigger_without_joint_memory_fails_and_writes_nothing() {
         .unwrap()
         .unwrap();
         assert_eq!(reply, "accepted");
-        service.await.unwrap().unwrap()
+        within_a_minute(service).await.unwrap().unwrap()
     });
     let Outcome::Failed(why) = &outcomes[0] else {
         panic!("calibrated without joints: {:?}", outcomes[0]);
     };
-    assert!(why.contains("joint"), "{why}");
+    let name = config.joints.shm_name.as_deref().unwrap();
+    assert!(why.contains(name) && why.contains("nao-camcal"), "{why}");
     assert!(!config.output.path.exists(), "nothing may be written");
 }
 
@@ -173,7 +181,7 @@ fn trigger_and_serve(config: DaemonConfig, socket: std::path::PathBuf) -> Vec<Ou
         .unwrap()
         .unwrap();
         assert_eq!(reply, "accepted");
-        service.await.unwrap().unwrap()
+        within_a_minute(service).await.unwrap().unwrap()
     })
 }
 
@@ -215,6 +223,10 @@ fn a_camera_missing_at_the_trigger_is_waited_for_and_used_when_it_appears() {
     };
     let error = angle_between(&calibration.offset, &truth.offset);
     assert!(error < 0.2, "off by {error:.3}°");
+    assert!(
+        calibration.body.is_none(),
+        "one head pose: no body correction"
+    );
 }
 
 #[test]

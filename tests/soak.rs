@@ -72,7 +72,9 @@ fn a_thousand_triggers_without_errors_or_memory_growth() {
         let client = tokio::task::spawn_blocking(move || {
             let mut accepted = 0;
             let mut rss = 0;
+            let mut unanswered = 0;
             while accepted < triggers {
+                assert!(unanswered < 2000, "the daemon stopped answering");
                 match send_trigger(&socket) {
                     Ok(reply) if reply == "accepted" => {
                         accepted += 1;
@@ -83,8 +85,13 @@ fn a_thousand_triggers_without_errors_or_memory_growth() {
                             println!("  {accepted} triggers: RSS {} kB", rss_kb());
                         }
                     }
-                    // Busy with the previous one, or not listening yet.
-                    _ => std::thread::sleep(Duration::from_millis(5)),
+                    // Busy with the previous one.
+                    Ok(_) => std::thread::sleep(Duration::from_millis(5)),
+                    // Not listening yet (or no more).
+                    Err(_) => {
+                        unanswered += 1;
+                        std::thread::sleep(Duration::from_millis(5));
+                    }
                 }
             }
             rss

@@ -335,8 +335,12 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         Err(e) => return fail(1, e),
     };
     if let Some(path) = &args.truth_out {
-        let text = toml::to_string(&truth).unwrap_or_default();
-        if let Err(e) = crate::store::write_atomically(path, text.as_bytes()) {
+        let written = toml::to_string(&truth)
+            .map_err(|e| format!("cannot format the truth: {e}"))
+            .and_then(|text| {
+                crate::store::write_atomically(path, text.as_bytes()).map_err(|e| e.to_string())
+            });
+        if let Err(e) = written {
             return fail(1, e);
         }
     }
@@ -352,13 +356,30 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         truth.offset.pitch_deg,
         truth.offset.roll_deg
     );
-    match args.duration_s {
-        Some(s) => std::thread::sleep(Duration::from_secs_f64(s.max(0.0))),
-        None => loop {
-            std::thread::sleep(Duration::from_secs(3600));
-        },
-    }
+    // Until the duration or a signal, then clean up: the memory and the socket go away.
+    let duration = args.duration_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
+    let waited = runtime().map(|rt| {
+        rt.block_on(async {
+            use tokio::signal::unix::{signal, SignalKind};
+            let (Ok(mut term), Ok(mut int)) = (
+                signal(SignalKind::terminate()),
+                signal(SignalKind::interrupt()),
+            ) else {
+                return;
+            };
+            let sleep =
+                tokio::time::sleep(duration.unwrap_or(Duration::from_secs(u32::MAX as u64)));
+            tokio::select! {
+                _ = sleep => {}
+                _ = term.recv() => {}
+                _ = int.recv() => {}
+            }
+        })
+    });
     robot.stop();
+    if let Err(e) = waited {
+        return fail(1, e);
+    }
     ExitCode::SUCCESS
 }
 

@@ -73,13 +73,42 @@ pub struct Joints {
     history: Mutex<JointHistory>,
     /// Why the joint memory cannot be read now, if it cannot.
     problem: Mutex<Option<String>>,
+    /// When the polling thread last went round its loop (ms on CLOCK_MONOTONIC): the
+    /// watchdog is fed only while it does.
+    heartbeat_ms: std::sync::atomic::AtomicU64,
 }
 
 impl Joints {
-    fn new() -> Self {
+    fn new(config: &DaemonConfig) -> Self {
         Self {
             history: Mutex::new(JointHistory::new(JOINT_HISTORY)),
-            problem: Mutex::new(Some("no joint sample read yet".to_string())),
+            problem: Mutex::new(Some(format!(
+                "no sample read yet from {}",
+                describe_joints(config)
+            ))),
+            heartbeat_ms: std::sync::atomic::AtomicU64::new(monotonic_ms()),
+        }
+    }
+
+    fn beat(&self) {
+        self.heartbeat_ms.store(monotonic_ms(), Ordering::Relaxed);
+    }
+
+    /// Whether the polling thread went round its loop within `limit`.
+    fn alive(&self, limit: Duration) -> bool {
+        monotonic_ms().saturating_sub(self.heartbeat_ms.load(Ordering::Relaxed))
+            <= limit.as_millis() as u64
+    }
+
+    /// Waits up to `patience` for the memory to be readable; the problem if it stays not.
+    fn wait_readable(&self, patience: Duration) -> Option<String> {
+        let until = Instant::now() + patience;
+        loop {
+            let problem = self.problem();
+            if problem.is_none() || Instant::now() >= until {
+                return problem;
+            }
+            std::thread::sleep(Duration::from_millis(10));
         }
     }
 
@@ -99,6 +128,10 @@ impl Joints {
     }
 }
 
+fn monotonic_ms() -> u64 {
+    monotonic_now().as_millis() as u64
+}
+
 /// Reads the joint memory until `stop`: keeps the history, feeds the gesture detector and
 /// fires gesture triggers. A missing or stale memory is logged once when it starts and once
 /// when it ends, and retried.
@@ -106,23 +139,27 @@ fn poll_joints(context: &Context, joints: &Joints, sender: &TriggerSender, stop:
     let config = &context.config;
     let mut gesture = GestureDetector::new(&config.trigger);
     let mut source: Option<Box<dyn JointSource>> = None;
-    let mut logged_problem: Option<String> = None;
-    let mut report = |problem: Option<String>| {
-        if problem != logged_problem {
-            match &problem {
-                Some(p) => warn!(problem = %p, "joint memory unavailable"),
+    // Logged once when a kind of problem starts and once when it ends: the text changes
+    // (a stale memory's age grows), the kind does not.
+    let mut logged: Option<Option<std::mem::Discriminant<joints::JointError>>> = None;
+    let mut report = |problem: Option<&joints::JointError>| {
+        let kind = problem.map(std::mem::discriminant);
+        if logged != Some(kind) {
+            match problem {
+                Some(p) => warn!(problem = %p, "joint memory unavailable: {p}"),
                 None => info!("joint memory readable: {}", describe_joints(config)),
             }
-            logged_problem = problem.clone();
+            logged = Some(kind);
         }
-        joints.set_problem(problem);
+        joints.set_problem(problem.map(|p| p.to_string()));
     };
     while !stop.load(Ordering::Relaxed) {
+        joints.beat();
         let Some(reader) = source.as_mut() else {
             match joints::open(&config.joints) {
                 Ok(s) => source = Some(s),
                 Err(e) => {
-                    report(Some(e.to_string()));
+                    report(Some(&e));
                     sleep_unless_stopped(JOINT_RETRY, stop);
                 }
             }
@@ -144,11 +181,13 @@ fn poll_joints(context: &Context, joints: &Joints, sender: &TriggerSender, stop:
                 joints.history().push(sample);
             }
             Err(e) => {
-                report(Some(e.to_string()));
-                // A stale memory may come back (framework restarted); reopen it to follow a
-                // recreated segment.
-                source = None;
-                sleep_unless_stopped(Duration::from_millis(100), stop);
+                report(Some(&e));
+                // Stale or busy memory may come back as it is (the readers follow a recreated
+                // segment themselves); anything else is opened anew.
+                if !e.is_transient() {
+                    source = None;
+                }
+                sleep_unless_stopped(Duration::from_millis(20), stop);
                 continue;
             }
         }
@@ -159,7 +198,7 @@ fn poll_joints(context: &Context, joints: &Joints, sender: &TriggerSender, stop:
 fn on_gesture(event: Option<GestureEvent>, sender: &TriggerSender) {
     match event {
         Some(GestureEvent::Triggered) => {
-            info!("calibration gesture: front head button, then chest button held");
+            info!("calibration gesture seen: front head button, then chest button held");
             // Refusals are logged by the sender.
             let _ = sender.fire(TriggerSource::Gesture);
         }
@@ -212,6 +251,7 @@ pub fn calibrate_once(
     claim: &CalibrationClaim,
     notifier: &Notifier,
     mut camera: ReopeningSource,
+    stop: &AtomicBool,
 ) -> Outcome {
     let config = &context.config;
     let progress = Progress {
@@ -220,16 +260,20 @@ pub fn calibrate_once(
         max_views: config.calibration.max_views,
     };
     progress.status("calibrating: waiting for views");
-    if let Some(problem) = joints.problem() {
+    let patience = Duration::from_millis(2 * config.joints.max_age_ms.max(50));
+    if let Some(problem) = joints.wait_readable(patience) {
         drop(camera);
         return Outcome::Failed(format!("cannot calibrate without head joints: {problem}"));
     }
     let started = monotonic_now();
     let deadline = Instant::now() + Duration::from_secs_f64(config.calibration.collect_s);
     let mut collector = ViewCollector::new(&config.calibration, &config.placement);
-    let (mut frames, mut moving, mut stale) = (0usize, 0usize, 0usize);
+    let (mut frames, mut moving, mut stale, mut same_pose) = (0usize, 0usize, 0usize, 0usize);
     let mut last_camera_error: Option<String> = None;
     while !collector.is_full() && Instant::now() < deadline {
+        if stop.load(Ordering::Relaxed) {
+            return Outcome::Failed("the service is stopping".to_string());
+        }
         let frame = match camera.next_frame_until(deadline) {
             Ok(f) => f,
             // The collection time ran out while waiting: the normal end.
@@ -260,20 +304,27 @@ pub fn calibrate_once(
                 progress.views(n);
             }
             Offer::Moving(_) => moving += 1,
-            Offer::NoJoints | Offer::SamePose(_) | Offer::Full => {}
+            Offer::SamePose(_) => same_pose += 1,
+            Offer::NoJoints | Offer::Full => {}
         }
     }
     drop(camera);
     let taken = collector.views().len();
     tracing::debug!(frames, moving, stale, taken, "views collected");
     if taken < config.calibration.min_views.max(1) {
-        let why = match (&last_camera_error, frames) {
+        let no_joints = frames - moving - same_pose - taken;
+        let why = match (&last_camera_error, joints.problem()) {
             (Some(e), _) => format!("the camera failed: {e}"),
-            (None, 0) => "the camera delivered no frame".to_string(),
-            (None, _) if moving == frames => {
+            (None, Some(problem)) => format!("the head joints were lost: {problem}"),
+            (None, None) if frames == 0 => "the camera delivered no frame".to_string(),
+            (None, None) if moving >= same_pose.max(no_joints) => {
                 "the head never stood still (hold it still for a moment at each pose)".to_string()
             }
-            (None, _) => "no joint sample matched the frames' capture times".to_string(),
+            (None, None) if same_pose >= no_joints => format!(
+                "the head did not move to a new pose (at least {}° from the others)",
+                config.calibration.min_pose_change_deg
+            ),
+            (None, None) => "no joint sample matched the frames' capture times".to_string(),
         };
         return Outcome::Failed(format!(
             "{taken} view(s) taken, {} needed: {why}",
@@ -315,6 +366,9 @@ pub fn calibrate_once(
     for v in &calibration.views {
         log_view(v);
     }
+    if stop.load(Ordering::Relaxed) {
+        return Outcome::Failed("the service is stopping; the result is not written".to_string());
+    }
     let (head_id, body_id) = ids.unwrap_or((None, None));
     let record = CalibrationRecord {
         calibration: calibration.clone(),
@@ -325,6 +379,25 @@ pub fn calibrate_once(
     };
     match store::write_calibration(&config.output, &record) {
         Ok(files) => {
+            log_result(&calibration, &files, fit_ms);
+            Outcome::Written {
+                calibration: Box::new(calibration),
+                files,
+            }
+        }
+        // The offsets are in place; only the history line is missing.
+        Err(
+            e @ store::StoreError::History {
+                offsets_written: true,
+                ..
+            },
+        ) => {
+            warn!(error = %e, "{e}");
+            let files = WrittenFiles {
+                offsets: config.output.path.clone(),
+                backup: None,
+                history: store::history_path(&config.output),
+            };
             log_result(&calibration, &files, fit_ms);
             Outcome::Written {
                 calibration: Box::new(calibration),
@@ -413,12 +486,26 @@ pub struct RunLimits {
     pub calibrations: Option<usize>,
 }
 
+/// Frames (0.3-1.2 MB each) come and go with every calibration; with glibc's defaults they
+/// end up in per-thread arenas that keep their pages, and a daemon that runs for weeks grows
+/// by tens of MB. A fixed mmap threshold hands every large buffer back to the kernel when it
+/// is freed, and two arenas bound the rest.
+fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator parameters; it is safe to call at any time.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
+        libc::mallopt(libc::M_ARENA_MAX, 2);
+    }
+}
+
 /// Runs the service until SIGTERM/SIGINT (or the limits); returns the calibrations' outcomes.
 pub async fn serve(
     context: Context,
     notifier: Notifier,
     limits: RunLimits,
 ) -> Result<Vec<Outcome>, String> {
+    tune_allocator();
     let context = Arc::new(context);
     let config = &context.config;
     let (sender, mut events) = trigger::channel(config.calibration.max_views);
@@ -426,7 +513,7 @@ pub async fn serve(
     if let Some(path) = listeners.socket_path() {
         info!(socket = %path.display(), "trigger socket: nao-camcal trigger (or systemctl kill -s USR1 nao-camcal)");
     }
-    let joints = Arc::new(Joints::new());
+    let joints = Arc::new(Joints::new(config));
     let stop = Arc::new(AtomicBool::new(false));
     let poller = {
         let (context, joints, sender, stop) = (
@@ -441,16 +528,31 @@ pub async fn serve(
             .map_err(|e| format!("cannot start the joint thread: {e}"))?
     };
     let notifier = Arc::new(notifier);
+    // Fed only while the joint thread goes round (a calibration keeps the loop waiting, so
+    // this task, not the loop, pings).
     let watchdog = watchdog_interval().map(|interval| {
-        let notifier = notifier.clone();
+        let (notifier, joints) = (notifier.clone(), joints.clone());
         tokio::spawn(async move {
             let mut tick = tokio::time::interval(interval / 2);
             loop {
                 tick.tick().await;
-                let _ = notifier.watchdog();
+                if joints.alive(interval / 2) {
+                    let _ = notifier.watchdog();
+                }
             }
         })
     });
+    use tokio::signal::unix::{signal, SignalKind};
+    let signals =
+        signal(SignalKind::terminate()).and_then(|t| Ok((t, signal(SignalKind::interrupt())?)));
+    let (mut terminate, mut interrupt) = match signals {
+        Ok(s) => s,
+        Err(e) => {
+            stop.store(true, Ordering::Relaxed);
+            let _ = poller.join();
+            return Err(format!("cannot watch SIGTERM and SIGINT: {e}"));
+        }
+    };
     let _ = notifier.ready();
     let _ = notifier.status("idle: waiting for a trigger");
     info!(
@@ -460,8 +562,6 @@ pub async fn serve(
         "nao-camcal ready: waiting for the calibration gesture (front head button, then chest button held 1 s)"
     );
     let mut outcomes = Vec::new();
-    let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| format!("cannot watch SIGTERM: {e}"))?;
     loop {
         if limits.calibrations.is_some_and(|n| outcomes.len() >= n) {
             break;
@@ -469,12 +569,15 @@ pub async fn serve(
         let event = tokio::select! {
             e = events.recv() => match e { Some(e) => e, None => break },
             _ = terminate.recv() => { info!("SIGTERM: stopping"); break }
-            _ = tokio::signal::ctrl_c() => { info!("SIGINT: stopping"); break }
+            _ = interrupt.recv() => { info!("SIGINT: stopping"); break }
         };
-        info!(trigger = %event.source, "calibration triggered by {}", event.source);
-        let (task_context, task_joints, task_notifier) =
-            (context.clone(), joints.clone(), notifier.clone());
-        let outcome = tokio::task::spawn_blocking(move || {
+        let (task_context, task_joints, task_notifier, task_stop) = (
+            context.clone(),
+            joints.clone(),
+            notifier.clone(),
+            stop.clone(),
+        );
+        let mut task = tokio::task::spawn_blocking(move || {
             let camera = ReopeningSource::new(&task_context.config.camera);
             let outcome = calibrate_once(
                 &task_context,
@@ -482,12 +585,20 @@ pub async fn serve(
                 &event.claim,
                 &task_notifier,
                 camera,
+                &task_stop,
             );
             drop(event);
             outcome
-        })
-        .await
-        .unwrap_or_else(|e| Outcome::Failed(format!("the calibration panicked: {e}")));
+        });
+        // A stop asked for during a calibration ends it (nothing written) and the service.
+        let mut stopping = false;
+        let joined = tokio::select! {
+            r = &mut task => r,
+            _ = terminate.recv() => { stopping = true; info!("SIGTERM: stopping the calibration"); stop.store(true, Ordering::Relaxed); (&mut task).await }
+            _ = interrupt.recv() => { stopping = true; info!("SIGINT: stopping the calibration"); stop.store(true, Ordering::Relaxed); (&mut task).await }
+        };
+        let outcome =
+            joined.unwrap_or_else(|e| Outcome::Failed(format!("the calibration panicked: {e}")));
         match &outcome {
             Outcome::Written { .. } => {
                 let _ = notifier.status("idle: last calibration written");
@@ -498,6 +609,9 @@ pub async fn serve(
             }
         }
         outcomes.push(outcome);
+        if stopping {
+            break;
+        }
     }
     let _ = notifier.stopping();
     stop.store(true, Ordering::Relaxed);

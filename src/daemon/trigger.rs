@@ -185,8 +185,12 @@ impl TriggerSender {
                     .map_err(|_| Refusal::Stopped)
             });
         match &outcome {
-            Ok(()) => tracing::info!(%source, "calibration triggered"),
-            Err(refusal) => tracing::info!(%source, reason = %refusal, "trigger refused"),
+            Ok(()) => tracing::info!(%source, "calibration triggered by {source}"),
+            Err(refusal) => tracing::info!(
+                %source,
+                reason = %refusal,
+                "trigger by {source} refused: {refusal}"
+            ),
         }
         outcome
     }

@@ -318,7 +318,17 @@ impl SimRobot {
                 sequence,
             }
         })
-        .map_err(|e| format!("cannot start the frame server: {e}"))?;
+        .map_err(|e| {
+            stop.store(true, Ordering::Relaxed);
+            format!("cannot start the frame server: {e}")
+        });
+        let frames = match frames {
+            Ok(f) => f,
+            Err(e) => {
+                let _ = publisher.join();
+                return Err(e);
+            }
+        };
         tracing::info!(
             joints = %shm_name,
             frames = %socket.display(),

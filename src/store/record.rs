@@ -64,7 +64,7 @@ pub fn write_calibration(
     let backup = output.backup.then(|| backup_path(path));
     let backed_up = replace_with(path, backup.as_deref(), |f| f.write_all(text.as_bytes()))?;
     history.append(&HistoryEntry::new(record, path, output.format))?;
-    tracing::info!(file = %path.display(), history = %history_file.display(), "offsets written");
+    tracing::debug!(file = %path.display(), history = %history_file.display(), "offsets written");
     Ok(WrittenFiles {
         offsets: path.to_path_buf(),
         backup: backup.filter(|_| backed_up),

@@ -128,7 +128,9 @@ impl ReopeningSource {
                             device = %self.name,
                             %error,
                             reopen_in_ms = pause.as_millis() as u64,
-                            "camera lost; closing it to reopen"
+                            "camera {} lost ({error}); reopening in {} ms",
+                            self.name,
+                            pause.as_millis()
                         );
                         self.source = None;
                         self.next_attempt = Some(Instant::now() + pause);
@@ -155,10 +157,10 @@ impl ReopeningSource {
     /// One opening attempt; a transient failure schedules the next one.
     fn attempt_open(&mut self) -> Result<(), CameraError> {
         self.attempt += 1;
-        info!(device = %self.name, attempt = self.attempt, "opening camera");
+        tracing::debug!(device = %self.name, attempt = self.attempt, "opening camera");
         match (self.opener)() {
             Ok(source) => {
-                info!(device = %self.name, "camera open: {}", source.describe());
+                info!(device = %self.name, "camera {} open: {}", self.name, source.describe());
                 self.source = Some(source);
                 self.next_attempt = None;
                 Ok(())
@@ -170,7 +172,9 @@ impl ReopeningSource {
                     attempt = self.attempt,
                     %error,
                     retry_in_ms = pause.as_millis() as u64,
-                    "camera not available; retrying"
+                    "camera {} not available ({error}); retrying in {} ms",
+                    self.name,
+                    pause.as_millis()
                 );
                 self.next_attempt = Some(Instant::now() + pause);
                 self.last_error = Some(error);
