@@ -2,7 +2,9 @@
 //! (one 640×480 view, one 1280×960 view, a 10-view scene), release build on this machine.
 //! Speed is measured here, never asserted in unit tests.
 
-use crate::calibration::view::CoarseParams;
+use crate::calibration::fit::{FitParams, Layout};
+use crate::calibration::refine::refine;
+use crate::calibration::view::{coarse_pose, CoarseParams};
 use crate::calibration::{calibrate, CalibrationInput, Freedom};
 use crate::debug::NoDebug;
 use crate::geometry::CameraView;
@@ -93,6 +95,41 @@ pub fn run(runs: usize) -> Result<String, String> {
             let _ = measure_stripes(&sampler, &input.field, &view, &MeasureParams::default());
         });
         out.push_str(&format!("  i   stripe measurement     {}\n", ms(t)));
+        let coarse = |debug: &mut NoDebug| {
+            coarse_pose(
+                &v.frame,
+                &input.intrinsics,
+                &input.field,
+                edges,
+                &v.nominal,
+                &CoarseParams::default(),
+                0,
+                debug,
+            )
+        };
+        let t = median_time(runs, || {
+            let _ = coarse(&mut NoDebug);
+        });
+        out.push_str(&format!("  coarse stages (0, passes)  {}\n", ms(t)));
+        let pose = coarse(&mut NoDebug)?;
+        let layout = Layout {
+            translation: false,
+            placement: false,
+        };
+        let start = layout.from_offset(&(v.nominal.inverse() * pose.pose));
+        let t = median_time(runs, || {
+            let _ = refine(
+                std::slice::from_ref(&sampler),
+                &input.intrinsics,
+                &input.field,
+                &[v.nominal],
+                &layout,
+                &start,
+                &MeasureParams::default(),
+                &FitParams::default(),
+            );
+        });
+        out.push_str(&format!("  fine stage (i rounds, fit) {}\n", ms(t)));
         let t = median_time(runs, || {
             let _ = calibrate(&input, &mut NoDebug);
         });

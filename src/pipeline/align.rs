@@ -18,8 +18,8 @@ use crate::field::FieldModel;
 use crate::geometry::{Camera, CameraView, EulerZyx, Isometry, Point, World};
 use image::GrayImage;
 use nalgebra::{Point2, Vector2};
-use opencv::core::{Mat, CV_32F};
-use opencv::prelude::*;
+
+mod chamfer;
 
 /// How the alignment searches.
 #[derive(Debug, Clone, Copy)]
@@ -118,28 +118,25 @@ fn oriented_distances(frame: &GrayImage) -> opencv::Result<OrientedDistances> {
     let factor = (w / FIELD_WIDTH_PX).max(1) as usize;
     let (fw, fh) = (w as usize / factor, h as usize / factor);
     let mut masks = vec![vec![255u8; fw * fh]; BINS];
-    for (i, (&e, &g)) in edges
-        .image
-        .as_raw()
-        .iter()
-        .zip(&edges.gradient_rad)
-        .enumerate()
-    {
-        let (x, y) = ((i % w as usize) / factor, (i / w as usize) / factor);
-        if e > 0 && x < fw && y < fh {
-            let b = bin_of(&Vector2::new((g as f64).cos(), (g as f64).sin()));
+    let on = edges.image.as_raw();
+    for y in 0..fh * factor {
+        let row = y * w as usize;
+        for x in 0..fw * factor {
+            if on[row + x] == 0 {
+                continue;
+            }
+            let g = edges.gradient_rad[row + x] as f64;
+            let b = bin_of(&Vector2::new(g.cos(), g.sin()));
+            let cell = (y / factor) * fw + x / factor;
             for m in [b, (b + 1) % BINS, (b + BINS - 1) % BINS] {
-                masks[m][y * fw + x] = 0;
+                masks[m][cell] = 0;
             }
         }
     }
-    let mut fields = Vec::with_capacity(BINS);
-    let mut dst = Mat::default();
-    for mask in &masks {
-        let src = Mat::new_rows_cols_with_data(fh as i32, fw as i32, mask)?;
-        opencv::imgproc::distance_transform(&src, &mut dst, opencv::imgproc::DIST_L2, 3, CV_32F)?;
-        fields.push(dst.data_typed::<f32>()?.to_vec());
-    }
+    let fields = masks
+        .iter()
+        .map(|mask| chamfer::distance_transform(mask, fw, fh))
+        .collect();
     Ok(OrientedDistances {
         width: fw,
         height: fh,

@@ -16,7 +16,7 @@
 use crate::cv::{gray_from_mat, mat_from_gray};
 use components::remove_small_components;
 use image::GrayImage;
-use opencv::core::{Mat, Point, Size, BORDER_CONSTANT, BORDER_DEFAULT};
+use opencv::core::{Mat, Point, Size, BORDER_DEFAULT};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -167,19 +167,20 @@ pub fn detect_edges(
     let (mut dx, mut dy) = (Mat::default(), Mat::default());
     imgproc::spatial_gradient(&smooth, &mut dx, &mut dy, 3, BORDER_DEFAULT)?;
     // 2. The valid region shrunk by the border.
-    let inner = erode(valid, params.border_px)?;
+    let inner = erode(valid, params.border_px);
     // 3. Thresholds from the statistic over the inner region.
     let (gx, gy) = (dx.data_typed::<i16>()?, dy.data_typed::<i16>()?);
     let smooth_px = smooth.data_bytes()?;
-    let magnitude = |i: usize| ((gx[i] as f32).powi(2) + (gy[i] as f32).powi(2)).sqrt() as f64;
     let n = w as usize * h as usize;
-    let stat_px = || {
-        (0..n)
-            .step_by(STAT_STRIDE)
-            .filter(|&i| inner.as_raw()[i] > 0)
-    };
-    let grad_stats = mean_sigma(stat_px().map(magnitude));
-    let int_stats = mean_sigma(stat_px().map(|i| smooth_px[i] as f64));
+    let (mut grad_sums, mut int_sums) = (Sums::default(), Sums::default());
+    let inner_px = inner.as_raw();
+    for i in (0..n).step_by(STAT_STRIDE) {
+        if inner_px[i] > 0 {
+            grad_sums.add(((gx[i] as f32).powi(2) + (gy[i] as f32).powi(2)).sqrt() as f64);
+            int_sums.add(smooth_px[i] as f64);
+        }
+    }
+    let (grad_stats, int_stats) = (grad_sums.mean_sigma(), int_sums.mean_sigma());
     let (mean, sigma) = match params.statistic {
         ThresholdStatistic::GradientMagnitude => grad_stats,
         ThresholdStatistic::Intensity => int_stats,
@@ -198,39 +199,51 @@ pub fn detect_edges(
     let mut edges = gray_from_mat(&canny)?;
     let mut removed = EdgeRemovals::default();
     // 5. Drop the border of the valid region.
-    for (e, m) in edges.as_mut().iter_mut().zip(inner.as_raw()) {
+    for (e, m) in edges.as_mut().iter_mut().zip(inner_px) {
         if *e > 0 && *m == 0 {
             *e = 0;
             removed.border_px += 1;
         }
     }
-    // 6. Drop edge pixels with no paint near them (thesis: "checked for white pixels").
-    let paint_level = int_stats.0 + params.paint_sigmas * int_stats.1;
-    let (wi, hi, r) = (w as i64, h as i64, params.paint_radius_px as i64);
-    // Counted at edge pixels only (about 1 % of the view).
-    let paint_near = |x: i64, y: i64| {
-        let ys = (y - r).max(0)..=(y + r).min(hi - 1);
-        ys.flat_map(|py| ((x - r).max(0)..=(x + r).min(wi - 1)).map(move |px| py * wi + px))
-            .filter(|&j| smooth_px[j as usize] as f64 > paint_level)
-            .count() as u32
-    };
-    for i in 0..n {
-        if edges.as_raw()[i] > 0 && paint_near(i as i64 % wi, i as i64 / wi) < params.min_paint_px {
-            edges.as_mut()[i] = 0;
-            removed.without_paint_px += 1;
+    // 6. Drop edge pixels with no paint near them (thesis: "checked for white pixels");
+    // counted at edge pixels only (about 1 % of the view). No count is below zero.
+    if params.min_paint_px > 0 {
+        let paint_level = int_stats.0 + params.paint_sigmas * int_stats.1;
+        let (wu, hu, r) = (w as usize, h as usize, params.paint_radius_px as usize);
+        let px = edges.as_mut();
+        for y in 0..hu {
+            let ys = y.saturating_sub(r)..=(y + r).min(hu - 1);
+            for x in 0..wu {
+                if px[y * wu + x] == 0 {
+                    continue;
+                }
+                let xs = x.saturating_sub(r)..=(x + r).min(wu - 1);
+                let mut paint = 0u32;
+                for py in ys.clone() {
+                    let row = &smooth_px[py * wu..(py + 1) * wu];
+                    paint += row[xs.clone()]
+                        .iter()
+                        .filter(|&&v| v as f64 > paint_level)
+                        .count() as u32;
+                }
+                if paint < params.min_paint_px {
+                    px[y * wu + x] = 0;
+                    removed.without_paint_px += 1;
+                }
+            }
         }
     }
     // 7. Drop short connected components (8-connected; pixel count ≈ length in px).
     let min_px = (params.min_component_mm / mm_per_px).round() as usize;
     removed.short_component_px = remove_small_components(&mut edges, min_px);
-    let count = edges.as_raw().iter().filter(|&&e| e > 0).count();
-    let on = edges.as_raw();
-    let gradient_rad = (0..n)
-        .map(|i| match on[i] {
-            0 => 0.0,
-            _ => (gy[i] as f32).atan2(gx[i] as f32),
-        })
-        .collect();
+    let mut count = 0;
+    let mut gradient_rad = vec![0.0f32; n];
+    for (i, &e) in edges.as_raw().iter().enumerate() {
+        if e > 0 {
+            count += 1;
+            gradient_rad[i] = (gy[i] as f32).atan2(gx[i] as f32);
+        }
+    }
     Ok(Edges {
         image: edges,
         gradient_rad,
@@ -243,42 +256,70 @@ pub fn detect_edges(
 /// Every how many pixels (row-major) the statistic samples: plenty for a mean and a σ.
 const STAT_STRIDE: usize = 3;
 
-/// Mean and standard deviation; (0, 0) when empty.
-fn mean_sigma(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (mut n, mut s, mut s2) = (0.0, 0.0, 0.0);
-    for v in values {
-        n += 1.0;
-        s += v;
-        s2 += v * v;
+/// Running sums for a mean and a standard deviation.
+#[derive(Default)]
+struct Sums {
+    n: f64,
+    s: f64,
+    s2: f64,
+}
+
+impl Sums {
+    fn add(&mut self, v: f64) {
+        self.n += 1.0;
+        self.s += v;
+        self.s2 += v * v;
     }
-    if n == 0.0 {
-        return (0.0, 0.0);
+
+    /// Mean and standard deviation; (0, 0) when empty.
+    fn mean_sigma(&self) -> (f64, f64) {
+        if self.n == 0.0 {
+            return (0.0, 0.0);
+        }
+        let mean = self.s / self.n;
+        (mean, (self.s2 / self.n - mean * mean).max(0.0).sqrt())
     }
-    let mean = s / n;
-    (mean, (s2 / n - mean * mean).max(0.0).sqrt())
 }
 
 /// The mask eroded by a square of half-side `r`; outside the image counts as invalid.
-fn erode(mask: &GrayImage, r: u32) -> opencv::Result<GrayImage> {
-    let side = 2 * r as i32 + 1;
-    let kernel = imgproc::get_structuring_element(
-        imgproc::MORPH_RECT,
-        Size::new(side, side),
-        Point::new(-1, -1),
-    )?;
-    let mut out = Mat::default();
-    let zero = opencv::core::Scalar::all(0.0);
-    let src = mat_from_gray(mask)?;
-    imgproc::erode(
-        &src,
-        &mut out,
-        &kernel,
-        Point::new(-1, -1),
-        1,
-        BORDER_CONSTANT,
-        zero,
-    )?;
-    gray_from_mat(&out)
+/// Separable: a pixel stays when its row window and then its column window hold no zero,
+/// found from the distance to the nearest zero on each side.
+fn erode(mask: &GrayImage, r: u32) -> GrayImage {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let r = r as usize;
+    let src = mask.as_raw();
+    // Along rows: 255 where [x - r, x + r] lies inside the row and holds no zero.
+    let mut rows = vec![0u8; w * h];
+    let mut run = vec![0usize; w.max(h)];
+    for y in 0..h {
+        let line = &src[y * w..(y + 1) * w];
+        // run[x]: nonzero pixels ending at x.
+        let mut k = 0;
+        for x in 0..w {
+            k = if line[x] > 0 { k + 1 } else { 0 };
+            run[x] = k;
+        }
+        for x in r..w.saturating_sub(r) {
+            if run[x + r] > 2 * r {
+                rows[y * w + x] = 255;
+            }
+        }
+    }
+    // Along columns of the row result.
+    let mut out = vec![0u8; w * h];
+    for x in 0..w {
+        let mut k = 0;
+        for y in 0..h {
+            k = if rows[y * w + x] > 0 { k + 1 } else { 0 };
+            run[y] = k;
+        }
+        for y in r..h.saturating_sub(r) {
+            if run[y + r] > 2 * r {
+                out[y * w + x] = 255;
+            }
+        }
+    }
+    GrayImage::from_raw(w as u32, h as u32, out).expect("size matches")
 }
 
 /// The edge image in white on black (thesis figure 5.2b).

@@ -66,7 +66,7 @@ fn no_edge_lies_on_the_border_of_the_valid_region() {
     let b = &s.birds_eye;
     let p = EdgeParams::default();
     let e = detect_edges(&b.image, &b.valid, b.mm_per_px, &p).unwrap();
-    let inner = erode(&b.valid, p.border_px).unwrap();
+    let inner = erode(&b.valid, p.border_px);
     let stray = e
         .image
         .as_raw()
@@ -99,4 +99,37 @@ fn specks_and_edges_without_paint_are_removed_and_counted() {
     assert!((15..30).all(|y| !at(41, y)), "the speck left edges");
     assert!((75..115).all(|y| !at(230, y)), "the dark patch left edges");
     assert!((45..60).any(|y| at(150, y)), "the bar lost its edges");
+}
+
+/// The border erosion must equal OpenCV's erosion by a square with a zero border, on a
+/// mask with holes, ragged edges and a region touching the image border.
+#[test]
+fn erosion_matches_opencv() {
+    use opencv::core::{Point, Scalar, Size, BORDER_CONSTANT};
+    let mask = GrayImage::from_fn(61, 43, |x, y| {
+        let inside = (x + 2 * y) % 17 != 0 && (x * y) % 23 != 5 && x < 55 && y > 2;
+        Luma([if inside { 255 } else { 0 }])
+    });
+    for r in [1u32, 3] {
+        let ours = erode(&mask, r);
+        let side = 2 * r as i32 + 1;
+        let kernel = opencv::imgproc::get_structuring_element(
+            opencv::imgproc::MORPH_RECT,
+            Size::new(side, side),
+            Point::new(-1, -1),
+        )
+        .unwrap();
+        let mut out = opencv::core::Mat::default();
+        opencv::imgproc::erode(
+            &crate::cv::mat_from_gray(&mask).unwrap(),
+            &mut out,
+            &kernel,
+            Point::new(-1, -1),
+            1,
+            BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )
+        .unwrap();
+        assert_eq!(ours, crate::cv::gray_from_mat(&out).unwrap(), "radius {r}");
+    }
 }
