@@ -7,8 +7,7 @@ use crate::cv::{gray_from_mat, mat_from_gray};
 use crate::geometry::{CameraView, Pixel};
 use image::GrayImage;
 use nalgebra::{Point2, Vector2};
-use opencv::core::{Mat, Scalar, BORDER_CONSTANT, CV_32FC1};
-use opencv::prelude::*;
+use opencv::core::{Mat, Scalar, BORDER_CONSTANT};
 
 /// How the bird's-eye view is laid out.
 #[derive(Debug, Clone, Copy)]
@@ -169,50 +168,69 @@ pub fn warp_to_birds_eye(
     let origin = c + e_u * u0 + e_v * v0;
     // 3. The map: each bird's-eye pixel's ground point projected into the frame. The
     // projection is smooth, so it is computed on a grid of nodes and interpolated between.
-    let mut map_x = Mat::new_rows_cols_with_default(bh, bw, CV_32FC1, Scalar::all(-1.0))?;
-    let mut map_y = Mat::new_rows_cols_with_default(bh, bw, CV_32FC1, Scalar::all(-1.0))?;
-    let mut valid = GrayImage::new(bw as u32, bh as u32);
-    let ground = |x: f64, y: f64| origin + (e_u * x + e_v * y) * mm_per_px;
+    // Pixels that see no frame read frame pixel (0, 0) and are blacked out after the remap:
+    // OpenCV's constant border costs a slow path per such pixel.
+    let (bwu, bhu) = (bw as usize, bh as usize);
+    let mut map_x = vec![0.0f32; bwu * bhu];
+    let mut map_y = vec![0.0f32; bwu * bhu];
+    let mut valid = vec![0u8; bwu * bhu];
     let (nx, ny) = (
-        (bw as usize).div_ceil(MAP_NODE_STEP_PX) + 1,
-        (bh as usize).div_ceil(MAP_NODE_STEP_PX) + 1,
+        bwu.div_ceil(MAP_NODE_STEP_PX) + 1,
+        bhu.div_ceil(MAP_NODE_STEP_PX) + 1,
     );
     let nodes: Vec<Option<Pixel>> = (0..ny)
         .flat_map(|j| (0..nx).map(move |i| (i, j)))
         .map(|(i, j)| {
-            let g = ground((i * MAP_NODE_STEP_PX) as f64, (j * MAP_NODE_STEP_PX) as f64);
+            let (x, y) = ((i * MAP_NODE_STEP_PX) as f64, (j * MAP_NODE_STEP_PX) as f64);
+            let g = origin + (e_u * x + e_v * y) * mm_per_px;
             view.project(&crate::geometry::Point::new(g.x, g.y, 0.0))
         })
         .collect();
-    {
-        let mx = map_x.data_typed_mut::<f32>()?;
-        let my = map_y.data_typed_mut::<f32>()?;
-        let step = MAP_NODE_STEP_PX as f64;
-        for y in 0..bh as usize {
-            let (j, fy) = (y / MAP_NODE_STEP_PX, (y % MAP_NODE_STEP_PX) as f64 / step);
-            for x in 0..bw as usize {
-                let g = ground(x as f64, y as f64);
-                if (g - c).norm() > params.max_distance_mm || params.clip(g) != g {
-                    continue;
+    let step = MAP_NODE_STEP_PX as f64;
+    let (max_x, max_y) = (
+        view.intrinsics.width as f64 - 1.0,
+        view.intrinsics.height as f64 - 1.0,
+    );
+    for y in 0..bhu {
+        let (j, fy) = (y / MAP_NODE_STEP_PX, (y % MAP_NODE_STEP_PX) as f64 / step);
+        let (top_nodes, bottom_nodes) = (&nodes[j * nx..(j + 1) * nx], &nodes[(j + 1) * nx..]);
+        let row = y * bwu;
+        let along_v = e_v * y as f64;
+        let inside = row_span(
+            origin + along_v * mm_per_px,
+            e_u * mm_per_px,
+            c,
+            params,
+            bwu,
+        );
+        // One node cell at a time: its four nodes serve up to MAP_NODE_STEP_PX pixels.
+        for i in 0..bwu.div_ceil(MAP_NODE_STEP_PX) {
+            let (Some(a), Some(b), Some(d), Some(e)) = (
+                top_nodes[i],
+                top_nodes[i + 1],
+                bottom_nodes[i],
+                bottom_nodes[i + 1],
+            ) else {
+                continue;
+            };
+            let x0 = i * MAP_NODE_STEP_PX;
+            for x in x0.max(inside.0)..(x0 + MAP_NODE_STEP_PX).min(bwu).min(inside.1) {
+                // A pixel off the span's ends by two or more lies a pixel inside the limits.
+                let sure = x >= inside.0 + 3 && x + 4 <= inside.1;
+                if !sure {
+                    let g = origin + (e_u * x as f64 + along_v) * mm_per_px;
+                    if (g - c).norm() > params.max_distance_mm || params.clip(g) != g {
+                        continue;
+                    }
                 }
-                let (i, fx) = (x / MAP_NODE_STEP_PX, (x % MAP_NODE_STEP_PX) as f64 / step);
-                let corners = [
-                    nodes[j * nx + i],
-                    nodes[j * nx + i + 1],
-                    nodes[(j + 1) * nx + i],
-                    nodes[(j + 1) * nx + i + 1],
-                ];
-                let [Some(a), Some(b), Some(d), Some(e)] = corners else {
-                    continue;
-                };
+                let fx = (x - x0) as f64 / step;
                 let top = a.coords * (1.0 - fx) + b.coords * fx;
                 let bottom = d.coords * (1.0 - fx) + e.coords * fx;
-                let px = Pixel::from(top * (1.0 - fy) + bottom * fy);
-                if view.intrinsics.contains(&px, 0.0) {
-                    let k = y * bw as usize + x;
-                    mx[k] = px.x as f32;
-                    my[k] = px.y as f32;
-                    valid.put_pixel(x as u32, y as u32, image::Luma([255]));
+                let p = top * (1.0 - fy) + bottom * fy;
+                if p.x >= 0.0 && p.y >= 0.0 && p.x <= max_x && p.y <= max_y {
+                    map_x[row + x] = p.x as f32;
+                    map_y[row + x] = p.y as f32;
+                    valid[row + x] = 255;
                 }
             }
         }
@@ -223,14 +241,21 @@ pub fn warp_to_birds_eye(
     opencv::imgproc::remap(
         &src,
         &mut dst,
-        &map_x,
-        &map_y,
+        &Mat::new_rows_cols_with_data(bh, bw, &map_x)?,
+        &Mat::new_rows_cols_with_data(bh, bw, &map_y)?,
         opencv::imgproc::INTER_LINEAR,
         BORDER_CONSTANT,
         Scalar::all(0.0),
     )?;
+    let mut image = gray_from_mat(&dst)?;
+    for (p, v) in image.as_mut().iter_mut().zip(&valid) {
+        if *v == 0 {
+            *p = 0;
+        }
+    }
+    let valid = GrayImage::from_raw(bw as u32, bh as u32, valid).expect("size matches");
     Ok(BirdsEye {
-        image: gray_from_mat(&dst)?,
+        image,
         valid,
         mm_per_px,
         view: *view,
@@ -238,6 +263,50 @@ pub fn warp_to_birds_eye(
         e_u,
         e_v,
     })
+}
+
+/// The pixels `x` of one bird's-eye row (ground `start + x · step`) within the distance limit
+/// and the ground limit, widened by a pixel each side for rounding: `x` in `[lo, hi)`.
+fn row_span(
+    start: Point2<f64>,
+    step: Vector2<f64>,
+    c: Point2<f64>,
+    params: &BirdsEyeParams,
+    width: usize,
+) -> (usize, usize) {
+    // |start + x·step - c|² ≤ r²: a quadratic in x.
+    let d = start - c;
+    let (qa, qb, qc) = (
+        step.norm_squared(),
+        2.0 * d.dot(&step),
+        d.norm_squared() - params.max_distance_mm.powi(2),
+    );
+    let disc = qb * qb - 4.0 * qa * qc;
+    if disc < 0.0 || qa <= 0.0 {
+        return (0, 0);
+    }
+    let root = disc.sqrt();
+    let (mut lo, mut hi) = ((-qb - root) / (2.0 * qa), (-qb + root) / (2.0 * qa));
+    // Each side of the ground limit is a half-line in x.
+    if let Some([x0, x1, y0, y1]) = params.ground_limit {
+        for (p, s, min, max) in [(start.x, step.x, x0, x1), (start.y, step.y, y0, y1)] {
+            if s.abs() < 1e-12 {
+                if p < min || p > max {
+                    return (0, 0);
+                }
+                continue;
+            }
+            let (a, b) = ((min - p) / s, (max - p) / s);
+            lo = lo.max(a.min(b));
+            hi = hi.min(a.max(b));
+        }
+    }
+    if hi < lo {
+        return (0, 0);
+    }
+    let lo = (lo.floor() - 1.0).max(0.0) as usize;
+    let hi = ((hi.ceil() + 2.0).max(0.0) as usize).min(width);
+    (lo.min(width), hi)
 }
 
 /// The bird's-eye picture for the debug folder (thesis figure 5.1b).
@@ -275,5 +344,58 @@ mod tests {
         assert!(at(off) < 120, "carpet at {off:?} reads {}", at(off));
         let back = b.ground_of(&on);
         assert!((back - Point2::new(-3900.0, 1000.0)).norm() < 1e-6);
+    }
+
+    /// The row spans that skip the per-pixel limit test must neither let a pixel beyond the
+    /// limits in nor leave out one well inside them that sees the frame.
+    #[test]
+    fn valid_pixels_are_those_within_the_limits() {
+        let model = FieldModel::new(FieldDimensions::preset("spl2020").unwrap());
+        let pose = PoseRecord {
+            x_mm: -2600.0,
+            y_mm: 600.0,
+            z_mm: 480.0,
+            yaw_deg: 150.0,
+            pitch_deg: 14.0,
+            roll_deg: 2.0,
+        };
+        let view = CameraView::new(Intrinsics::nao_v6_upper(640, 480), pose.to_isometry());
+        let frame = render_field(&model, &view, &Materials::default());
+        let params = BirdsEyeParams {
+            ground_limit: Some([-5200.0, 0.0, -3700.0, 3700.0]),
+            max_distance_mm: 5000.0,
+            ..BirdsEyeParams::default()
+        };
+        let b = warp_to_birds_eye(&frame, &view, &params).unwrap();
+        let c = view.centre();
+        let c = Point2::new(c.x(), c.y());
+        let (w, h) = b.size();
+        let (mut inside, mut checked) = (0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                let g = b.ground_of(&Point2::new(x as f64, y as f64));
+                let distance = (g - c).norm();
+                let within = distance <= 5000.0 && params.clip(g) == g;
+                let valid = b.valid.get_pixel(x, y).0[0] > 0;
+                assert!(
+                    within || !valid,
+                    "pixel ({x}, {y}) beyond the limits is valid"
+                );
+                let deep = distance < 4970.0
+                    && params.clip(g) == g
+                    && g.x < -30.0
+                    && g.x > -5170.0
+                    && g.y.abs() < 3670.0;
+                let seen = view
+                    .project(&crate::geometry::Point::new(g.x, g.y, 0.0))
+                    .is_some_and(|p| view.intrinsics.contains(&p, 3.0));
+                if deep && seen {
+                    checked += 1;
+                    inside += valid as usize;
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} pixels checked");
+        assert_eq!(inside, checked, "pixels well inside the limits left out");
     }
 }
