@@ -82,11 +82,15 @@ impl OrientedDistances {
     /// Distance (frame px) from a frame pixel to the nearest edge of the bin.
     fn at(&self, bin: usize, p: &Point2<f64>) -> Option<f32> {
         let f = self.factor as f64;
-        let (x, y) = ((p.x / f).floor(), (p.y / f).floor());
-        if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
+        // Truncation is the floor here: negative coordinates are out before it.
+        if !(p.x >= 0.0 && p.y >= 0.0) {
             return None;
         }
-        Some(self.fields[bin][y as usize * self.width + x as usize] * self.factor as f32)
+        let (x, y) = ((p.x / f) as usize, (p.y / f) as usize);
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        Some(self.fields[bin][y * self.width + x] * self.factor as f32)
     }
 }
 

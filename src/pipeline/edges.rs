@@ -283,39 +283,37 @@ impl Sums {
 
 /// The mask eroded by a square of half-side `r`; outside the image counts as invalid.
 /// Separable: a pixel stays when its row window and then its column window hold no zero,
-/// found from the distance to the nearest zero on each side.
+/// found from the runs of nonzero pixels.
 fn erode(mask: &GrayImage, r: u32) -> GrayImage {
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let r = r as usize;
     let src = mask.as_raw();
-    // Along rows: 255 where [x - r, x + r] lies inside the row and holds no zero.
+    // Along rows: a run of 2r + 1 nonzero pixels ending at x keeps its centre x - r.
     let mut rows = vec![0u8; w * h];
-    let mut run = vec![0usize; w.max(h)];
     for y in 0..h {
-        let line = &src[y * w..(y + 1) * w];
-        // run[x]: nonzero pixels ending at x.
-        let mut k = 0;
+        let (line, kept) = (&src[y * w..(y + 1) * w], &mut rows[y * w..(y + 1) * w]);
+        let mut run = 0;
         for x in 0..w {
-            k = if line[x] > 0 { k + 1 } else { 0 };
-            run[x] = k;
-        }
-        for x in r..w.saturating_sub(r) {
-            if run[x + r] > 2 * r {
-                rows[y * w + x] = 255;
+            run = if line[x] > 0 { run + 1 } else { 0 };
+            if run > 2 * r {
+                kept[x - r] = 255;
             }
         }
     }
-    // Along columns of the row result.
+    // Along columns, row by row with one run per column.
     let mut out = vec![0u8; w * h];
-    for x in 0..w {
-        let mut k = 0;
-        for y in 0..h {
-            k = if rows[y * w + x] > 0 { k + 1 } else { 0 };
-            run[y] = k;
+    let mut runs = vec![0u32; w];
+    for y in 0..h {
+        let line = &rows[y * w..(y + 1) * w];
+        for (run, &v) in runs.iter_mut().zip(line) {
+            *run = if v > 0 { *run + 1 } else { 0 };
         }
-        for y in r..h.saturating_sub(r) {
-            if run[y + r] > 2 * r {
-                out[y * w + x] = 255;
+        if y >= 2 * r {
+            let kept = &mut out[(y - r) * w..(y - r + 1) * w];
+            for (o, &run) in kept.iter_mut().zip(&runs) {
+                if run as usize > 2 * r {
+                    *o = 255;
+                }
             }
         }
     }

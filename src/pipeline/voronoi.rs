@@ -107,6 +107,17 @@ pub fn edge_field(edges: &Edges, params: &FieldParams) -> EdgeField {
     }
 }
 
+/// `v` rounded to the nearest integer (halves away from zero) when that lies in `0..n`:
+/// `f64::round` without the library call, which dominated the per-pixel walks here.
+fn round_index(v: f64, n: usize) -> Option<usize> {
+    if v > -0.5 {
+        let i = (v + 0.5) as usize;
+        (i < n).then_some(i)
+    } else {
+        None
+    }
+}
+
 /// Fewest edge pixels a refit line may rest on.
 pub const MIN_REFIT_PX: usize = 10;
 
@@ -129,9 +140,9 @@ pub fn line_to_line_px(from: &[Point2<f64>; 2], to: &[Point2<f64>; 2], step_px: 
 
 impl EdgeField {
     fn index(&self, p: &Point2<f64>) -> Option<usize> {
-        let (x, y) = (p.x.round(), p.y.round());
-        (x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64)
-            .then(|| y as usize * self.width as usize + x as usize)
+        let x = round_index(p.x, self.width as usize)?;
+        let y = round_index(p.y, self.height as usize)?;
+        Some(y * self.width as usize + x)
     }
 
     /// Distance to the nearest edge pixel at a point (px); infinite outside the image.

@@ -82,3 +82,16 @@ fn truncation_ends_where_the_edge_ends() {
     );
     assert!(field.mean_distance(&[a, b]) < 0.1);
 }
+
+/// The fast rounding of pixel lookups agrees with `f64::round` and the bounds, halves and
+/// negative coordinates included.
+#[test]
+fn pixel_rounding_matches_round() {
+    for k in -40..=80 {
+        let v = k as f64 * 0.25 - 3.0;
+        let r = v.round();
+        let expected = (0.0..10.0).contains(&r).then_some(r as usize);
+        assert_eq!(round_index(v, 10), expected, "v = {v}");
+    }
+    assert_eq!(round_index(f64::NAN, 10), None);
+}
