@@ -10,6 +10,9 @@ use nalgebra::DVector;
 /// Search windows of the successive rounds at 640 px width (px); scaled with the width.
 pub const WINDOWS_PX: [f64; 4] = [8.0, 5.0, 3.0, 2.0];
 
+/// Levenberg-Marquardt iterations of the rounds before the last (without placement).
+const EARLY_ITERATIONS: usize = 6;
+
 /// The fine fit over all views, with what it measured.
 #[derive(Debug, Clone)]
 pub struct Refined {
@@ -34,26 +37,39 @@ pub fn refine(
     let scale = intrinsics.width as f64 / 640.0;
     let mut theta = start.clone();
     let mut last = None;
-    for window in WINDOWS_PX {
+    for (round, window) in WINDOWS_PX.into_iter().enumerate() {
         let params = MeasureParams {
             window_px: window * scale,
             spacing_px: measure.spacing_px * scale,
             ..*measure
         };
-        let mut observations = Vec::new();
-        for (v, (frame, nominal)) in frames.iter().zip(nominals).enumerate() {
-            let view = CameraView::new(*intrinsics, layout.pose(&theta, nominal));
-            observations.extend(
-                measure_stripes(frame, model, &view, &params)
+        let measured = crate::pipeline::parallel::map(frames.len(), |v| {
+            let view = CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v]));
+            measure_stripes(&frames[v], model, &view, &params)
+        });
+        let observations: Vec<Observation> = measured
+            .into_iter()
+            .enumerate()
+            .flat_map(|(v, points)| {
+                points
                     .into_iter()
-                    .map(|point| Observation { view: v, point }),
-            );
-        }
+                    .map(move |point| Observation { view: v, point })
+            })
+            .collect();
         if observations.len() < layout.len() * 4 {
             return last;
         }
+        // The rounds before the last only bring the model near enough for the next, smaller
+        // window: a few iterations do that; the last round converges fully. A placement fit
+        // (eight or more parameters, shift and rotation traded off) needs every iteration.
+        let iterations = if round + 1 < WINDOWS_PX.len() && !layout.placement {
+            fit_params.iterations.min(EARLY_ITERATIONS)
+        } else {
+            fit_params.iterations
+        };
         let fp = FitParams {
             huber_px: fit_params.huber_px * scale,
+            iterations,
             ..*fit_params
         };
         let result = fit(intrinsics, nominals, &observations, layout, &theta, &fp);

@@ -71,6 +71,8 @@ pub fn coarse_pose(
     index: usize,
     debug: &mut dyn DebugSink,
 ) -> Result<CoarseView, String> {
+    // Other views running on other threads leave no core for the stages' own splits.
+    let _busy = crate::pipeline::parallel::Busy::enter();
     // Stage 0: lay the whole model onto the frame's edges around the nominal pose.
     let nominal_view = CameraView::new(*intrinsics, *nominal);
     let alignment = match align(frame, model, &nominal_view, &params.align) {
@@ -102,23 +104,46 @@ pub fn coarse_pose(
     }
     let mut best: Option<CoarseView> = None;
     let mut first_error = None;
-    for (label, start, matching) in starts {
-        let view = CameraView::new(*intrinsics, start);
+    let run = |(label, start, matching): &(String, Isometry<World, Camera>, MatchParams),
+               debug: &mut dyn DebugSink| {
+        let view = CameraView::new(*intrinsics, *start);
         let p = CoarseParams {
-            matching,
+            matching: *matching,
             ..*params
         };
-        match one_pass(frame, model, edges, &view, &p, index, &label, debug) {
-            Ok(r) => {
-                if best.as_ref().is_none_or(|b| r.better_than(b)) {
-                    best = Some(r);
+        one_pass(frame, model, edges, &view, &p, index, label, debug)
+    };
+    // The aligned start alone (it is usually confident); the nominal starts two at a time,
+    // side by side when a core is spare (without debug pictures, whose sink is not shared).
+    // Results are taken in order as if run one by one.
+    let mut batches: Vec<&[_]> = Vec::new();
+    let (aligned, nominals) = starts.split_at(usize::from(alignment.is_some()));
+    if !aligned.is_empty() {
+        batches.push(aligned);
+    }
+    let per_batch = if debug.enabled() { 1 } else { 2 };
+    batches.extend(nominals.chunks(per_batch));
+    'batches: for batch in batches {
+        let results = if batch.len() == 1 {
+            vec![run(&batch[0], debug)]
+        } else {
+            crate::pipeline::parallel::map(batch.len(), |k| {
+                run(&batch[k], &mut crate::debug::NoDebug)
+            })
+        };
+        for result in results {
+            match result {
+                Ok(r) => {
+                    if best.as_ref().is_none_or(|b| r.better_than(b)) {
+                        best = Some(r);
+                    }
+                    if best.as_ref().is_some_and(CoarseView::confident) {
+                        break 'batches;
+                    }
                 }
-                if best.as_ref().is_some_and(CoarseView::confident) {
-                    break;
+                Err(e) => {
+                    first_error.get_or_insert(e);
                 }
-            }
-            Err(e) => {
-                first_error.get_or_insert(e);
             }
         }
     }

@@ -137,10 +137,7 @@ fn oriented_distances(frame: &GrayImage) -> opencv::Result<OrientedDistances> {
             }
         }
     }
-    let fields = masks
-        .iter()
-        .map(|mask| chamfer::distance_transform(mask, fw, fh))
-        .collect();
+    let fields = super::parallel::map(BINS, |b| chamfer::distance_transform(&masks[b], fw, fh));
     Ok(OrientedDistances {
         width: fw,
         height: fh,
@@ -254,19 +251,22 @@ pub fn align(
     let coarse_cap = COARSE_CAP_FACTOR * params.cap_px * scale;
     let [sy, sp, sr] = params.coarse_step_deg;
     let n = |s: f64| (params.range_deg / s).round() as i32;
-    let mut coarse: Vec<(f64, [f64; 3])> = Vec::new();
-    for i in -n(sy)..=n(sy) {
-        for j in -n(sp)..=n(sp) {
-            for k in -n(sr)..=n(sr) {
+    let (ny, np, nr) = (n(sy), n(sp), n(sr));
+    let mut coarse: Vec<(f64, [f64; 3])> = super::parallel::map((2 * ny + 1) as usize, |i| {
+        let i = i as i32 - ny;
+        let mut row = Vec::new();
+        for j in -np..=np {
+            for k in -nr..=nr {
                 let e = [i as f64 * sy, j as f64 * sp, k as f64 * sr];
-                coarse.push((score_at(e, &coarse_samples, coarse_cap), e));
+                row.push((score_at(e, &coarse_samples, coarse_cap), e));
             }
         }
-    }
+        row
+    })
+    .concat();
     coarse.sort_by(|a, b| a.0.total_cmp(&b.0));
     // 2. Pattern search from the best few distinct candidates, on all points.
     let cap = params.cap_px * scale;
-    let mut best: Option<(f64, [f64; 3])> = None;
     let mut taken: Vec<[f64; 3]> = Vec::new();
     for (_, e) in coarse {
         if taken.len() >= params.candidates {
@@ -274,10 +274,12 @@ pub fn align(
         }
         let near =
             |t: &[f64; 3]| (0..3).all(|k| (t[k] - e[k]).abs() <= params.coarse_step_deg[k] * 1.01);
-        if taken.iter().any(near) {
-            continue;
+        if !taken.iter().any(near) {
+            taken.push(e);
         }
-        taken.push(e);
+    }
+    let searched = super::parallel::map(taken.len(), |c| {
+        let e = taken[c];
         let (mut x, mut fx) = (e, score_at(e, &samples, cap));
         let mut step = params.coarse_step_deg.map(|s| s / 2.0);
         while step[0] >= params.fine_step_deg[0] {
@@ -296,6 +298,10 @@ pub fn align(
                 step = step.map(|s| s / 2.0);
             }
         }
+        (fx, x)
+    });
+    let mut best: Option<(f64, [f64; 3])> = None;
+    for (fx, x) in searched {
         if best.is_none_or(|b| fx < b.0) {
             best = Some((fx, x));
         }

@@ -113,8 +113,12 @@ pub fn find_lines(
             high: edges.thresholds.high,
         });
     }
-    // d. Step 0: the Voronoi diagram, once.
-    let field = edge_field(&edges, &params.field);
+    // d. Step 0: the Voronoi diagram, once, beside the first round's Hough lines.
+    let (field, first_lines) = super::parallel::join(
+        || edge_field(&edges, &params.field),
+        || hough_lines(&edges, mm, &params.hough),
+    );
+    let mut first_lines = Some(first_lines?);
     // c, e and 6. Hough and the filters, relaxed and re-run while lines are missing.
     let (mut hough, mut filters) = (params.hough, params.filters);
     let mut best: Option<(usize, usize, Vec<PolarLine>, FilterOutcome)> = None;
@@ -122,7 +126,10 @@ pub fn find_lines(
     let max = params.check.max_relaxations;
     for round in 0..=max {
         let votes = hough.votes(mm);
-        let lines = hough_lines(&edges, mm, &hough)?;
+        let lines = match first_lines.take() {
+            Some(lines) => lines,
+            None => hough_lines(&edges, mm, &hough)?,
+        };
         let outcome = filter_lines(&field, &lines, mm, &filters);
         let counts = check::count(&outcome, expected, mm, &params.check);
         let shortfall = counts.iter().map(|c| c.shortfall()).sum::<usize>();

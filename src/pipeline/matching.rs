@@ -173,38 +173,47 @@ pub fn match_lines(
         .filter(|(_, &keep)| keep)
         .map(|(e, _)| e.clone())
         .collect();
-    let mut scored: Vec<(f64, Isometry<World, Camera>)> = Vec::new();
     let [sy, sp, sr] = params.grid_step_deg;
     let steps = |s: f64| (params.rotation_range_deg / s).floor() as i32;
-    for iy in -steps(sy)..=steps(sy) {
-        for ip in -steps(sp)..=steps(sp) {
-            for ir in -steps(sr)..=steps(sr) {
-                let delta = EulerZyx::from_degrees(iy as f64 * sy, ip as f64 * sp, ir as f64 * sr);
-                let pose = base * Isometry::rotation(delta.rotation());
-                let projected = project_edges(&reachable, birds_eye, &pose, max_depth);
-                let (score, _) = score(lines, &projected, params, params.cost_cap_px);
-                scored.push((score, pose));
+    let (ny, np, nr) = (steps(sy), steps(sp), steps(sr));
+    let mut scored: Vec<(f64, Isometry<World, Camera>)> =
+        super::parallel::map((2 * ny + 1) as usize, |iy| {
+            let iy = iy as i32 - ny;
+            let mut row = Vec::new();
+            for ip in -np..=np {
+                for ir in -nr..=nr {
+                    let delta =
+                        EulerZyx::from_degrees(iy as f64 * sy, ip as f64 * sp, ir as f64 * sr);
+                    let pose = base * Isometry::rotation(delta.rotation());
+                    let projected = project_edges(&reachable, birds_eye, &pose, max_depth);
+                    let (score, _) = score(lines, &projected, params, params.cost_cap_px);
+                    row.push((score, pose));
+                }
             }
-        }
-    }
+            row
+        })
+        .concat();
     let candidates = scored.len();
     scored.sort_by(|a, b| a.0.total_cmp(&b.0));
     // 2. Refine the best few (skipping near-duplicates of better ones).
-    let mut best: Option<Matching> = None;
     let mut tried: Vec<Isometry<World, Camera>> = Vec::new();
     for (_, pose) in scored.into_iter() {
         if tried.len() >= params.refine_candidates {
             break;
         }
-        if tried.iter().any(|t| {
+        if !tried.iter().any(|t| {
             (t.inner.rotation.inverse() * pose.inner.rotation).angle() < 1.2f64.to_radians()
         }) {
-            continue;
+            tried.push(pose);
         }
-        tried.push(pose);
-        let refined = refine(lines, birds_eye, edges, pose, params, max_depth);
-        if best.as_ref().is_none_or(|b| refined.score_px < b.score_px) {
-            best = Some(refined);
+    }
+    let refined = super::parallel::map(tried.len(), |k| {
+        refine(lines, birds_eye, edges, tried[k], params, max_depth)
+    });
+    let mut best: Option<Matching> = None;
+    for r in refined {
+        if best.as_ref().is_none_or(|b| r.score_px < b.score_px) {
+            best = Some(r);
         }
     }
     let mut best = best.ok_or(MatchError::NoModelInView)?;

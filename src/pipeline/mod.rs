@@ -4,6 +4,7 @@
 //! `calibration`.
 
 pub mod align;
+pub mod parallel;
 pub mod warp;
 
 pub mod edges;

@@ -15,40 +15,58 @@ const FAR: u32 = i32::MAX as u32;
 /// Distance (cells) from each cell to the nearest zero cell of `mask` (row-major,
 /// `width` × `height`); far beyond every edge the value is large, not infinite.
 pub(super) fn distance_transform(mask: &[u8], width: usize, height: usize) -> Vec<f32> {
-    // A working grid with a one-cell border of FAR all round.
+    // A working grid with a one-cell border of FAR all round. Each pass first takes the
+    // three neighbours of the row already done (independent per cell, so it vectorises),
+    // then the one neighbour along the row, in order.
     let stride = width + 2;
     let mut t = vec![FAR; stride * (height + 2)];
+    let mut near = vec![FAR; width];
     for y in 0..height {
         let row = (y + 1) * stride + 1;
+        let (done, rest) = t.split_at_mut(row);
+        let up = &done[row - stride - 1..row - stride + width + 1];
+        for (x, n) in near.iter_mut().enumerate() {
+            let a = up[x].saturating_add(DIAG);
+            let b = up[x + 1].saturating_add(HV);
+            let c = up[x + 2].saturating_add(DIAG);
+            *n = a.min(b).min(c);
+        }
+        let cells = &mut rest[..width];
+        let mask_row = &mask[y * width..(y + 1) * width];
+        let mut left = FAR;
         for x in 0..width {
-            let j = row + x;
-            t[j] = if mask[y * width + x] == 0 {
+            let v = if mask_row[x] == 0 {
                 0
             } else {
-                let a = t[j - stride - 1].saturating_add(DIAG);
-                let b = t[j - stride].saturating_add(HV);
-                let c = t[j - stride + 1].saturating_add(DIAG);
-                let d = t[j - 1].saturating_add(HV);
-                a.min(b).min(c).min(d)
+                near[x].min(left.saturating_add(HV))
             };
+            cells[x] = v;
+            left = v;
         }
     }
     let scale = 1.0 / (1u32 << SHIFT) as f32;
     let mut out = vec![0.0f32; width * height];
     for y in (0..height).rev() {
         let row = (y + 1) * stride + 1;
+        let (head, below) = t.split_at_mut(row + stride - 1);
+        let down = &below[..width + 2];
+        for (x, n) in near.iter_mut().enumerate() {
+            let a = down[x + 2].saturating_add(DIAG);
+            let b = down[x + 1].saturating_add(HV);
+            let c = down[x].saturating_add(DIAG);
+            *n = a.min(b).min(c);
+        }
+        let cells = &mut head[row..row + width];
+        let out_row = &mut out[y * width..(y + 1) * width];
+        let mut right = FAR;
         for x in (0..width).rev() {
-            let j = row + x;
-            let mut v = t[j];
+            let mut v = cells[x];
             if v > HV {
-                let a = t[j + stride + 1].saturating_add(DIAG);
-                let b = t[j + stride].saturating_add(HV);
-                let c = t[j + stride - 1].saturating_add(DIAG);
-                let d = t[j + 1].saturating_add(HV);
-                v = v.min(a).min(b).min(c).min(d);
-                t[j] = v;
+                v = v.min(near[x]).min(right.saturating_add(HV));
+                cells[x] = v;
             }
-            out[y * width + x] = v as f32 * scale;
+            out_row[x] = v as f32 * scale;
+            right = v;
         }
     }
     out
