@@ -18,8 +18,8 @@ use crate::field::FieldModel;
 use crate::geometry::{Camera, CameraView, EulerZyx, Isometry, Point, World};
 use image::GrayImage;
 use nalgebra::{Point2, Vector2};
-use opencv::core::{Mat, CV_32F};
-use opencv::prelude::*;
+
+mod chamfer;
 
 /// How the alignment searches.
 #[derive(Debug, Clone, Copy)]
@@ -82,11 +82,15 @@ impl OrientedDistances {
     /// Distance (frame px) from a frame pixel to the nearest edge of the bin.
     fn at(&self, bin: usize, p: &Point2<f64>) -> Option<f32> {
         let f = self.factor as f64;
-        let (x, y) = ((p.x / f).floor(), (p.y / f).floor());
-        if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
+        // Truncation is the floor here: negative coordinates are out before it.
+        if !(p.x >= 0.0 && p.y >= 0.0) {
             return None;
         }
-        Some(self.fields[bin][y as usize * self.width + x as usize] * self.factor as f32)
+        let (x, y) = ((p.x / f) as usize, (p.y / f) as usize);
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        Some(self.fields[bin][y * self.width + x] * self.factor as f32)
     }
 }
 
@@ -118,28 +122,22 @@ fn oriented_distances(frame: &GrayImage) -> opencv::Result<OrientedDistances> {
     let factor = (w / FIELD_WIDTH_PX).max(1) as usize;
     let (fw, fh) = (w as usize / factor, h as usize / factor);
     let mut masks = vec![vec![255u8; fw * fh]; BINS];
-    for (i, (&e, &g)) in edges
-        .image
-        .as_raw()
-        .iter()
-        .zip(&edges.gradient_rad)
-        .enumerate()
-    {
-        let (x, y) = ((i % w as usize) / factor, (i / w as usize) / factor);
-        if e > 0 && x < fw && y < fh {
-            let b = bin_of(&Vector2::new((g as f64).cos(), (g as f64).sin()));
+    let on = edges.image.as_raw();
+    for y in 0..fh * factor {
+        let row = y * w as usize;
+        for x in 0..fw * factor {
+            if on[row + x] == 0 {
+                continue;
+            }
+            let g = edges.gradient_rad[row + x] as f64;
+            let b = bin_of(&Vector2::new(g.cos(), g.sin()));
+            let cell = (y / factor) * fw + x / factor;
             for m in [b, (b + 1) % BINS, (b + BINS - 1) % BINS] {
-                masks[m][y * fw + x] = 0;
+                masks[m][cell] = 0;
             }
         }
     }
-    let mut fields = Vec::with_capacity(BINS);
-    let mut dst = Mat::default();
-    for mask in &masks {
-        let src = Mat::new_rows_cols_with_data(fh as i32, fw as i32, mask)?;
-        opencv::imgproc::distance_transform(&src, &mut dst, opencv::imgproc::DIST_L2, 3, CV_32F)?;
-        fields.push(dst.data_typed::<f32>()?.to_vec());
-    }
+    let fields = super::parallel::map(BINS, |b| chamfer::distance_transform(&masks[b], fw, fh));
     Ok(OrientedDistances {
         width: fw,
         height: fh,
@@ -253,19 +251,22 @@ pub fn align(
     let coarse_cap = COARSE_CAP_FACTOR * params.cap_px * scale;
     let [sy, sp, sr] = params.coarse_step_deg;
     let n = |s: f64| (params.range_deg / s).round() as i32;
-    let mut coarse: Vec<(f64, [f64; 3])> = Vec::new();
-    for i in -n(sy)..=n(sy) {
-        for j in -n(sp)..=n(sp) {
-            for k in -n(sr)..=n(sr) {
+    let (ny, np, nr) = (n(sy), n(sp), n(sr));
+    let mut coarse: Vec<(f64, [f64; 3])> = super::parallel::map((2 * ny + 1) as usize, |i| {
+        let i = i as i32 - ny;
+        let mut row = Vec::new();
+        for j in -np..=np {
+            for k in -nr..=nr {
                 let e = [i as f64 * sy, j as f64 * sp, k as f64 * sr];
-                coarse.push((score_at(e, &coarse_samples, coarse_cap), e));
+                row.push((score_at(e, &coarse_samples, coarse_cap), e));
             }
         }
-    }
+        row
+    })
+    .concat();
     coarse.sort_by(|a, b| a.0.total_cmp(&b.0));
     // 2. Pattern search from the best few distinct candidates, on all points.
     let cap = params.cap_px * scale;
-    let mut best: Option<(f64, [f64; 3])> = None;
     let mut taken: Vec<[f64; 3]> = Vec::new();
     for (_, e) in coarse {
         if taken.len() >= params.candidates {
@@ -273,10 +274,12 @@ pub fn align(
         }
         let near =
             |t: &[f64; 3]| (0..3).all(|k| (t[k] - e[k]).abs() <= params.coarse_step_deg[k] * 1.01);
-        if taken.iter().any(near) {
-            continue;
+        if !taken.iter().any(near) {
+            taken.push(e);
         }
-        taken.push(e);
+    }
+    let searched = super::parallel::map(taken.len(), |c| {
+        let e = taken[c];
         let (mut x, mut fx) = (e, score_at(e, &samples, cap));
         let mut step = params.coarse_step_deg.map(|s| s / 2.0);
         while step[0] >= params.fine_step_deg[0] {
@@ -295,6 +298,10 @@ pub fn align(
                 step = step.map(|s| s / 2.0);
             }
         }
+        (fx, x)
+    });
+    let mut best: Option<(f64, [f64; 3])> = None;
+    for (fx, x) in searched {
         if best.is_none_or(|b| fx < b.0) {
             best = Some((fx, x));
         }
