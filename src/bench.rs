@@ -2,7 +2,7 @@
 //! (one 640×480 view, one 1280×960 view, a 10-view scene), release build on this machine.
 //! Speed is measured here, never asserted in unit tests.
 
-use crate::calibration::fit::{FitParams, Layout};
+use crate::calibration::fit::{FitParams, Layout, Nominal};
 use crate::calibration::refine::refine;
 use crate::calibration::view::{coarse_pose, CoarseParams};
 use crate::calibration::{calibrate, CalibrationInput, Freedom};
@@ -115,6 +115,7 @@ pub fn run(runs: usize) -> Result<String, String> {
         let layout = Layout {
             translation: false,
             placement: false,
+            body: false,
         };
         let start = layout.from_offset(&(v.nominal.inverse() * pose.pose));
         let t = median_time(runs, || {
@@ -122,7 +123,7 @@ pub fn run(runs: usize) -> Result<String, String> {
                 std::slice::from_ref(&sampler),
                 &input.intrinsics,
                 &input.field,
-                &[v.nominal],
+                &[Nominal::plain(v.nominal)],
                 &layout,
                 &start,
                 &MeasureParams::default(),
