@@ -326,11 +326,13 @@ pub fn fit(
             };
             let next = &theta + &delta;
             let rn = eval(&next);
-            if cost(&rn, &w) < cost(&r, &w) {
+            let (before, after) = (cost(&r, &w), cost(&rn, &w));
+            if after < before {
                 theta = next;
                 r = rn;
                 lambda = (lambda * 0.3).max(1e-7);
-                improved = true;
+                // A step that gains less than a millionth of the cost has converged.
+                improved = before - after > 1e-6 * before;
                 break;
             }
             lambda *= 10.0;
