@@ -10,7 +10,7 @@
 use super::camcal::{open_map, require_size};
 use super::change::{read_fresh, ChangeClock, Look};
 use super::shm::{self, ShmMap, ABA_GUARD};
-use super::{id_from_bytes, JointError, JointSample, JointSource};
+use super::{id_from_bytes, JointError, JointSample};
 use std::sync::atomic::{fence, Ordering};
 use std::time::{Duration, Instant};
 
@@ -139,21 +139,23 @@ impl LbhReader {
     }
 }
 
-impl JointSource for LbhReader {
-    fn backend(&self) -> &'static str {
-        BACKEND
+impl super::LayoutReader for LbhReader {
+    const BACKEND: &'static str = BACKEND;
+
+    fn read_once(&mut self) -> Result<JointSample, JointError> {
+        LbhReader::read_once(self)
     }
 
-    fn read(&mut self) -> Result<JointSample, JointError> {
-        match self.read_once() {
-            Err(e) if super::outlived_its_publisher(&e) && self.map.is_unlinked() => {
-                tracing::debug!(name = %self.name, "joint memory was replaced, reopening");
-                let name = self.name.clone();
-                *self = Self::open(&name, self.max_age)?;
-                self.read_once()
-            }
-            other => other,
-        }
+    fn reopen(&self) -> Result<Self, JointError> {
+        Self::open(&self.name, self.max_age)
+    }
+
+    fn replaced(&self) -> bool {
+        self.map.is_unlinked()
+    }
+
+    fn name(&self) -> &str {
+        &self.name
     }
 }
 

@@ -3,7 +3,7 @@
 //! both (the C header asserts them with `offsetof`).
 
 use super::shm::{self, ShmMap};
-use super::{id_from_bytes, millis, monotonic_now, JointError, JointSample, JointSource};
+use super::{id_from_bytes, millis, monotonic_now, JointError, JointSample};
 use std::sync::atomic::{fence, Ordering};
 use std::time::Duration;
 
@@ -227,23 +227,23 @@ impl CamcalReader {
     }
 }
 
-impl JointSource for CamcalReader {
-    fn backend(&self) -> &'static str {
-        BACKEND
+impl super::LayoutReader for CamcalReader {
+    const BACKEND: &'static str = BACKEND;
+
+    fn read_once(&mut self) -> Result<JointSample, JointError> {
+        CamcalReader::read_once(self)
     }
 
-    fn read(&mut self) -> Result<JointSample, JointError> {
-        match self.read_once() {
-            // A restarted publisher replaces the object; follow it instead of reporting the
-            // dead one's last sample as stale forever.
-            Err(e) if super::outlived_its_publisher(&e) && self.map.is_unlinked() => {
-                tracing::debug!(name = %self.name, "joint memory was replaced, reopening");
-                let name = self.name.clone();
-                *self = Self::open(&name, self.max_age)?;
-                self.read_once()
-            }
-            other => other,
-        }
+    fn reopen(&self) -> Result<Self, JointError> {
+        Self::open(&self.name, self.max_age)
+    }
+
+    fn replaced(&self) -> bool {
+        self.map.is_unlinked()
+    }
+
+    fn name(&self) -> &str {
+        &self.name
     }
 }
 
@@ -315,6 +315,7 @@ impl Drop for CamcalShmWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::robot::joints::JointSource;
 
     fn unique(tag: &str) -> String {
         format!("/nao_camcal_unit_{tag}_{}", std::process::id())

@@ -169,6 +169,40 @@ fn check_name(backend: &'static str, name: &str) -> Result<(), JointError> {
 /// A stale or empty object that has also been unlinked was replaced by a restarted
 /// publisher (or removed): the reader reopens the name rather than report the dead object.
 /// Busy is not among them: a publisher caught mid-write is alive.
+/// What each layout's reader gives the common [`JointSource`]: one read, and opening its
+/// memory again by name.
+trait LayoutReader: Sized + Send {
+    /// The backend's name in messages.
+    const BACKEND: &'static str;
+    /// One read of the current sample.
+    fn read_once(&mut self) -> Result<JointSample, JointError>;
+    /// The same memory opened anew by its name.
+    fn reopen(&self) -> Result<Self, JointError>;
+    /// Whether the mapped object's name now points at another object (or none).
+    fn replaced(&self) -> bool;
+    /// The shared-memory name.
+    fn name(&self) -> &str;
+}
+
+impl<R: LayoutReader> JointSource for R {
+    fn backend(&self) -> &'static str {
+        R::BACKEND
+    }
+
+    fn read(&mut self) -> Result<JointSample, JointError> {
+        match self.read_once() {
+            // A restarted publisher replaces the object; follow it instead of reporting the
+            // dead one's last sample as stale forever.
+            Err(e) if outlived_its_publisher(&e) && self.replaced() => {
+                tracing::debug!(name = %self.name(), "joint memory was replaced, reopening");
+                *self = self.reopen()?;
+                self.read_once()
+            }
+            other => other,
+        }
+    }
+}
+
 fn outlived_its_publisher(error: &JointError) -> bool {
     matches!(
         error,
