@@ -23,7 +23,8 @@ use tracing::{info, warn};
 
 /// How often the joint memory is read: a little faster than LoLA's 83 Hz.
 const JOINT_POLL: Duration = Duration::from_millis(6);
-/// How long joint samples are kept for the stillness test.
+/// How long joint samples are kept for the stillness test, at least (twice the stillness
+/// window when that is longer).
 const JOINT_HISTORY: Duration = Duration::from_secs(3);
 /// How long to wait between attempts to open the joint memory.
 const JOINT_RETRY: Duration = Duration::from_secs(1);
@@ -81,7 +82,9 @@ pub struct Joints {
 impl Joints {
     fn new(config: &DaemonConfig) -> Self {
         Self {
-            history: Mutex::new(JointHistory::new(JOINT_HISTORY)),
+            history: Mutex::new(JointHistory::new(
+                JOINT_HISTORY.max(2 * Duration::from_millis(config.calibration.still_for_ms)),
+            )),
             problem: Mutex::new(Some(format!(
                 "no sample read yet from {}",
                 describe_joints(config)
