@@ -130,6 +130,12 @@ fn keep_backup(path: &Path, backup: &Path) -> Result<bool, StoreError> {
         let _ = fs::remove_file(&temp);
         return Err(e);
     }
+    // When a writer was killed between making the backup and renaming its new file in, the
+    // backup and the file are one inode; rename(2) then succeeds doing nothing and leaves
+    // our link behind.
+    if fs::symlink_metadata(&temp).is_ok() {
+        let _ = fs::remove_file(&temp);
+    }
     Ok(true)
 }
 
@@ -190,6 +196,24 @@ fn process_runs(pid: libc::pid_t) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A killed writer can leave the backup and the file as one inode; the next backup must
+    /// not leave its temporary link behind (rename of two links to one file does nothing).
+    #[test]
+    fn a_backup_that_is_the_file_itself_leaves_no_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("offsets.toml");
+        let backup = dir.path().join("offsets.toml.bak");
+        fs::write(&path, "old\n").unwrap();
+        fs::hard_link(&path, &backup).unwrap();
+        assert!(keep_backup(&path, &backup).unwrap());
+        assert!(
+            leftovers(dir.path()).is_empty(),
+            "{:?}",
+            leftovers(dir.path())
+        );
+        assert_eq!(fs::read_to_string(&backup).unwrap(), "old\n");
+    }
 
     pub(crate) fn leftovers(dir: &Path) -> Vec<String> {
         fs::read_dir(dir)
