@@ -398,11 +398,12 @@ pub struct DemoArgs {
 /// measured.
 pub fn demo(args: &DemoArgs, verbose: u8) -> ExitCode {
     init_daemon_logging(verbose);
-    let temp = match tempdir() {
+    let demo_dir = match DemoDir::create() {
         Ok(t) => t,
         Err(e) => return fail(1, e),
     };
-    let out = args.out.clone().unwrap_or_else(|| temp.clone());
+    let temp = demo_dir.0.clone();
+    let out = args.out.clone().unwrap_or_else(|| temp.join("out"));
     if let Err(e) = std::fs::create_dir_all(&out) {
         return fail(1, format!("cannot create {}: {e}", out.display()));
     }
@@ -444,24 +445,44 @@ pub fn demo(args: &DemoArgs, verbose: u8) -> ExitCode {
     let code = match outcome.as_deref() {
         Ok([Outcome::Written { calibration, files }]) => {
             print_comparison(&truth, calibration);
-            println!("offsets written to {}", files.offsets.display());
+            if args.out.is_some() {
+                println!("offsets written to {}", files.offsets.display());
+            } else {
+                println!("offsets, backup and history were written to a temporary folder, removed now (keep them with --out DIR)");
+            }
             ExitCode::SUCCESS
         }
         Ok([Outcome::Failed(why)]) => fail(3, format!("the calibration failed: {why}")),
         Ok(_) => fail(1, "the daemon stopped before calibrating"),
         Err(e) => fail(1, e),
     };
-    if args.out.is_none() {
-        let _ = std::fs::remove_dir_all(&temp);
-    }
     code
 }
 
-fn tempdir() -> Result<PathBuf, String> {
-    let dir = std::env::temp_dir().join(format!("nao-camcal-demo-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)
-        .map(|()| dir.clone())
-        .map_err(|e| format!("cannot create {}: {e}", dir.display()))
+/// The demo's own folder for its sockets (and its files without `--out`): private (0700),
+/// new (never one that already exists), and removed however the demo ends.
+struct DemoDir(PathBuf);
+
+impl DemoDir {
+    fn create() -> Result<Self, String> {
+        use std::os::unix::fs::DirBuilderExt;
+        let base = std::env::temp_dir();
+        let mut last = String::new();
+        for attempt in 0..100u32 {
+            let dir = base.join(format!("nao-camcal-demo-{}-{attempt}", std::process::id()));
+            match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+                Ok(()) => return Ok(Self(dir)),
+                Err(e) => last = format!("cannot create {}: {e}", dir.display()),
+            }
+        }
+        Err(last)
+    }
+}
+
+impl Drop for DemoDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 fn print_comparison(truth: &SimTruth, c: &crate::calibration::Calibration) {
