@@ -745,8 +745,25 @@ fn bhuman_reader_never_accepts_a_torn_or_stale_sample_in_a_10_s_soak() {
 }
 
 fn bhuman_soak() {
-    let name = unique("lbh_soak");
-    let shm = lbh_memory(&name);
+    framework_soak(
+        JointBackendKind::BhumanLbh,
+        lbh_memory(&unique("lbh_soak")),
+        lbh_publish,
+        (Duration::from_micros(11_000), lbh_framework_reserve),
+        (LBH_HEAD, LBH_BODY),
+    );
+}
+
+/// A soak of a framework layout: our writer at 83 Hz, the framework's own reader beside ours
+/// at `framework.0` intervals, and our reader checking every sample it accepts.
+fn framework_soak(
+    kind: JointBackendKind,
+    shm: Arc<RawShm>,
+    publish: fn(&RawShm, u64),
+    framework: (Duration, fn(&RawShm)),
+    (head, body): (&str, &str),
+) {
+    let name = shm.name.clone();
     let (stop, log) = (
         Arc::new(AtomicBool::new(false)),
         Arc::new(PublishLog::default()),
@@ -754,21 +771,19 @@ fn bhuman_soak() {
     let _stop_on_panic = StopOnDrop(stop.clone());
     let writer = {
         let shm = shm.clone();
-        spawn_writer(stop.clone(), log.clone(), move |c| lbh_publish(&shm, c))
+        spawn_writer(stop.clone(), log.clone(), move |c| publish(&shm, c))
     };
     let framework = {
         let shm = shm.clone();
-        spawn_framework(stop.clone(), Duration::from_micros(11_000), move || {
-            lbh_framework_reserve(&shm)
-        })
+        spawn_framework(stop.clone(), framework.0, move || (framework.1)(&shm))
     };
     wait_for_first(&log);
-    let mut reader = joints::open(&config(JointBackendKind::BhumanLbh, &name)).expect("open");
-    assert_eq!(reader.backend(), "bhuman-lbh");
+    let mut reader = joints::open(&config(kind, &name)).expect("open");
+    assert_eq!(reader.backend(), joints::backend_names(kind).0);
     // Both sides are mapped: drop the name now, so nothing is left behind even if the process
     // exits before this soak's test joins it (when the other soaks' tests are filtered out).
     shm.unlink_name();
-    soak(reader.as_mut(), &log, LBH_HEAD, LBH_BODY);
+    soak(reader.as_mut(), &log, head, body);
     stop.store(true, Ordering::Relaxed);
     writer.join().unwrap();
     framework.join().unwrap();
@@ -883,33 +898,13 @@ fn naodevils_reader_never_accepts_a_torn_or_stale_sample_in_a_10_s_soak() {
 }
 
 fn naodevils_soak() {
-    let name = unique("nd_soak");
-    let shm = nd_memory(&name);
-    let (stop, log) = (
-        Arc::new(AtomicBool::new(false)),
-        Arc::new(PublishLog::default()),
+    framework_soak(
+        JointBackendKind::Naodevils,
+        nd_memory(&unique("nd_soak")),
+        nd_publish,
+        (Duration::from_micros(13_000), nd_framework_begin_read),
+        (ND_HEAD, ND_BODY),
     );
-    let _stop_on_panic = StopOnDrop(stop.clone());
-    let writer = {
-        let shm = shm.clone();
-        spawn_writer(stop.clone(), log.clone(), move |c| nd_publish(&shm, c))
-    };
-    let framework = {
-        let shm = shm.clone();
-        spawn_framework(stop.clone(), Duration::from_micros(13_000), move || {
-            nd_framework_begin_read(&shm)
-        })
-    };
-    wait_for_first(&log);
-    let mut reader = joints::open(&config(JointBackendKind::Naodevils, &name)).expect("open");
-    assert_eq!(reader.backend(), "naodevils");
-    // Both sides are mapped: drop the name now, so nothing is left behind even if the process
-    // exits before this soak's test joins it (when the other soaks' tests are filtered out).
-    shm.unlink_name();
-    soak(reader.as_mut(), &log, ND_HEAD, ND_BODY);
-    stop.store(true, Ordering::Relaxed);
-    writer.join().unwrap();
-    framework.join().unwrap();
 }
 
 #[test]

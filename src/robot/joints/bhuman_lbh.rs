@@ -128,6 +128,10 @@ impl LbhReader {
         content.push(newest);
         Ok((content, sample))
     }
+}
+
+impl super::LayoutReader for LbhReader {
+    const BACKEND: &'static str = BACKEND;
 
     fn read_once(&mut self) -> Result<JointSample, JointError> {
         let mut clock = std::mem::take(&mut self.clock);
@@ -136,14 +140,6 @@ impl LbhReader {
         });
         self.clock = clock;
         result
-    }
-}
-
-impl super::LayoutReader for LbhReader {
-    const BACKEND: &'static str = BACKEND;
-
-    fn read_once(&mut self) -> Result<JointSample, JointError> {
-        LbhReader::read_once(self)
     }
 
     fn reopen(&self) -> Result<Self, JointError> {

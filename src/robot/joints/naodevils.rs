@@ -131,6 +131,10 @@ impl NdReader {
         };
         Ok((data.to_vec(), sample))
     }
+}
+
+impl super::LayoutReader for NdReader {
+    const BACKEND: &'static str = BACKEND;
 
     fn read_once(&mut self) -> Result<JointSample, JointError> {
         let mut clock = std::mem::take(&mut self.clock);
@@ -139,14 +143,6 @@ impl NdReader {
         });
         self.clock = clock;
         result
-    }
-}
-
-impl super::LayoutReader for NdReader {
-    const BACKEND: &'static str = BACKEND;
-
-    fn read_once(&mut self) -> Result<JointSample, JointError> {
-        NdReader::read_once(self)
     }
 
     fn reopen(&self) -> Result<Self, JointError> {
