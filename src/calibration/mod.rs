@@ -44,8 +44,10 @@ pub struct FitOptions {
     pub body: Freedom,
 }
 
-/// Bounds of the quality gate; a result outside them is an error, never an answer.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Bounds of the quality gate; a result outside them is an error, never an answer. Also the
+/// daemon's `[gate]` table, key for key.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct GateOptions {
     /// Largest accepted reprojection RMS (px, at 640×480; scaled with the width).
     pub max_rms_px: f64,

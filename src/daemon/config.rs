@@ -122,7 +122,7 @@ pub struct DaemonConfig {
     /// `[calibration]`: how views are collected and what is fitted.
     pub calibration: CalibrationConfig,
     /// `[gate]`: bounds a result must meet to be written.
-    pub gate: GateConfig,
+    pub gate: crate::calibration::GateOptions,
     /// `[output]`: where and how offsets are written.
     pub output: OutputConfig,
     /// `[debug]`: overlay pictures for review.
@@ -404,51 +404,6 @@ impl Default for CalibrationConfig {
             placement: Freedom::Free,
             body: BodyFit::Auto,
             body_min_yaw_span_deg: 40.0,
-        }
-    }
-}
-
-/// `[gate]`: the core's gate bounds (defaults as the core's).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GateConfig {
-    /// Largest accepted reprojection RMS (px at 640 wide).
-    pub max_rms_px: f64,
-    /// Largest accepted offset angle (deg).
-    pub max_rotation_deg: f64,
-    /// Largest accepted offset translation component (mm).
-    pub max_translation_mm: f64,
-    /// Largest accepted 1σ of an angle (deg).
-    pub max_sigma_rotation_deg: f64,
-    /// Largest accepted 1σ of a translation component (mm).
-    pub max_sigma_translation_mm: f64,
-    /// Fewest edge points along each line direction.
-    pub min_points_per_direction: usize,
-}
-
-impl Default for GateConfig {
-    fn default() -> Self {
-        let g = crate::calibration::GateOptions::default();
-        Self {
-            max_rms_px: g.max_rms_px,
-            max_rotation_deg: g.max_rotation_deg,
-            max_translation_mm: g.max_translation_mm,
-            max_sigma_rotation_deg: g.max_sigma_rotation_deg,
-            max_sigma_translation_mm: g.max_sigma_translation_mm,
-            min_points_per_direction: g.min_points_per_direction,
-        }
-    }
-}
-
-impl From<GateConfig> for crate::calibration::GateOptions {
-    fn from(g: GateConfig) -> Self {
-        Self {
-            max_rms_px: g.max_rms_px,
-            max_rotation_deg: g.max_rotation_deg,
-            max_translation_mm: g.max_translation_mm,
-            max_sigma_rotation_deg: g.max_sigma_rotation_deg,
-            max_sigma_translation_mm: g.max_sigma_translation_mm,
-            min_points_per_direction: g.min_points_per_direction,
         }
     }
 }

@@ -342,12 +342,7 @@ pub fn calibrate_once(
         .views()
         .first()
         .map(|v| (v.joints.head_id.clone(), v.joints.body_id.clone()));
-    let input = collector.into_input(
-        context.intrinsics,
-        context.field.clone(),
-        config.gate.into(),
-        fit,
-    );
+    let input = collector.into_input(context.intrinsics, context.field.clone(), config.gate, fit);
     progress.status(&format!("calibrating: fitting {taken} views"));
     let clock = Instant::now();
     let result = match debug_sink(config) {
