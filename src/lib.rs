@@ -10,6 +10,7 @@ pub mod daemon;
 pub mod debug;
 pub mod field;
 pub mod geometry;
+pub mod inspect;
 pub mod kinematics;
 pub mod pipeline;
 pub mod report;

@@ -21,6 +21,8 @@ struct Cli {
 enum Command {
     /// Measure the camera offset from the frames and poses of a scene file.
     Calibrate(CalibrateArgs),
+    /// Find the line edges in recorded frames without a pose (overlays with --debug-dir).
+    Lines(nao_camcal::inspect::LinesArgs),
     /// Render scenes with a hidden, known offset (frames, scene.toml, truth.toml).
     Render(RenderArgs),
     /// Run the on-robot service: wait for the calibration gesture, calibrate, write offsets.
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
     }
     match cli.command {
         Command::Calibrate(args) => run_calibrate(&args),
+        Command::Lines(args) => nao_camcal::inspect::run_lines(&args),
         Command::Run(args) => daemon::run(&args, cli.verbose),
         Command::Trigger(args) => daemon::trigger(&args),
         Command::Joints(args) => daemon::joints(&args),

@@ -374,3 +374,42 @@ fn a_usage_error_with_json_still_prints_a_json_error() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["error"].as_str().unwrap().contains("<SCENE>"), "{v}");
 }
+
+#[test]
+fn lines_finds_the_painted_lines_of_the_sample_and_writes_its_overlay() {
+    let dir = tempfile::tempdir().unwrap();
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("samples/penalty-area/frame.png");
+    let out = Command::new(BIN)
+        .arg("lines")
+        .arg(&sample)
+        .arg("--debug-dir")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let px: usize = stdout
+        .split(": ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no line-edge count in {stdout}"));
+    assert!(px > 500, "{stdout}");
+    let overlay = image::open(dir.path().join("frame.png.line-edges.png")).unwrap();
+    assert_eq!((overlay.width(), overlay.height()), (640, 480));
+}
+
+#[test]
+fn lines_names_a_frame_it_cannot_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nothing.png");
+    let out = Command::new(BIN)
+        .arg("lines")
+        .arg(&missing)
+        .output()
+        .unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.starts_with("error: cannot read frame ") && stderr.contains("nothing.png"));
+}

@@ -20,7 +20,7 @@ use opencv::core::{Mat, Point, Size, BORDER_DEFAULT};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-mod components;
+pub(crate) mod components;
 
 /// Which statistic sets the Canny thresholds (both as mean ± one σ over the valid region).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -11,6 +11,7 @@ pub mod edges;
 pub mod expected;
 pub mod filters;
 pub mod hough;
+pub mod line_edges;
 pub mod lines;
 pub mod voronoi;
 

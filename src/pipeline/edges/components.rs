@@ -1,15 +1,15 @@
-//! Removal of short connected edge components (thesis §4.1, first cleaning step).
+//! Connected components of edge pixels: removal of short ones (thesis §4.1, first cleaning
+//! step) and a visitor for stages that judge components by their shape.
 
 use image::GrayImage;
 
-/// Zeroes 8-connected components with fewer than `min_px` pixels; returns how many went.
-/// A flood fill over edge pixels only: edges are about 1 % of the view.
-pub(super) fn remove_small_components(edges: &mut GrayImage, min_px: usize) -> usize {
+/// Calls `visit` with the pixel indices (row-major) of every 8-connected component of
+/// non-zero pixels. A flood fill over edge pixels only: edges are about 1 % of an image.
+pub(crate) fn for_each_component(edges: &GrayImage, mut visit: impl FnMut(&[usize])) {
     let (w, h) = (edges.width() as i64, edges.height() as i64);
-    let px = edges.as_mut();
+    let px = edges.as_raw();
     let mut seen = vec![false; px.len()];
     let (mut stack, mut component) = (Vec::new(), Vec::new());
-    let mut removed = 0;
     for seed in 0..px.len() {
         if px[seed] == 0 || seen[seed] {
             continue;
@@ -30,10 +30,19 @@ pub(super) fn remove_small_components(edges: &mut GrayImage, min_px: usize) -> u
                 }
             }
         }
-        if component.len() < min_px {
-            component.iter().for_each(|&i| px[i] = 0);
-            removed += component.len();
-        }
+        visit(&component);
     }
-    removed
+}
+
+/// Zeroes 8-connected components with fewer than `min_px` pixels; returns how many went.
+pub(super) fn remove_small_components(edges: &mut GrayImage, min_px: usize) -> usize {
+    let mut small = Vec::new();
+    for_each_component(edges, |component| {
+        if component.len() < min_px {
+            small.extend_from_slice(component);
+        }
+    });
+    let px = edges.as_mut();
+    small.iter().for_each(|&i| px[i] = 0);
+    small.len()
 }

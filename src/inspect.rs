@@ -1,0 +1,80 @@
+//! `nao-camcal lines FRAME...`: the line-edge stage on recorded frames, without a pose.
+//! For a team checking what the edge stages make of their own hall (light, carpet,
+//! clutter) before trusting a calibration there; the overlays are the README's pictures.
+
+use crate::pipeline::line_edges::{
+    draw_line_edges, image_segments, line_edges, ColourImage, LineEdgeParams,
+};
+use crate::scene::one_line;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Arguments of `lines`.
+#[derive(Debug, clap::Args)]
+pub struct LinesArgs {
+    /// Frames (PNG or JPEG, colour or grey).
+    #[arg(required = true)]
+    pub frames: Vec<PathBuf>,
+    /// Write `<frame>.line-edges.png` overlays here (line edges cyan, other edges red,
+    /// straight pieces yellow).
+    #[arg(long)]
+    pub debug_dir: Option<PathBuf>,
+}
+
+/// Runs `lines`: one line per frame on stdout; exit 2 when a frame cannot be read.
+pub fn run_lines(args: &LinesArgs) -> ExitCode {
+    let mut status = ExitCode::SUCCESS;
+    for frame in &args.frames {
+        match inspect(frame, args.debug_dir.as_deref()) {
+            Ok(summary) => println!("{summary}"),
+            Err(message) => {
+                eprintln!("error: {message}");
+                status = ExitCode::from(2);
+            }
+        }
+    }
+    status
+}
+
+fn inspect(frame: &Path, debug_dir: Option<&Path>) -> Result<String, String> {
+    let rgb = image::open(frame)
+        .map_err(|e| {
+            format!(
+                "cannot read frame {}: {}",
+                frame.display(),
+                one_line(&e.to_string())
+            )
+        })?
+        .to_rgb8();
+    let fail = |e: opencv::Error| format!("{}: {}", frame.display(), e.message);
+    let edges =
+        line_edges(&ColourImage::from_rgb(&rgb), &LineEdgeParams::default()).map_err(fail)?;
+    let segments = image_segments(&edges).map_err(fail)?;
+    let mut summary = format!(
+        "{}: {} line-edge px, {} straight pieces, carpet {}; not line edges: {} without an opposite edge, {} without carpet outside, {} not brighter, {} not white, {} in short and {} in round components",
+        frame.display(),
+        edges.count,
+        segments.len(),
+        edges
+            .carpet
+            .map(|c| format!("hue {:.0}° chroma {:.0}", c.hue_deg, c.chroma))
+            .unwrap_or_else(|| "not found (no colour)".into()),
+        edges.rejected.no_partner,
+        edges.rejected.outside_not_carpet,
+        edges.rejected.not_brighter,
+        edges.rejected.not_white,
+        edges.rejected.short_component,
+        edges.rejected.round_component,
+    );
+    if let Some(dir) = debug_dir {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create debug folder {}: {e}", dir.display()))?;
+        let name = frame.file_name().unwrap_or_default().to_string_lossy();
+        let out = dir.join(format!("{name}.line-edges.png"));
+        draw_line_edges(&rgb, &edges, &segments)
+            .save(&out)
+            .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+        summary.push_str(&format!("; overlay {}", out.display()));
+    }
+    Ok(summary)
+}
