@@ -8,7 +8,7 @@ use super::notify::Notifier;
 use super::service::{read_fresh, serve, Context, Outcome, RunLimits};
 use super::trigger::{client_socket_path, send_trigger};
 use crate::robot::joints;
-use crate::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
+use crate::sim::robot::{FrameSink, HeadScript, SimRobot, SimTruth, SimWorld};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -312,6 +312,14 @@ pub struct SimArgs {
     /// Stop after this many seconds (default: run until Ctrl-C).
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Write the frames to this V4L2 video output node (YUYV at the config's camera size,
+    /// upside down unless `[camera] flip = "none"`) instead of serving them on the frame
+    /// socket: vivid's output node, looped to the capture node the daemon reads.
+    #[arg(long, value_name = "DEVICE")]
+    pub frames_to: Option<PathBuf>,
+    /// How long the head holds each pose (s).
+    #[arg(long, default_value_t = 1.0)]
+    pub hold_s: f64,
 }
 
 /// Runs the simulated robot.
@@ -323,13 +331,24 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
     };
     config.camera.source = FrameSourceKind::Sim;
     let truth = SimTruth::draw(args.seed);
+    if !(args.hold_s.is_finite() && args.hold_s >= 0.0) {
+        return fail(
+            2,
+            format!("--hold-s {}: expected a time >= 0 s", args.hold_s),
+        );
+    }
     let script = HeadScript {
         gesture: !args.no_gesture,
         period_s: args.repeat_s,
+        hold_s: args.hold_s,
         ..HeadScript::default()
     };
+    let sink = match &args.frames_to {
+        Some(device) => FrameSink::V4l2Output(device.clone()),
+        None => FrameSink::Socket,
+    };
     let robot = match SimWorld::new(&config, truth, args.seed)
-        .and_then(|w| SimRobot::start(&config, w, script, args.seed))
+        .and_then(|w| SimRobot::start_to(&config, w, script, args.seed, &sink))
     {
         Ok(r) => r,
         Err(e) => return fail(1, e),
@@ -344,14 +363,17 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
             return fail(1, e);
         }
     }
+    let frames = match &args.frames_to {
+        Some(device) => format!("frames written to {}", device.display()),
+        None => format!("frames on {}", config.camera.sim_socket.display()),
+    };
     println!(
-        "simulated robot: joints in {}, frames on {}; hidden offset yaw {:+.3}°, pitch {:+.3}°, roll {:+.3}°",
+        "simulated robot: joints in {}, {frames}; hidden offset yaw {:+.3}°, pitch {:+.3}°, roll {:+.3}°",
         config
             .joints
             .shm_name
             .as_deref()
             .unwrap_or(joints::backend_names(JointBackendKind::NaoCamcal).1),
-        config.camera.sim_socket.display(),
         truth.offset.yaw_deg,
         truth.offset.pitch_deg,
         truth.offset.roll_deg
@@ -369,16 +391,30 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
             };
             let sleep =
                 tokio::time::sleep(duration.unwrap_or(Duration::from_secs(u32::MAX as u64)));
+            // A video output whose driver went away ends the simulator: no frames left.
+            let output_lost = async {
+                while robot.frames_flowing() {
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                }
+            };
             tokio::select! {
                 _ = sleep => {}
                 _ = term.recv() => {}
                 _ = int.recv() => {}
+                _ = output_lost => {}
             }
         })
     });
+    let flowing = robot.frames_flowing();
     robot.stop();
     if let Err(e) = waited {
         return fail(1, e);
+    }
+    if !flowing {
+        return fail(
+            1,
+            "the video output stopped taking frames (its driver went away?); run with -vv for the reason",
+        );
     }
     ExitCode::SUCCESS
 }

@@ -21,6 +21,7 @@ mod shapes;
 mod suite;
 mod texture;
 mod tracer;
+pub mod v4l2_output;
 mod visibility;
 mod write;
 

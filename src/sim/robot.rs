@@ -2,15 +2,17 @@
 //! hidden placement error and a hidden IMU tilt error. It plays a scripted head motion and the
 //! SPL calibration gesture, publishes joints into the `nao-camcal` shared memory at 83 Hz, and
 //! serves frames rendered from the true camera at the current head pose through the frame
-//! socket. The daemon reads it through its real backends, exactly as it reads a robot.
+//! socket, or writes them to a V4L2 output node looped to a capture node ([`FrameSink`]).
+//! The daemon reads it through its real backends, exactly as it reads a robot.
 
 use super::dressing::{draw_boards, draw_render_options, EffectLevel};
 use super::options::RenderOptions;
 use super::props::Props;
 use super::render::render_frame;
 use super::rng::Rng;
+use super::v4l2_output::{yuyv_from_luma, V4l2Output, YuyvFrame};
 use crate::daemon::config::DaemonConfig;
-use crate::daemon::config::JointBackendKind;
+use crate::daemon::config::{FlipMode, JointBackendKind};
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, Offset, World};
 use crate::kinematics::{BodyState, CameraName, LegJoints, Placement, TorsoSplit};
@@ -18,7 +20,7 @@ use crate::robot::camera::{monotonic_now, Frame, FrameServer};
 use crate::robot::joints::{CamcalShmWriter, JointSample};
 use serde::{Deserialize, Serialize};
 use std::os::unix::net::UnixListener;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -245,12 +247,27 @@ pub fn standing_leg_positions_rad() -> [(usize, f32); 11] {
     out
 }
 
-/// A running simulated robot: the joint publisher thread and the frame server.
+/// Where the simulated robot's frames go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FrameSink {
+    /// Served on request over the frame socket (`[camera] sim_socket`), for `source = "sim"`.
+    Socket,
+    /// Written continuously to a V4L2 video output node (vivid's, looped to its capture
+    /// node), for a daemon that reads the capture node with `source = "v4l2"`.
+    V4l2Output(PathBuf),
+}
+
+/// How the frames leave the robot: the socket's server, or the render and output threads.
+enum Frames {
+    Server(FrameServer, PathBuf),
+    Output(Vec<std::thread::JoinHandle<()>>),
+}
+
+/// A running simulated robot: the joint publisher thread and the frame server (or writer).
 pub struct SimRobot {
     stop: Arc<AtomicBool>,
     publisher: Option<std::thread::JoinHandle<()>>,
-    frames: Option<FrameServer>,
-    socket: PathBuf,
+    frames: Option<Frames>,
     /// The hidden truth.
     pub truth: SimTruth,
 }
@@ -264,29 +281,37 @@ impl SimRobot {
         script: HeadScript,
         seed: u64,
     ) -> Result<Self, String> {
+        Self::start_to(config, world, script, seed, &FrameSink::Socket)
+    }
+
+    /// [`SimRobot::start`] with the frames going to `sink`.
+    pub fn start_to(
+        config: &DaemonConfig,
+        world: SimWorld,
+        script: HeadScript,
+        seed: u64,
+        sink: &FrameSink,
+    ) -> Result<Self, String> {
         let shm_name = config.joints.shm_name.clone().unwrap_or_else(|| {
             crate::robot::joints::backend_names(JointBackendKind::NaoCamcal)
                 .1
                 .to_string()
         });
+        // The output node is opened first: a wrong node fails before anything is created.
+        let output = match sink {
+            FrameSink::Socket => None,
+            FrameSink::V4l2Output(device) => Some(V4l2Output::open(
+                device,
+                config.camera.width,
+                config.camera.height,
+                OUTPUT_BUFFERS,
+            )?),
+        };
+        let listener = match sink {
+            FrameSink::Socket => Some(bind_frame_socket(&config.camera.sim_socket)?),
+            FrameSink::V4l2Output(_) => None,
+        };
         let mut writer = CamcalShmWriter::create(&shm_name).map_err(|e| e.to_string())?;
-        let socket = config.camera.sim_socket.clone();
-        if let Some(dir) = socket.parent() {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        }
-        match std::fs::remove_file(&socket) {
-            Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => {
-                return Err(format!(
-                    "cannot remove the old socket {}: {e}",
-                    socket.display()
-                ))
-            }
-        }
-        let listener = UnixListener::bind(&socket)
-            .map_err(|e| format!("cannot listen on {}: {e}", socket.display()))?;
         let start = monotonic_now();
         let stop = Arc::new(AtomicBool::new(false));
         let truth = world.truth;
@@ -307,45 +332,63 @@ impl SimRobot {
                 })
                 .map_err(|e| format!("cannot start the joint publisher: {e}"))?
         };
-        let mut sequence = 0u32;
-        let frames = FrameServer::spawn(listener, move || {
-            let now = monotonic_now();
-            let head = script.state_at((now - start).as_secs_f64());
-            sequence = sequence.wrapping_add(1);
-            Frame {
-                luma: world.render(&head, seed.wrapping_add(u64::from(sequence))),
-                timestamp: now,
-                sequence,
+        let frames = match (listener, output) {
+            (Some(listener), _) => {
+                let mut sequence = 0u32;
+                FrameServer::spawn(listener, move || {
+                    let now = monotonic_now();
+                    let head = script.state_at((now - start).as_secs_f64());
+                    sequence = sequence.wrapping_add(1);
+                    Frame {
+                        luma: world.render(&head, seed.wrapping_add(u64::from(sequence))),
+                        timestamp: now,
+                        sequence,
+                    }
+                })
+                .map(|server| Frames::Server(server, config.camera.sim_socket.clone()))
+                .map_err(|e| format!("cannot start the frame server: {e}"))
             }
-        })
-        .map_err(|e| {
-            stop.store(true, Ordering::Relaxed);
-            format!("cannot start the frame server: {e}")
-        });
+            (None, Some(output)) => {
+                let upside_down = config.camera.flip != FlipMode::None;
+                let fps = config.camera.fps;
+                spawn_output(output, world, script, start, seed, upside_down, fps, &stop)
+                    .map(Frames::Output)
+            }
+            (None, None) => unreachable!("a sink is either a socket or an output node"),
+        };
         let frames = match frames {
             Ok(f) => f,
             Err(e) => {
+                stop.store(true, Ordering::Relaxed);
                 let _ = publisher.join();
                 return Err(e);
             }
         };
-        tracing::info!(
-            joints = %shm_name,
-            frames = %socket.display(),
-            "simulated robot running"
-        );
+        let to = match sink {
+            FrameSink::Socket => config.camera.sim_socket.display().to_string(),
+            FrameSink::V4l2Output(device) => device.display().to_string(),
+        };
+        tracing::info!(joints = %shm_name, frames = %to, "simulated robot running");
         Ok(Self {
             stop,
             publisher: Some(publisher),
             frames: Some(frames),
-            socket,
             truth,
         })
     }
 
-    /// Stops both threads and removes the socket (the memory goes with the writer).
+    /// Stops the threads and removes the socket (the memory goes with the writer).
     pub fn stop(mut self) {
         self.shutdown();
+    }
+
+    /// Whether frames still flow: false once the output node failed (its driver unloaded).
+    pub fn frames_flowing(&self) -> bool {
+        match &self.frames {
+            Some(Frames::Output(threads)) => threads.iter().all(|t| !t.is_finished()),
+            Some(Frames::Server(..)) => true,
+            None => false,
+        }
     }
 
     fn shutdown(&mut self) {
@@ -353,10 +396,18 @@ impl SimRobot {
         if let Some(p) = self.publisher.take() {
             let _ = p.join();
         }
-        if let Some(f) = self.frames.take() {
-            let _ = f.stop();
+        match self.frames.take() {
+            Some(Frames::Server(server, socket)) => {
+                let _ = server.stop();
+                let _ = std::fs::remove_file(socket);
+            }
+            Some(Frames::Output(threads)) => {
+                for t in threads {
+                    let _ = t.join();
+                }
+            }
+            None => {}
         }
-        let _ = std::fs::remove_file(&self.socket);
     }
 }
 
@@ -364,6 +415,90 @@ impl Drop for SimRobot {
     fn drop(&mut self) {
         self.shutdown();
     }
+}
+
+/// Output buffers: enough that the driver's queue never runs dry between two wake-ups of
+/// the output thread, few enough that a new frame is shown soon (3 frame periods).
+const OUTPUT_BUFFERS: u32 = 4;
+
+/// A fresh listening socket at `socket` (an old one left behind is removed).
+fn bind_frame_socket(socket: &Path) -> Result<UnixListener, String> {
+    if let Some(dir) = socket.parent() {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    match std::fs::remove_file(socket) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => {
+            return Err(format!(
+                "cannot remove the old socket {}: {e}",
+                socket.display()
+            ))
+        }
+    }
+    UnixListener::bind(socket).map_err(|e| format!("cannot listen on {}: {e}", socket.display()))
+}
+
+/// Two threads: one renders the true camera's view at the current head pose (at most `fps`
+/// a second), the other keeps the output node's queue full with the newest frame, at the
+/// node's own frame rate. A frame on the node is at most one render time plus a few output
+/// periods old; the daemon's stillness window must be longer than that.
+#[allow(clippy::too_many_arguments)]
+fn spawn_output(
+    mut output: V4l2Output,
+    world: SimWorld,
+    script: HeadScript,
+    start: Duration,
+    seed: u64,
+    upside_down: bool,
+    fps: u32,
+    stop: &Arc<AtomicBool>,
+) -> Result<Vec<std::thread::JoinHandle<()>>, String> {
+    let render_once = move |number: u64| {
+        let now = monotonic_now();
+        let head = script.state_at((now - start).as_secs_f64());
+        let luma = world.render(&head, seed.wrapping_add(number));
+        YuyvFrame {
+            number,
+            bytes: Arc::new(yuyv_from_luma(&luma, upside_down)),
+        }
+    };
+    let latest = Arc::new(std::sync::Mutex::new(render_once(0)));
+    let renderer = {
+        let (stop, latest) = (stop.clone(), latest.clone());
+        let period = Duration::from_secs_f64(1.0 / f64::from(fps.max(1)));
+        std::thread::Builder::new()
+            .name("sim-render".into())
+            .spawn(move || {
+                let mut number = 0;
+                while !stop.load(Ordering::Relaxed) {
+                    let began = std::time::Instant::now();
+                    number += 1;
+                    let frame = render_once(number);
+                    *latest.lock().unwrap_or_else(|e| e.into_inner()) = frame;
+                    std::thread::sleep(period.saturating_sub(began.elapsed()));
+                }
+            })
+            .map_err(|e| format!("cannot start the renderer: {e}"))?
+    };
+    let writer = {
+        let (stop, latest) = (stop.clone(), latest);
+        std::thread::Builder::new()
+            .name("sim-v4l2-out".into())
+            .spawn(move || {
+                tracing::info!("{}", output.describe());
+                while !stop.load(Ordering::Relaxed) {
+                    let frame = latest.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                    if let Err(error) = output.show(&frame) {
+                        tracing::info!(%error, "video output failed; no more frames: {error}");
+                        return;
+                    }
+                }
+            })
+            .map_err(|e| format!("cannot start the output writer: {e}"))?
+    };
+    Ok(vec![renderer, writer])
 }
 
 /// What the robot's sensors read at a head state: head joints, standing legs, a level IMU
