@@ -320,6 +320,25 @@ pub struct SimArgs {
     /// How long the head holds each pose (s).
     #[arg(long, default_value_t = 1.0)]
     pub hold_s: f64,
+    /// A head pose as `YAW,PITCH` in degrees; repeat for several (default: five yaws over
+    /// ±40° at pitch 18°).
+    #[arg(long = "pose", value_name = "YAW,PITCH", allow_hyphen_values = true)]
+    pub poses: Vec<String>,
+    /// No hidden torso tilt (the IMU reads true): one head pose cannot tell torso tilt from
+    /// camera pitch, so a single-pose calibration needs a level torso.
+    #[arg(long)]
+    pub level_torso: bool,
+}
+
+/// `"-40,18"` → `[-40.0, 18.0]`.
+fn parse_pose(text: &str) -> Result<[f64; 2], String> {
+    let bad = || format!("--pose {text}: expected YAW,PITCH in degrees, like 0,18");
+    let (yaw, pitch) = text.split_once(',').ok_or_else(bad)?;
+    let angle = |v: &str| v.trim().parse::<f64>().ok().filter(|a| a.is_finite());
+    match (angle(yaw), angle(pitch)) {
+        (Some(y), Some(p)) => Ok([y, p]),
+        _ => Err(bad()),
+    }
 }
 
 /// Runs the simulated robot.
@@ -330,7 +349,14 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         Err(e) => return fail(2, e),
     };
     config.camera.source = FrameSourceKind::Sim;
-    let truth = SimTruth::draw(args.seed);
+    let mut truth = SimTruth::draw(args.seed);
+    if args.level_torso {
+        truth.body_error_deg = [0.0; 2];
+    }
+    let poses: Vec<[f64; 2]> = match args.poses.iter().map(|p| parse_pose(p)).collect() {
+        Ok(p) => p,
+        Err(e) => return fail(2, e),
+    };
     if !(args.hold_s.is_finite() && args.hold_s >= 0.0) {
         return fail(
             2,
@@ -342,6 +368,10 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         period_s: args.repeat_s,
         hold_s: args.hold_s,
         ..HeadScript::default()
+    };
+    let script = match poses.is_empty() {
+        true => script,
+        false => HeadScript { poses, ..script },
     };
     let sink = match &args.frames_to {
         Some(device) => FrameSink::V4l2Output(device.clone()),
