@@ -52,10 +52,22 @@ const VM_TIMEOUT: Duration = Duration::from_secs(540);
 const SEED: u64 = 5;
 
 fn main() {
-    match std::env::var_os(GUEST_ENV) {
-        Some(out) => guest(Path::new(&out)),
-        None => host(),
+    if let Some(out) = std::env::var_os(GUEST_ENV) {
+        return guest(Path::new(&out));
     }
+    // Without libtest: answer `--list`, and stay out of the way of a filter that names
+    // other tests (`cargo test --release NAME` runs every test binary with NAME).
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--list") {
+        println!("vivid_vm: test");
+        return;
+    }
+    let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with('-')).collect();
+    if !filters.is_empty() && !filters.iter().any(|f| "vivid_vm".contains(f.as_str())) {
+        println!("vivid_vm: filtered out");
+        return;
+    }
+    host();
 }
 
 // ---------------------------------------------------------------------------------------
@@ -609,8 +621,10 @@ fn loopback_step(out: &Path, results: &mut Results) {
         "v4l2-ctl -d {outp} --set-fmt-video-out=width={width},height={height},pixelformat=YUYV"
     ));
 
-    let mut config = DaemonConfig::default();
-    config.camera = camera(&n.capture, width, height);
+    let mut config = DaemonConfig {
+        camera: camera(&n.capture, width, height),
+        ..DaemonConfig::default()
+    };
     // Upside down on the output, turned upright by the daemon: as on the robot.
     config.camera.flip = FlipMode::Software;
     config.joints.shm_name = Some("/nao_camcal_vivid".into());
