@@ -1,7 +1,7 @@
 //! The frame source: YUYV to luma, control names, the errors of devices that are not
 //! cameras, and the simulated robot's frame socket end to end (including the server going
-//! away and coming back). Real V4L2 streaming needs a device (vivid in a VM) and is not run
-//! here.
+//! away and coming back). Real V4L2 streaming against a kernel driver is tests/vivid.rs
+//! (vivid in a VM), not here.
 
 use image::GrayImage;
 use nao_camcal::daemon::config::{CameraConfig, FrameSourceKind};
