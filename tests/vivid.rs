@@ -159,7 +159,7 @@ fn host() {
         ),
     )
     .unwrap();
-    let cpus = std::env::var("NAO_CAMCAL_VIVID_CPUS").unwrap_or_else(|_| "2".into());
+    let cpus = std::env::var("NAO_CAMCAL_VIVID_CPUS").unwrap_or_else(|_| "1".into());
     let started = Instant::now();
     let mut vm = Command::new("sh");
     // `< /dev/null`: vng wires its stdin into the guest. --disable-kvm: KVM hangs here.
