@@ -8,7 +8,7 @@ use super::notify::Notifier;
 use super::service::{read_fresh, serve, Context, Outcome, RunLimits};
 use super::trigger::{client_socket_path, send_trigger};
 use crate::robot::joints;
-use crate::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
+use crate::sim::robot::{FrameSink, HeadScript, SimRobot, SimTruth, SimWorld};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -312,6 +312,33 @@ pub struct SimArgs {
     /// Stop after this many seconds (default: run until Ctrl-C).
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Write the frames to this V4L2 video output node (YUYV at the config's camera size,
+    /// upside down unless `[camera] flip = "none"`) instead of serving them on the frame
+    /// socket: vivid's output node, looped to the capture node the daemon reads.
+    #[arg(long, value_name = "DEVICE")]
+    pub frames_to: Option<PathBuf>,
+    /// How long the head holds each pose (s).
+    #[arg(long, default_value_t = 1.0)]
+    pub hold_s: f64,
+    /// A head pose as `YAW,PITCH` in degrees; repeat for several (default: five yaws over
+    /// ±40° at pitch 18°).
+    #[arg(long = "pose", value_name = "YAW,PITCH", allow_hyphen_values = true)]
+    pub poses: Vec<String>,
+    /// No hidden torso tilt (the IMU reads true): one head pose cannot tell torso tilt from
+    /// camera pitch, so a single-pose calibration needs a level torso.
+    #[arg(long)]
+    pub level_torso: bool,
+}
+
+/// `"-40,18"` → `[-40.0, 18.0]`.
+fn parse_pose(text: &str) -> Result<[f64; 2], String> {
+    let bad = || format!("--pose {text}: expected YAW,PITCH in degrees, like 0,18");
+    let (yaw, pitch) = text.split_once(',').ok_or_else(bad)?;
+    let angle = |v: &str| v.trim().parse::<f64>().ok().filter(|a| a.is_finite());
+    match (angle(yaw), angle(pitch)) {
+        (Some(y), Some(p)) => Ok([y, p]),
+        _ => Err(bad()),
+    }
 }
 
 /// Runs the simulated robot.
@@ -322,14 +349,36 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         Err(e) => return fail(2, e),
     };
     config.camera.source = FrameSourceKind::Sim;
-    let truth = SimTruth::draw(args.seed);
+    let mut truth = SimTruth::draw(args.seed);
+    if args.level_torso {
+        truth.body_error_deg = [0.0; 2];
+    }
+    let poses: Vec<[f64; 2]> = match args.poses.iter().map(|p| parse_pose(p)).collect() {
+        Ok(p) => p,
+        Err(e) => return fail(2, e),
+    };
+    if !(args.hold_s.is_finite() && args.hold_s >= 0.0) {
+        return fail(
+            2,
+            format!("--hold-s {}: expected a time >= 0 s", args.hold_s),
+        );
+    }
     let script = HeadScript {
         gesture: !args.no_gesture,
         period_s: args.repeat_s,
+        hold_s: args.hold_s,
         ..HeadScript::default()
     };
+    let script = match poses.is_empty() {
+        true => script,
+        false => HeadScript { poses, ..script },
+    };
+    let sink = match &args.frames_to {
+        Some(device) => FrameSink::V4l2Output(device.clone()),
+        None => FrameSink::Socket,
+    };
     let robot = match SimWorld::new(&config, truth, args.seed)
-        .and_then(|w| SimRobot::start(&config, w, script, args.seed))
+        .and_then(|w| SimRobot::start_to(&config, w, script, args.seed, &sink))
     {
         Ok(r) => r,
         Err(e) => return fail(1, e),
@@ -344,14 +393,17 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
             return fail(1, e);
         }
     }
+    let frames = match &args.frames_to {
+        Some(device) => format!("frames written to {}", device.display()),
+        None => format!("frames on {}", config.camera.sim_socket.display()),
+    };
     println!(
-        "simulated robot: joints in {}, frames on {}; hidden offset yaw {:+.3}°, pitch {:+.3}°, roll {:+.3}°",
+        "simulated robot: joints in {}, {frames}; hidden offset yaw {:+.3}°, pitch {:+.3}°, roll {:+.3}°",
         config
             .joints
             .shm_name
             .as_deref()
             .unwrap_or(joints::backend_names(JointBackendKind::NaoCamcal).1),
-        config.camera.sim_socket.display(),
         truth.offset.yaw_deg,
         truth.offset.pitch_deg,
         truth.offset.roll_deg
@@ -369,16 +421,30 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
             };
             let sleep =
                 tokio::time::sleep(duration.unwrap_or(Duration::from_secs(u32::MAX as u64)));
+            // A video output whose driver went away ends the simulator: no frames left.
+            let output_lost = async {
+                while robot.frames_flowing() {
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                }
+            };
             tokio::select! {
                 _ = sleep => {}
                 _ = term.recv() => {}
                 _ = int.recv() => {}
+                _ = output_lost => {}
             }
         })
     });
+    let flowing = robot.frames_flowing();
     robot.stop();
     if let Err(e) = waited {
         return fail(1, e);
+    }
+    if !flowing {
+        return fail(
+            1,
+            "the video output stopped taking frames (its driver went away?); run with -vv for the reason",
+        );
     }
     ExitCode::SUCCESS
 }
