@@ -41,6 +41,51 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
 
 /// Where the rotation-only p95 stands today (deg); the issue's bar is 0.1°.
 const ROTATION_P95_FLOOR_DEG: f64 = 0.12;
+/// Where the harsh scenes stand today: rotation median and p95 (deg), success.
+const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
+const HARSH_P95_FLOOR_DEG: f64 = 0.2;
+const HARSH_SUCCESS_FLOOR: f64 = 0.55;
+
+/// A kind's bars: (the issue's bar, the floor held today).
+struct Bars {
+    kind: &'static str,
+    rot_median: (f64, f64),
+    rot_p95: Option<(f64, f64)>,
+    trans_median: Option<f64>,
+    success: (f64, f64),
+}
+
+impl Bars {
+    fn new(
+        kind: &'static str,
+        median_bar: f64,
+        median_floor: f64,
+        success_bar: f64,
+        success_floor: f64,
+    ) -> Self {
+        Self {
+            kind,
+            rot_median: (median_bar, median_floor),
+            rot_p95: None,
+            trans_median: None,
+            success: (success_bar, success_floor),
+        }
+    }
+
+    fn p95(self, bar: f64, floor: f64) -> Self {
+        Self {
+            rot_p95: Some((bar, floor)),
+            ..self
+        }
+    }
+
+    fn translation(self, bar: f64) -> Self {
+        Self {
+            trans_median: Some(bar),
+            ..self
+        }
+    }
+}
 
 /// At most the bound; false for NaN, so an empty category never passes.
 fn within(value: f64, bound: f64) -> bool {
@@ -99,22 +144,33 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     }
     let mut failures = Vec::new();
     let mut summary = String::new();
-    // (kind, rotation median bar, rotation p95 bar, translation median bar, the issue's
-    // success bar, the floor this suite holds today). Medians, translation, honesty and RMS
-    // are asserted at the issue's bars; success (and the rotation-only p95) at a floor one
-    // scene below today's (so a regression fails), and a miss of an issue bar is printed,
-    // not hidden.
+    // Per kind: the issue's bar and the floor this suite holds today, for the rotation
+    // median and p95, the translation median and the success rate. Where today's figure
+    // misses the issue's bar it is asserted at the floor (just past today's figure, so a
+    // regression fails) and the miss is printed, not hidden; honesty and RMS are asserted
+    // at the issue's bars for every kind.
     let kinds = [
-        ("rot", 0.03, Some(0.1), None, 0.98, 0.96),
-        ("rot4", 0.08, None, None, 0.98, 0.83),
-        ("6dof", 0.15, None, Some(10.0), 0.90, 0.71),
-        ("6dof4", 0.08, None, Some(5.0), 0.98, 0.83),
-        ("place4", 0.08, None, None, 0.98, 0.83),
+        Bars::new("rot", 0.03, 0.03, 0.98, 0.96).p95(0.1, ROTATION_P95_FLOOR_DEG),
+        Bars::new("rot4", 0.08, 0.08, 0.98, 0.83),
+        Bars::new("6dof", 0.15, 0.15, 0.90, 0.71).translation(10.0),
+        Bars::new("6dof4", 0.08, 0.08, 0.98, 0.83).translation(5.0),
+        Bars::new("place4", 0.08, 0.08, 0.98, 0.83),
+        // A hall at its worst (issue 6): sun stripes, shadows, dark halls, motion blur,
+        // people's legs, robots and balls, from anywhere on the field.
+        Bars::new(
+            "harsh",
+            0.03,
+            HARSH_MEDIAN_FLOOR_DEG,
+            0.98,
+            HARSH_SUCCESS_FLOOR,
+        )
+        .p95(0.1, HARSH_P95_FLOOR_DEG),
     ];
     let mut issue_misses = Vec::new();
     let mut all_rms = Vec::new();
     let mut total = (0usize, 0usize);
-    for (kind, rot_median_bar, rot_p95_bar, trans_bar, issue_success, success_bar) in kinds {
+    for bars in kinds {
+        let kind = bars.kind;
         let of_kind: Vec<_> = outcomes
             .iter()
             .filter(|o| o.name.split('-').next() == Some(kind))
@@ -142,42 +198,34 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
             of_kind.len(),
             success * 100.0
         ));
-        if success < success_bar {
-            failures.push(format!(
-                "{kind}: success {:.1}% < {:.0}%",
-                success * 100.0,
-                success_bar * 100.0
-            ));
-        }
-        if success < issue_success {
-            issue_misses.push(format!(
-                "{kind}: success {:.1}% is below the issue's bar of {:.0}%",
-                success * 100.0,
-                issue_success * 100.0
-            ));
-        }
-        if !within(rm, rot_median_bar) {
-            failures.push(format!(
-                "{kind}: rotation median {rm:.4}° > {rot_median_bar}°"
-            ));
-        }
-        if let Some(bar) = rot_p95_bar {
-            // The one accuracy bar not met yet: asserted at today's floor, the miss printed.
-            if !within(r95, ROTATION_P95_FLOOR_DEG) {
+        let mut check = |what: &str,
+                         value: f64,
+                         (bar, floor): (f64, f64),
+                         unit: &str,
+                         higher_is_better: bool| {
+            let (meets, holds) = if higher_is_better {
+                (value >= bar, value >= floor)
+            } else {
+                (within(value, bar), within(value, floor))
+            };
+            if !holds {
                 failures.push(format!(
-                    "{kind}: rotation p95 {r95:.4}° > {ROTATION_P95_FLOOR_DEG}°"
+                    "{kind}: {what} {value:.4}{unit} past today's floor {floor}{unit}"
                 ));
             }
-            if !within(r95, bar) {
+            if !meets {
                 issue_misses.push(format!(
-                    "{kind}: rotation p95 {r95:.4}° is above the issue's bar of {bar}°"
+                    "{kind}: {what} {value:.4}{unit} misses the issue's bar of {bar}{unit}"
                 ));
             }
+        };
+        check("success", success, bars.success, "", true);
+        check("rotation median", rm, bars.rot_median, "°", false);
+        if let Some(p95) = bars.rot_p95 {
+            check("rotation p95", r95, p95, "°", false);
         }
-        if let Some(bar) = trans_bar {
-            if !within(tm, bar) {
-                failures.push(format!("{kind}: translation median {tm:.2} mm > {bar} mm"));
-            }
+        if let Some(bar) = bars.trans_median {
+            check("translation median", tm, (bar, bar), " mm", false);
         }
     }
     let rms_median = quantile(&all_rms, 0.5);

@@ -152,6 +152,11 @@ fn nan_and_negative_numbers_name_the_key_and_the_valid_range() {
         2,
         "scene.toml:12: [field] width_mm = -6000: expected a length >= 0 mm",
     );
+    let f = Fixture::new(&format!("{SCENE}\n[gate]\nmin_model_support = 1.5\n"));
+    f.assert_rejected(
+        2,
+        "[gate] min_model_support = 1.5: expected a share from 0 to 1",
+    );
 }
 
 #[test]

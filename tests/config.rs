@@ -316,6 +316,12 @@ fn bad_values_name_their_line_and_key() {
             "expected at least 1, found 0",
         ),
         (
+            "[gate]\nmin_model_support = 1.5\n",
+            2,
+            "[gate] min_model_support",
+            "expected a share from 0 to 1, found 1.5",
+        ),
+        (
             "[output]\npath = \"/var/lib/nao-camcal/\"\n",
             2,
             "[output] path",

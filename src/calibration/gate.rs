@@ -24,6 +24,8 @@ pub struct GateInput<'a> {
     pub weights: &'a [f64],
     /// Whether the translation was fitted.
     pub translation_free: bool,
+    /// Model sample positions in view at the fitted pose, all views.
+    pub model_samples: usize,
 }
 
 /// Accepted points along field x and field y (centre-circle points count half to each).
@@ -71,6 +73,16 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
     if nx < need || ny < need {
         return Err(format!(
             "only {nx:.0} points on lines along the field and {ny:.0} across it, {need:.0} needed in each: point the camera where lines of both directions are in view"
+        ));
+    }
+    let accepted = input.weights.iter().filter(|w| **w > 0.0).count();
+    let support = accepted as f64 / input.model_samples.max(1) as f64;
+    if support < gate.min_model_support {
+        return Err(format!(
+            "the frames show only {:.0} % of the field model in view ({accepted} of {} sample positions), {:.0} % needed: the fit may have locked onto shadows, boards or wrong lines; calibrate where more lines are in view and unoccluded",
+            100.0 * support,
+            input.model_samples,
+            100.0 * gate.min_model_support
         ));
     }
     let o = input.offset;

@@ -61,6 +61,10 @@ pub struct GateOptions {
     pub max_sigma_translation_mm: f64,
     /// Fewest measured edge points needed along each of the two line directions.
     pub min_points_per_direction: usize,
+    /// Least share of the model's sample positions in view (at the fitted pose) where the
+    /// frame shows its stripe: a fit locked onto shadows, boards or a wrong line leaves most
+    /// of the projected model on bare carpet (0-1).
+    pub min_model_support: f64,
 }
 
 impl Default for GateOptions {
@@ -72,6 +76,7 @@ impl Default for GateOptions {
             max_sigma_rotation_deg: 0.2,
             max_sigma_translation_mm: 15.0,
             min_points_per_direction: 10,
+            min_model_support: 0.5,
         }
     }
 }

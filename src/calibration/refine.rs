@@ -4,7 +4,7 @@
 use super::fit::{fit, FitParams, FitResult, Layout, Nominal, Observation};
 use crate::field::FieldModel;
 use crate::geometry::{CameraView, Intrinsics};
-use crate::pipeline::measure::{measure_stripes, FrameSampler, MeasureParams};
+use crate::pipeline::measure::{measure_stripes, model_points, FrameSampler, MeasureParams};
 use nalgebra::DVector;
 
 /// Search windows of the successive rounds at 640 px width (px); scaled with the width.
@@ -20,6 +20,9 @@ pub struct Refined {
     pub fit: FitResult,
     /// The last round's observations.
     pub observations: Vec<Observation>,
+    /// Model sample positions the last round looked at, in all views: with the
+    /// observations, how much of the model in view the frames support.
+    pub samples: usize,
 }
 
 /// Runs the measure-and-fit rounds from `start`.
@@ -74,9 +77,16 @@ pub fn refine(
         };
         let result = fit(intrinsics, nominals, &observations, layout, &theta, &fp);
         theta = result.theta.clone();
+        let samples = (0..frames.len())
+            .map(|v| {
+                let view = CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v]));
+                model_points(model, &view, &params).len()
+            })
+            .sum();
         last = Some(Refined {
             fit: result,
             observations,
+            samples,
         });
     }
     last

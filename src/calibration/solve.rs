@@ -258,6 +258,7 @@ pub fn run(
         observations: &refined.observations,
         weights: &fit.weights,
         translation_free: layout.translation,
+        model_samples: refined.samples,
     };
     if let Err(reason) = check(&input.field, &gate_input, &input.gate) {
         return Err(CalibrationError::Gate {

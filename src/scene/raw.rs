@@ -47,6 +47,7 @@ pub(super) struct RawGate {
     pub max_sigma_rotation_deg: Option<Spanned<f64>>,
     pub max_sigma_translation_mm: Option<Spanned<f64>>,
     pub min_points_per_direction: Option<Spanned<i64>>,
+    pub min_model_support: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -396,6 +396,14 @@ impl Ctx<'_> {
             }
             gate.min_points_per_direction = n as usize;
         }
+        if let Some(v) = &g.min_model_support {
+            let share = *v.get_ref();
+            if !(0.0..=1.0).contains(&share) {
+                let key = "[gate] min_model_support";
+                return Err(self.invalid(v.span(), key, share.to_string(), "a share from 0 to 1"));
+            }
+            gate.min_model_support = share;
+        }
         Ok(gate)
     }
 }

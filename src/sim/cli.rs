@@ -41,6 +41,10 @@ pub struct RenderArgs {
     /// Strong effects (more blur, noise, vignetting, bent lines) instead of mild ones.
     #[arg(long, conflicts_with = "clean")]
     pub strong: bool,
+    /// A hall at its worst: strong effects with sun stripes or shadows, at times a dark hall
+    /// and motion blur.
+    #[arg(long, conflicts_with_all = ["clean", "strong"])]
+    pub harsh: bool,
     /// Give the lens distortion.
     #[arg(long)]
     pub distortion: bool,
@@ -50,6 +54,9 @@ pub struct RenderArgs {
     /// Balls lying in view.
     #[arg(long, default_value_t = 1)]
     pub balls: usize,
+    /// People (their legs) standing in view.
+    #[arg(long, default_value_t = 0)]
+    pub people: usize,
     /// Largest offset angle, each of yaw, pitch, roll (deg).
     #[arg(long, default_value_t = 5.0)]
     pub max_rotation_deg: f64,
@@ -94,6 +101,8 @@ impl RenderArgs {
             max_rotation_deg: self.max_rotation_deg,
             effects: if self.clean {
                 EffectLevel::Clean
+            } else if self.harsh {
+                EffectLevel::Harsh
             } else if self.strong {
                 EffectLevel::Strong
             } else {
@@ -103,6 +112,7 @@ impl RenderArgs {
             clutter: !self.clean,
             robots: if self.clean { 0 } else { self.robots },
             balls: if self.clean { 0 } else { self.balls },
+            people: if self.clean { 0 } else { self.people },
             ..ScenarioParams::default()
         }
     }

@@ -2,8 +2,9 @@
 //! boards around the field, and robots and balls that stand in the view without hiding most
 //! of its lines.
 
+use super::options::LightBands;
 use super::options::{Materials, RenderOptions};
-use super::props::{BallProp, BoardProp, Props, RobotProp};
+use super::props::{BallProp, BoardProp, PersonProp, Props, RobotProp};
 use super::rng::Rng;
 use super::visibility::{is_calibratable, visible_lines, DirectionVisibility};
 use crate::field::FieldModel;
@@ -22,6 +23,9 @@ pub enum EffectLevel {
     Mild,
     /// A dim lab: more blur, noise and vignetting, worn paint, bent lines.
     Strong,
+    /// A hall at its worst: as strong, with sun stripes or shadows across the field, at
+    /// times a dark hall (low exposure, more noise) and motion blur of a moving head.
+    Harsh,
 }
 
 /// Occluders may hide at most this fraction of a view's visible line length.
@@ -48,7 +52,7 @@ pub fn draw_render_options(level: EffectLevel, width_px: u32, rng: &mut Rng) -> 
             0.5,
             (1.0, 3.0),
         ),
-        EffectLevel::Strong => (
+        EffectLevel::Strong | EffectLevel::Harsh => (
             (0.8, 1.3),
             (3.0, 6.0),
             (0.2, 0.4),
@@ -66,7 +70,39 @@ pub fn draw_render_options(level: EffectLevel, width_px: u32, rng: &mut Rng) -> 
     o.paint_variation_fraction = 0.1 * field;
     o.line_bend_mm = rng.uniform(bend.0, bend.1);
     o.line_bend_wavelength_mm = rng.uniform(1200.0, 3000.0);
+    if level == EffectLevel::Harsh {
+        draw_harsh_light(&mut o, scale, rng);
+    }
     o
+}
+
+/// Sun stripes (through windows), shadows, a dark hall and motion blur for
+/// [`EffectLevel::Harsh`]: each scene gets light bands of one kind or both, a third of them a
+/// dark hall, half of them motion blur.
+fn draw_harsh_light(o: &mut RenderOptions, scale: f64, rng: &mut Rng) {
+    let bands = |gain: (f64, f64), rng: &mut Rng| LightBands {
+        direction_deg: rng.uniform(0.0, 180.0),
+        period_mm: rng.uniform(900.0, 2500.0),
+        width_mm: rng.uniform(250.0, 700.0),
+        phase_mm: rng.uniform(0.0, 2500.0),
+        gain: rng.uniform(gain.0, gain.1),
+    };
+    match rng.below(3) {
+        0 => o.sun = Some(bands((1.5, 2.2), rng)),
+        1 => o.shadow = Some(bands((0.4, 0.65), rng)),
+        _ => {
+            o.sun = Some(bands((1.4, 1.9), rng));
+            o.shadow = Some(bands((0.45, 0.7), rng));
+        }
+    }
+    if rng.below(3) == 0 {
+        o.exposure_gain *= rng.uniform(0.45, 0.6);
+        o.noise_sigma_luma *= 1.5;
+    }
+    if rng.below(2) == 0 {
+        o.motion_blur_px = rng.uniform(1.5, 4.0) * scale;
+        o.motion_blur_deg = rng.uniform(-30.0, 30.0);
+    }
 }
 
 /// White boards, adverts and panels beyond the carpet edge, on every side.
@@ -117,7 +153,7 @@ pub fn draw_boards(model: &FieldModel, rng: &mut Rng) -> Vec<BoardProp> {
     boards
 }
 
-/// Places robots and balls on the field in front of the cameras, keeping every view
+/// Places robots, balls and people on the field in front of the cameras, keeping every view
 /// calibratable and hiding at most [`MAX_HIDDEN_FRACTION`] of its visible line length.
 /// Returns the props with occluders and each view's visibility with them.
 pub fn place_occluders(
@@ -125,7 +161,7 @@ pub fn place_occluders(
     views: &[CameraView],
     own: Point2<f64>,
     base: Props,
-    counts: (usize, usize),
+    counts: (usize, usize, usize),
     rng: &mut Rng,
 ) -> (Props, Vec<Vec<DirectionVisibility>>) {
     let clear: Vec<_> = views
@@ -133,12 +169,12 @@ pub fn place_occluders(
         .map(|v| visible_lines(model, v, &base))
         .collect();
     let width = views.first().map_or(640, |v| v.intrinsics.width);
-    let (mut robots, mut balls) = counts;
+    let (mut robots, mut balls, mut people) = counts;
     loop {
         for _ in 0..OCCLUDER_ATTEMPTS {
             let mut props = base.clone();
             let mut taken = vec![own];
-            for i in 0..robots + balls {
+            for i in 0..robots + balls + people {
                 let Some(p) = spot_in_view(model, views, &taken, rng) else {
                     break;
                 };
@@ -149,11 +185,22 @@ pub fn place_occluders(
                         y_mm: p.y,
                         heading_deg: rng.uniform(-180.0, 180.0),
                     });
-                } else {
+                } else if i < robots + balls {
                     props.balls.push(BallProp {
                         x_mm: p.x,
                         y_mm: p.y,
                         spin_deg: rng.uniform(0.0, 360.0),
+                    });
+                } else {
+                    props.people.push(PersonProp {
+                        x_mm: p.x,
+                        y_mm: p.y,
+                        heading_deg: rng.uniform(-180.0, 180.0),
+                        luma: if rng.below(4) == 0 {
+                            rng.uniform(150.0, 200.0)
+                        } else {
+                            rng.uniform(35.0, 80.0)
+                        },
                     });
                 }
             }
@@ -172,7 +219,9 @@ pub fn place_occluders(
         }
         // Too crowded for these views: one fewer occluder (ends at none, always acceptable
         // because the views were chosen calibratable without occluders).
-        if balls > 0 {
+        if people > 0 {
+            people -= 1;
+        } else if balls > 0 {
             balls -= 1;
         } else if robots > 0 {
             robots -= 1;

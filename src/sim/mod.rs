@@ -29,9 +29,9 @@ mod write;
 pub(crate) use cases::facing_own_goal;
 pub use cli::{run_render, RenderArgs};
 pub use dressing::{EffectLevel, MAX_HIDDEN_FRACTION};
-pub use options::{Materials, RenderOptions};
+pub use options::{LightBands, Materials, RenderOptions};
 pub use placement::Site;
-pub use props::{BallProp, BoardProp, Props, RobotProp, BALL_RADIUS_MM};
+pub use props::{BallProp, BoardProp, PersonProp, Props, RobotProp, BALL_RADIUS_MM};
 pub use render::{render_field, render_frame};
 pub use rng::Rng;
 pub use scenario::{

@@ -24,6 +24,41 @@ impl Default for Materials {
     }
 }
 
+/// Light falling across the ground in parallel bands (sun through windows, shadows of the
+/// hall's structure), in field coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LightBands {
+    /// Direction along the bands (deg, field frame).
+    pub direction_deg: f64,
+    /// Distance from one band to the next (mm).
+    pub period_mm: f64,
+    /// Width of a band (mm); its edges blur over [`LIGHT_PENUMBRA_MM`].
+    pub width_mm: f64,
+    /// Where the first band starts across the direction (mm).
+    pub phase_mm: f64,
+    /// Brightness factor inside a band (above 1 for sun, below for shadow).
+    pub gain: f64,
+}
+
+/// Width of the soft edge of a light band (mm).
+pub const LIGHT_PENUMBRA_MM: f64 = 60.0;
+
+impl LightBands {
+    /// Brightness factor at a ground point (mm).
+    pub fn factor(&self, x_mm: f64, y_mm: f64) -> f64 {
+        let (s, c) = self.direction_deg.to_radians().sin_cos();
+        let across = (-s * x_mm + c * y_mm + self.phase_mm).rem_euclid(self.period_mm);
+        // Signed distance into the band from its nearer edge (negative outside).
+        let into = if across < self.width_mm {
+            across.min(self.width_mm - across)
+        } else {
+            -(across - self.width_mm).min(self.period_mm - across)
+        };
+        let t = (0.5 + into / LIGHT_PENUMBRA_MM).clamp(0.0, 1.0);
+        1.0 + (self.gain - 1.0) * t
+    }
+}
+
 /// Effects applied while rendering a frame. [`RenderOptions::clean`] turns all of them off.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RenderOptions {
@@ -49,6 +84,18 @@ pub struct RenderOptions {
     pub line_bend_mm: f64,
     /// Wavelength of that displacement along the ground (mm).
     pub line_bend_wavelength_mm: f64,
+    /// Sunlight across the ground.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sun: Option<LightBands>,
+    /// Shadows across the ground.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shadow: Option<LightBands>,
+    /// Length of the motion blur of a moving head (px; 0 = none).
+    #[serde(default)]
+    pub motion_blur_px: f64,
+    /// Its direction in the image (deg from the x axis toward y).
+    #[serde(default)]
+    pub motion_blur_deg: f64,
 }
 
 impl RenderOptions {
@@ -66,6 +113,10 @@ impl RenderOptions {
             paint_variation_fraction: 0.0,
             line_bend_mm: 0.0,
             line_bend_wavelength_mm: 2000.0,
+            sun: None,
+            shadow: None,
+            motion_blur_px: 0.0,
+            motion_blur_deg: 0.0,
         }
     }
 

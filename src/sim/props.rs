@@ -46,6 +46,20 @@ pub struct BoardProp {
     pub lettering: bool,
 }
 
+/// A person standing on or beside the field (a referee, a team member): two legs in dark
+/// trousers and light shoes, seen up to the knees or hips by a NAO camera.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PersonProp {
+    /// Ground point between the feet, x (mm, world).
+    pub x_mm: f64,
+    /// Ground point between the feet, y (mm, world).
+    pub y_mm: f64,
+    /// Heading the person faces (deg): the legs stand side by side across it.
+    pub heading_deg: f64,
+    /// Brightness of the trousers (0-255 luma): jeans are dark, some are light.
+    pub luma: f64,
+}
+
 /// Everything standing in the scene besides the painted ground.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Props {
@@ -59,6 +73,9 @@ pub struct Props {
     pub balls: Vec<BallProp>,
     /// Boards beyond the carpet.
     pub boards: Vec<BoardProp>,
+    /// People's legs on or beside the field.
+    #[serde(default)]
+    pub people: Vec<PersonProp>,
 }
 
 /// NAO parts in the robot frame: (min corner, max corner, luma) of each box (mm).
@@ -246,6 +263,29 @@ pub fn hit_robot(o: &Vector3<f64>, r: &Vector3<f64>, robot: &RobotProp, id: u32,
         let n = local.normal;
         local.normal = Vector3::new(k * n.x - s * n.y, s * n.x + k * n.y, n.z);
         *best = local;
+    }
+}
+
+/// Leg radius, half the spacing of the legs, and leg height (mm).
+const LEG: (f64, f64, f64) = (65.0, 110.0, 1000.0);
+/// Shoe height (mm) and brightness.
+const SHOE: (f64, f64) = (90.0, 200.0);
+
+/// Nearest hit on a person's legs: two vertical cylinders on light shoes.
+pub fn hit_person(
+    o: &Vector3<f64>,
+    r: &Vector3<f64>,
+    person: &PersonProp,
+    id: u32,
+    best: &mut Hit,
+) {
+    let (s, k) = person.heading_deg.to_radians().sin_cos();
+    let (radius, half, height) = LEG;
+    for (i, side) in [-1.0, 1.0].into_iter().enumerate() {
+        let c = Point2::new(person.x_mm - side * half * s, person.y_mm + side * half * k);
+        let id = id + 2 * i as u32;
+        hit_vertical_cylinder(o, r, c, radius + 10.0, 0.0, SHOE.0, SHOE.1, id, best);
+        hit_vertical_cylinder(o, r, c, radius, SHOE.0, height, person.luma, id + 1, best);
     }
 }
 

@@ -4,10 +4,24 @@
 use super::*;
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::{CameraView, Intrinsics, Pixel, Point, PoseRecord, World};
+use crate::sim::options::LightBands;
 use nalgebra::Vector3;
 
 fn model(preset: &str) -> FieldModel {
     FieldModel::new(FieldDimensions::preset(preset).unwrap())
+}
+
+/// 1.5 m before the halfway line at the field's middle, looking along x at it (320×240).
+fn halfway_view() -> CameraView {
+    let pose = PoseRecord {
+        x_mm: -1500.0,
+        y_mm: 0.0,
+        z_mm: 500.0,
+        yaw_deg: 0.0,
+        pitch_deg: 18.0,
+        roll_deg: 0.0,
+    };
+    CameraView::new(Intrinsics::nao_v6_upper(320, 240), pose.to_isometry())
 }
 
 fn penalty_view(width: u32, distortion: [f64; 5]) -> CameraView {
@@ -47,6 +61,12 @@ fn busy_props() -> Props {
             top_mm: 900.0,
             luma: 230.0,
             lettering: true,
+        }],
+        people: vec![PersonProp {
+            x_mm: -3600.0,
+            y_mm: -700.0,
+            heading_deg: 90.0,
+            luma: 50.0,
         }],
     }
 }
@@ -190,15 +210,7 @@ fn a_goal_post_hides_the_goal_line_behind_it() {
         at(&hidden)
     );
     // A robot standing behind the halfway line does not hide the line in front of it.
-    let pose = PoseRecord {
-        x_mm: -1500.0,
-        y_mm: 0.0,
-        z_mm: 500.0,
-        yaw_deg: 0.0,
-        pitch_deg: 18.0,
-        roll_deg: 0.0,
-    };
-    let view = CameraView::new(Intrinsics::nao_v6_upper(320, 240), pose.to_isometry());
+    let view = halfway_view();
     let robot = Props {
         robots: vec![RobotProp {
             x_mm: 150.0,
@@ -293,9 +305,11 @@ fn write_the_suite_for_inspection() {
         placement: crate::calibration::Freedom::Fixed,
         clean: false,
         strong: false,
+        harsh: false,
         distortion: false,
         robots: 1,
         balls: 1,
+        people: 0,
         max_rotation_deg: 5.0,
         suite: true,
     };
@@ -305,4 +319,64 @@ fn write_the_suite_for_inspection() {
         paths.len(),
         start.elapsed().as_secs_f64()
     );
+}
+
+/// Legs hide the ground behind them: dark trousers above light shoes, carpet between.
+#[test]
+fn a_person_hides_the_ground_behind_the_legs() {
+    let m = model("spl2020");
+    let options = RenderOptions::clean(Materials {
+        carpet: 80.0,
+        paint: 250.0,
+        background: 120.0,
+    });
+    let view = halfway_view();
+    // Facing the camera, legs side by side across its view, 1 m in front of it.
+    let person = Props {
+        people: vec![PersonProp {
+            x_mm: -500.0,
+            y_mm: 0.0,
+            heading_deg: 180.0,
+            luma: 50.0,
+        }],
+        ..Props::default()
+    };
+    let frame = render_frame(&m, &view, &person, &options, 1);
+    let at = |x: f64, y: f64, z: f64| {
+        let p = view.project(&Point::<World>::new(x, y, z)).unwrap();
+        frame.get_pixel(p.x.round() as u32, p.y.round() as u32).0[0]
+    };
+    // The front of the left leg (y = +110 mm), at knee height, and its shoe; between the
+    // legs the carpet shows.
+    // Props are shaded by a light from above one side: dark trousers stay dark.
+    let trousers = at(-565.0, 110.0, 400.0);
+    let shoe = at(-575.0, 110.0, 40.0);
+    assert!(
+        (15..=60).contains(&trousers),
+        "trousers expected, read {trousers}"
+    );
+    assert!((120..=230).contains(&shoe), "shoe expected, read {shoe}");
+    assert_eq!(at(-500.0, 0.0, 0.0), 80, "carpet between the legs");
+}
+
+/// Sun bands brighten the ground inside them and nowhere else, with soft edges.
+#[test]
+fn light_bands_brighten_inside_and_soften_their_edges() {
+    let sun = LightBands {
+        direction_deg: 0.0,
+        period_mm: 1000.0,
+        width_mm: 300.0,
+        phase_mm: 0.0,
+        gain: 2.0,
+    };
+    // Bands run along x; across them (y) a band covers [0, 300) mm of every 1000 mm.
+    assert_eq!(sun.factor(123.0, 150.0), 2.0);
+    assert_eq!(sun.factor(-4000.0, 1150.0), 2.0);
+    assert_eq!(sun.factor(0.0, 650.0), 1.0);
+    assert!(
+        (sun.factor(0.0, 300.0) - 1.5).abs() < 1e-9,
+        "half way at the edge"
+    );
+    let shadow = LightBands { gain: 0.5, ..sun };
+    assert_eq!(shadow.factor(0.0, 150.0), 0.5);
 }

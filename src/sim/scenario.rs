@@ -62,6 +62,13 @@ pub struct ScenarioParams {
     /// correction a multi-view calibration with `body = "free"` should measure. 0: none.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub max_body_error_deg: f64,
+    /// People (their legs) standing in view, with clutter.
+    #[serde(default, skip_serializing_if = "is_none")]
+    pub people: usize,
+}
+
+fn is_none(v: &usize) -> bool {
+    *v == 0
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -86,6 +93,7 @@ impl Default for ScenarioParams {
             balls: 1,
             site: None,
             max_body_error_deg: 0.0,
+            people: 0,
         }
     }
 }
@@ -229,9 +237,9 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
         stance.placement.y_mm + placement_error_mm[1],
     );
     let counts = if params.clutter {
-        (params.robots, params.balls)
+        (params.robots, params.balls, params.people)
     } else {
-        (0, 0)
+        (0, 0, 0)
     };
     let (props, visibility) = place_occluders(&model, &cameras, own, base, counts, &mut rng);
     // 4. Effects, each view with its own slight exposure change.

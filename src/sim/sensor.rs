@@ -16,7 +16,16 @@ pub fn expose(
     options: &RenderOptions,
     seed: u64,
 ) -> GrayImage {
-    // 1. Optics blur.
+    // 1. Motion blur of a moving head, then the optics blur.
+    if options.motion_blur_px > 0.0 {
+        radiance = motion_blur(
+            &radiance,
+            width,
+            height,
+            options.motion_blur_px,
+            options.motion_blur_deg,
+        );
+    }
     if options.blur_sigma_px > 0.0 {
         radiance = gaussian_blur(&radiance, width, height, options.blur_sigma_px);
     }
@@ -55,6 +64,48 @@ fn normal_pair(rng: &mut Rng) -> (f64, f64) {
     let (s, c) = (std::f64::consts::TAU * rng.unit()).sin_cos();
     let radius = (-2.0 * u1.ln()).sqrt();
     (radius * c, radius * s)
+}
+
+/// The mean along a straight track of `length_px` centred on each pixel, in direction
+/// `angle_deg`: what a sensor integrates while the image slides during the exposure.
+/// Bilinear samples one pixel apart, clamped borders.
+pub fn motion_blur(
+    src: &[f32],
+    width: usize,
+    height: usize,
+    length_px: f64,
+    angle_deg: f64,
+) -> Vec<f32> {
+    let steps = length_px.ceil().max(1.0) as usize;
+    let (s, c) = angle_deg.to_radians().sin_cos();
+    let offsets: Vec<(f64, f64)> = (0..=steps)
+        .map(|k| {
+            let t = (k as f64 / steps as f64 - 0.5) * length_px;
+            (t * c, t * s)
+        })
+        .collect();
+    let at = |x: f64, y: f64| {
+        let (x, y) = (
+            x.clamp(0.0, width as f64 - 1.0),
+            y.clamp(0.0, height as f64 - 1.0),
+        );
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(width - 1), (y0 + 1).min(height - 1));
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let row = |y: usize| src[y * width + x0] * (1.0 - fx) + src[y * width + x1] * fx;
+        row(y0) * (1.0 - fy) + row(y1) * fy
+    };
+    let mut out = vec![0.0f32; src.len()];
+    for y in 0..height {
+        for x in 0..width {
+            let sum: f32 = offsets
+                .iter()
+                .map(|(dx, dy)| at(x as f64 + dx, y as f64 + dy))
+                .sum();
+            out[y * width + x] = sum / offsets.len() as f32;
+        }
+    }
+    out
 }
 
 /// Separable Gaussian blur with clamped borders.
@@ -114,5 +165,26 @@ mod tests {
             out[16]
         );
         assert!(out[15] > 10.0 && out[16] < 90.0);
+    }
+
+    #[test]
+    fn motion_blur_smears_along_its_direction_only() {
+        let (w, h) = (40, 40);
+        // A vertical step at column 20 and a horizontal one at row 20.
+        let src: Vec<f32> = (0..w * h)
+            .map(|i| if i % w >= 20 { 100.0 } else { 0.0 } + if i / w >= 20 { 50.0 } else { 0.0 })
+            .collect();
+        let out = motion_blur(&src, w, h, 6.0, 0.0);
+        let px = |v: &[f32], x: usize, y: usize| v[y * w + x];
+        // Horizontal motion: the vertical step spreads over ±3 columns ...
+        assert!(
+            (px(&out, 18, 5) - 100.0 * 2.0 / 7.0).abs() < 1e-3,
+            "{}",
+            px(&out, 18, 5)
+        );
+        assert_eq!(px(&out, 16, 5), 0.0);
+        // ... the horizontal step not at all.
+        assert_eq!(px(&out, 5, 19), 0.0);
+        assert_eq!(px(&out, 5, 20), 50.0);
     }
 }

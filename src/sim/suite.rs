@@ -20,15 +20,19 @@ struct Kind {
     translation: Freedom,
     /// Placement fitted.
     placement: Freedom,
+    /// A hall at its worst: harsh light, people's legs, robots and balls in every scene,
+    /// from anywhere on the field.
+    harsh: bool,
 }
 
-const KINDS: [Kind; 5] = [
+const KINDS: [Kind; 6] = [
     Kind {
         name: "rot",
         count: 28,
         views: 1,
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
+        harsh: false,
     },
     Kind {
         name: "6dof",
@@ -36,6 +40,7 @@ const KINDS: [Kind; 5] = [
         views: 1,
         translation: Freedom::Free,
         placement: Freedom::Fixed,
+        harsh: false,
     },
     Kind {
         name: "6dof4",
@@ -43,6 +48,7 @@ const KINDS: [Kind; 5] = [
         views: 4,
         translation: Freedom::Free,
         placement: Freedom::Fixed,
+        harsh: false,
     },
     Kind {
         name: "rot4",
@@ -50,6 +56,7 @@ const KINDS: [Kind; 5] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
+        harsh: false,
     },
     Kind {
         name: "place4",
@@ -57,10 +64,19 @@ const KINDS: [Kind; 5] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Free,
+        harsh: false,
+    },
+    Kind {
+        name: "harsh",
+        count: 40,
+        views: 1,
+        translation: Freedom::Fixed,
+        placement: Freedom::Fixed,
+        harsh: true,
     },
 ];
 
-/// The suite: (readable name, seed, params), 66 scenes.
+/// The suite: (readable name, seed, params), 106 scenes.
 pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
     let mut out = Vec::new();
     let mut index = 0u64;
@@ -76,9 +92,14 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 EffectLevel::Clean,
             ][i % 4];
             let distortion = i % 5 == 1 || i % 5 == 3;
+            let effects = if kind.harsh {
+                EffectLevel::Harsh
+            } else {
+                effects
+            };
             let clutter = effects != EffectLevel::Clean || i % 8 == 3;
             // The thesis case (2019 field, in front of its penalty area) every fourth scene.
-            let site = if i % 4 == 1 {
+            let site = if i % 4 == 1 && !kind.harsh {
                 Some(Site::PenaltyArea)
             } else {
                 None
@@ -101,6 +122,7 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 balls: if clutter { (i + 1) % 2 } else { 0 },
                 site,
                 max_body_error_deg: 0.0,
+                people: if kind.harsh { 1 + i % 2 } else { 0 },
             };
             out.push((
                 format!("{}-{preset}-{width_px}-s{seed}", kind.name),

@@ -4,7 +4,7 @@
 
 use super::options::RenderOptions;
 use super::paint::{PaintIndex, PAINT_REACH_MM};
-use super::props::{hit_ball, hit_board, hit_robot, Goals, Props};
+use super::props::{hit_ball, hit_board, hit_person, hit_robot, Goals, Props};
 use super::shapes::Hit;
 use super::texture::{smooth_noise, value_noise};
 use crate::field::FieldModel;
@@ -19,6 +19,7 @@ const ID_WALL: u32 = 10;
 const ID_ROBOT: u32 = 1000;
 const ID_BALL: u32 = 5000;
 const ID_BOARD: u32 = 8000;
+const ID_PERSON: u32 = 9000;
 /// Set on the id of anything seen through a net.
 const ID_THROUGH_NET: u32 = 1 << 20;
 /// Ambient and directional parts of the light on props.
@@ -108,6 +109,9 @@ impl<'a> Tracer<'a> {
         }
         for (i, board) in self.props.boards.iter().enumerate() {
             hit_board(o, ray, board, ID_BOARD + 2 * i as u32, &mut best);
+        }
+        for (i, person) in self.props.people.iter().enumerate() {
+            hit_person(o, ray, person, ID_PERSON + 4 * i as u32, &mut best);
         }
         // 2. Ground or room behind it, unless the prop is nearer.
         let t_ground = if ray.z < -1e-12 {
@@ -204,7 +208,15 @@ impl<'a> Tracer<'a> {
                         * value_noise(s ^ 0xCA49, g.x / 1800.0, g.y / 1800.0))
                 * (1.0 + fibre)
         };
-        sample.luma = luma as f32;
+        sample.luma = (luma * self.light_at(&g)) as f32;
+    }
+
+    /// The sun and shadow bands' brightness factor at a ground point.
+    fn light_at(&self, g: &Point2<f64>) -> f64 {
+        let o = self.options;
+        let sun = o.sun.map_or(1.0, |b| b.factor(g.x, g.y));
+        let shadow = o.shadow.map_or(1.0, |b| b.factor(g.x, g.y));
+        sun * shadow
     }
 
     /// Where the ray leaves the room box through a wall or the ceiling.

@@ -320,6 +320,16 @@ fn gate(c: &DaemonConfig) -> Checked {
             "expected at least 1, found 0",
         ));
     }
+    if !(0.0..=1.0).contains(&g.min_model_support) {
+        return Err(problem(
+            T,
+            "min_model_support",
+            format!(
+                "expected a share from 0 to 1, found {}",
+                g.min_model_support
+            ),
+        ));
+    }
     Ok(())
 }
 
