@@ -65,8 +65,9 @@ now() { date +%s; }
 for tool in cargo cmake ninja apt-get tar ar ranlib; do
     command -v "$tool" >/dev/null || die "$tool not found (on Debian 12: .ci/check-nao-build installs what is missing)"
 done
-[ -f /usr/lib/x86_64-linux-gnu/libz.a ] && [ -f /usr/include/zlib.h ] ||
+if [ ! -f /usr/lib/x86_64-linux-gnu/libz.a ] || [ ! -f /usr/include/zlib.h ]; then
     die "Debian's static zlib is missing (apt-get install zlib1g-dev)"
+fi
 
 # ---- 1. zig and cargo-zigbuild, pinned, in a venv in the cache
 venv="$cache/zig-venv-$ZIGLANG_VERSION-$CARGO_ZIGBUILD_VERSION"
@@ -88,6 +89,7 @@ zig_version="$(zig version)"
 export ZIG_GLOBAL_CACHE_DIR="$cache/zig-cache" ZIG_LOCAL_CACHE_DIR="$cache/zig-cache"
 
 # ---- 2. static OpenCV, built with zig, cached under a key of its version and flags
+# shellcheck disable=SC2054 # the commas are cmake's list syntax
 ocv_flags=(
     -DCMAKE_BUILD_TYPE=Release -DBUILD_SHARED_LIBS=OFF
     -DBUILD_LIST=core,imgproc,calib3d,features2d,flann
@@ -139,11 +141,15 @@ else
         touch "$src/.complete"
     fi
 
+    # A build folder of the same key left by an interrupted run is resumed (ninja).
     build="$cache/opencv-build-$key"
     step "building static OpenCV (zig cc for $ZIG_TARGET -mcpu=$CPU) in $build"
-    rm -rf "$build"
     mkdir -p "$build/wrap" "$build/zlib-include"
-    tar -xJf "$orig" -C "$build"
+    if [ ! -f "$build/.extracted" ]; then
+        rm -rf "$build"/opencv-* "$build/out"
+        tar -xJf "$orig" -C "$build"
+        touch "$build/.extracted"
+    fi
     srcdir="$(find "$build" -mindepth 1 -maxdepth 1 -type d -name 'opencv-*' | head -n 1)"
     [ -n "$srcdir" ] || die "no opencv-* folder in $orig"
     for lang in cc c++; do

@@ -61,7 +61,7 @@ elf_problems() {
     if [ -z "$glibc" ]; then
         echo "no GLIBC symbol versions at all (not a glibc binary?)"
     elif [ "$(printf '%s\n%s\n' "$glibc" "$max_glibc" | sort -V | tail -n 1)" != "$max_glibc" ]; then
-        echo "needs GLIBC_$glibc > GLIBC_$max_glibc ($(objdump -T "$bin" | grep -cE "GLIBC_$glibc[[:space:]]") symbols, e.g. $(objdump -T "$bin" | grep -E "GLIBC_$glibc[[:space:]]" | awk '{print $NF}' | head -n 3 | tr '\n' ' '))"
+        echo "needs GLIBC_$glibc > GLIBC_$max_glibc ($(objdump -T "$bin" | grep -cE "GLIBC_${glibc}[[:space:]]") symbols, e.g. $(objdump -T "$bin" | grep -E "GLIBC_${glibc}[[:space:]]" | awk '{print $NF}' | head -n 3 | tr '\n' ' '))"
     fi
     if readelf -VW "$bin" | grep -qE 'GLIBCXX|CXXABI'; then
         echo "needs libstdc++ ($(readelf -VW "$bin" | grep -oE '(GLIBCXX|CXXABI)_[0-9.]+' | sort -uV | tail -n 1))"

@@ -65,6 +65,7 @@ target="nao@$robot"
 name="nao-camcal.service"
 # `systemctl --user` over ssh needs the user manager's bus; a login without pam_systemd
 # has no XDG_RUNTIME_DIR.
+# shellcheck disable=SC2016 # expanded on the robot
 user_bus='export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/run/user/$(id -u)}"'
 
 # quote ARG: ARG as the shell reads it back (bare when safe, else in single quotes).
