@@ -3,7 +3,7 @@
 # checks can fail. docs/nao-build.md lists what is checked and why.
 #
 # 1. ELF: highest GLIBC symbol version <= 2.28, no GLIBCXX/CXXABI (no libstdc++), NEEDED
-#    only libc, libm, libpthread, libdl, and the x86_64 loader as interpreter.
+#    only glibc's libc, libm, libpthread, libdl, librt (shm_open) and the x86_64 loader.
 #    Control: the host build (Debian's shared OpenCV, glibc 2.36) must fail the same check.
 # 2. CPU: `calibrate` of the sample scene under qemu-x86_64 -cpu Westmere,+movbe,+rdrand
 #    (SSE4.2, no AVX: qemu has no Silvermont model) gives the host build's offsets.
@@ -21,7 +21,9 @@ control_bin="$control_dir/x86_64-unknown-linux-gnu/release/nao-camcal"
 scene="samples/penalty-area/scene.toml"
 qemu_cpu="Westmere,+movbe,+rdrand"
 max_glibc="2.28"
-allowed_needed="libc.so.6 libm.so.6 libpthread.so.0 libdl.so.2 ld-linux-x86-64.so.2"
+# glibc's own libraries. librt is one of them: before glibc 2.34 shm_open (the joint memory,
+# src/robot/joints/shm.rs) lives there; its symbols go through the same GLIBC version check.
+allowed_needed="libc.so.6 libm.so.6 libpthread.so.0 libdl.so.2 librt.so.1 ld-linux-x86-64.so.2"
 interpreter="/lib64/ld-linux-x86-64.so.2"
 # Offsets must agree to 1e-6 degree (and 1e-6 mm): a millionth of the smallest 1-sigma the
 # sample gives (~0.01 degree), yet far above what summation order in two OpenCV builds
@@ -61,7 +63,10 @@ elf_problems() {
     if [ -z "$glibc" ]; then
         echo "no GLIBC symbol versions at all (not a glibc binary?)"
     elif [ "$(printf '%s\n%s\n' "$glibc" "$max_glibc" | sort -V | tail -n 1)" != "$max_glibc" ]; then
-        echo "needs GLIBC_$glibc > GLIBC_$max_glibc ($(objdump -T "$bin" | grep -cE "GLIBC_${glibc}[[:space:]]") symbols, e.g. $(objdump -T "$bin" | grep -E "GLIBC_${glibc}[[:space:]]" | awk '{print $NF}' | head -n 3 | tr '\n' ' '))"
+        newer="$(objdump -T "$bin" | sed -nE 's/.*[( ]GLIBC_([0-9.]+)\)?[[:space:]]+([^[:space:]]+)$/\1 \2/p' |
+            awk -v max="$max_glibc" '{ n = split($1, v, "."); split(max, m, ".");
+                for (i = 1; i <= 3; i++) if ((v[i] + 0) != (m[i] + 0)) { if ((v[i] + 0) > (m[i] + 0)) print $2; break } }' | sort -u)"
+        echo "needs GLIBC_$glibc > GLIBC_$max_glibc: $(printf '%s\n' "$newer" | wc -l) symbols newer than $max_glibc, e.g. $(printf '%s\n' "$newer" | head -n 4 | tr '\n' ' ')"
     fi
     if readelf -VW "$bin" | grep -qE 'GLIBCXX|CXXABI'; then
         echo "needs libstdc++ ($(readelf -VW "$bin" | grep -oE '(GLIBCXX|CXXABI)_[0-9.]+' | sort -uV | tail -n 1))"
@@ -72,6 +77,8 @@ elf_problems() {
 offsets_of() {
     local bin="$1" out="$2" rc=0
     if [ "${3:-}" = qemu ]; then
+        # A SIGILL in the guest makes qemu dump core into the working directory: no core.
+        ulimit -c 0
         qemu-x86_64 -cpu "$qemu_cpu" "$bin" calibrate "$scene" --json >"$out" 2>"$out.err" || rc=$?
     else
         "$bin" calibrate "$scene" --json >"$out" 2>"$out.err" || rc=$?
@@ -129,7 +136,8 @@ fi
 echo "--- control: the ELF check fails for the host build"
 problems="$(elf_problems "$host_bin")"
 if [ -n "$problems" ]; then
-    ok "host build rejected as expected: $(printf '%s' "$problems" | head -n 2 | tr '\n' ';')"
+    ok "host build rejected as expected ($(printf '%s\n' "$problems" | wc -l) problems):"
+    printf '%s\n' "$problems" | sort | sed 's/ (allowed: .*)//; s/^/       /'
 else
     bad "the ELF check accepts the host build, which needs glibc 2.34 and libstdc++: the check cannot fail"
 fi
