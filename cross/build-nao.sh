@@ -4,7 +4,7 @@
 # explains the how and the why; research/toolchain.md §2 is the recipe it follows.
 #
 #   cross/build-nao.sh                      # -> target/nao/x86_64-unknown-linux-gnu/release/nao-camcal
-#   cross/build-nao.sh --rust-cpu haswell --target-dir target/nao-haswell   # the AVX2 control
+#   cross/build-nao.sh --rust-cpu haswell --opt-level 0 --target-dir target/nao-haswell   # the AVX2 control
 #
 # zig (PyPI `ziglang`, through `cargo-zigbuild`) is the C/C++ compiler and the linker, for
 # glibc 2.28 with libc++ linked in statically. OpenCV (core, imgproc, calib3d, features2d,
@@ -28,8 +28,9 @@ RUST_TARGET="x86_64-unknown-linux-gnu.$GLIBC"
 ZIG_TARGET="x86_64-linux-gnu.$GLIBC"
 
 rust_cpu="$CPU"
+opt_level=""
 target_dir="$repo/target/nao"
-usage="usage: cross/build-nao.sh [--rust-cpu CPU] [--target-dir DIR]"
+usage="usage: cross/build-nao.sh [--rust-cpu CPU] [--opt-level N] [--target-dir DIR]"
 while (($#)); do
     case "$1" in
     --rust-cpu)
@@ -38,6 +39,10 @@ while (($#)); do
         ;;
     --target-dir)
         target_dir="${2:?$usage}"
+        shift 2
+        ;;
+    --opt-level) # the release profile's, for a quicker control build
+        opt_level="${2:?$usage}"
         shift 2
         ;;
     -h | --help)
@@ -194,9 +199,11 @@ export OPENCV_LINK_LIBS="static=opencv_calib3d,static=opencv_features2d,static=o
 export OPENCV_DISABLE_PROBES="pkg_config,cmake,vcpkg_cmake,vcpkg"
 export RUSTFLAGS="-C target-cpu=$rust_cpu"
 export CARGO_TARGET_DIR="$target_dir"
-step "cargo zigbuild --release --target $RUST_TARGET (RUSTFLAGS='$RUSTFLAGS', target dir $target_dir)"
+cargo_opts=(--release --locked --target "$RUST_TARGET" --bin nao-camcal)
+[ -z "$opt_level" ] || cargo_opts+=(--config "profile.release.opt-level=$opt_level")
+step "cargo zigbuild ${cargo_opts[*]} (RUSTFLAGS='$RUSTFLAGS', target dir $target_dir)"
 t0=$(now)
-cargo zigbuild --release --locked --target "$RUST_TARGET" --bin nao-camcal
+cargo zigbuild "${cargo_opts[@]}"
 bin="$target_dir/x86_64-unknown-linux-gnu/release/nao-camcal"
 [ -x "$bin" ] || die "cargo zigbuild gave no $bin"
 size="$(stat -c %s "$bin")"

@@ -8,7 +8,9 @@
 # 2. CPU: `calibrate` of the sample scene under qemu-x86_64 -cpu Westmere,+movbe,+rdrand
 #    (SSE4.2, no AVX: qemu has no Silvermont model) gives the host build's offsets.
 #    Control: the same crate built with -C target-cpu=haswell (AVX2) must die there with
-#    SIGILL; if it does not, the CPU check proves nothing and this script fails.
+#    SIGILL; if it does not, the CPU check proves nothing and this script fails. It is built
+#    at opt-level 0, which takes a third of the time: with AVX enabled even unoptimised
+#    scalar float code and copies are VEX-encoded, which a CPU without AVX cannot run.
 #
 #   cross/check-nao.sh [NAO_BINARY]      (default: target/nao/x86_64-unknown-linux-gnu/release/nao-camcal)
 set -euo pipefail
@@ -166,8 +168,8 @@ elif [ -s "$work/host.json" ]; then
     fi
 fi
 
-echo "--- control: an AVX2 build (-C target-cpu=haswell) must die with SIGILL under the same qemu"
-cross/build-nao.sh --rust-cpu haswell --target-dir "$control_dir" >"$work/control-build.log" 2>&1 || {
+echo "--- control: an AVX2 build (-C target-cpu=haswell, opt-level 0) must die with SIGILL under the same qemu"
+cross/build-nao.sh --rust-cpu haswell --opt-level 0 --target-dir "$control_dir" >"$work/control-build.log" 2>&1 || {
     tail -n 20 "$work/control-build.log"
     bad "the AVX2 control did not build"
 }
@@ -177,6 +179,18 @@ if [ -x "$control_bin" ]; then
     offsets_of "$control_bin" "$work/control.json" qemu || rc=$?
     if [ "$rc" -eq 132 ]; then
         ok "AVX2 control killed by SIGILL (exit 132: $(grep -m1 -o 'uncaught target signal.*' "$work/control.json.err" || echo signal 4))"
+        # On a build host with AVX2 the control must run: the SIGILL is the CPU model's doing.
+        if grep -qw avx2 /proc/cpuinfo; then
+            rc=0
+            offsets_of "$control_bin" "$work/control-native.json" || rc=$?
+            if [ "$rc" -ne 0 ]; then
+                bad "the AVX2 control fails natively too (exit $rc), so its SIGILL proves nothing: $(tail -n 1 "$work/control-native.json.err")"
+            elif [ -s "$work/host.json" ] && msg="$(same_offsets "$work/control-native.json" "$work/host.json")"; then
+                ok "AVX2 control natively (this CPU has AVX2): same offsets as the host build: $msg"
+            else
+                bad "the AVX2 control natively gives other offsets than the host build: ${msg:-}"
+            fi
+        fi
     elif [ "$rc" -eq 0 ]; then
         bad "the AVX2 control ran to the end under qemu -cpu $qemu_cpu: this CPU check cannot catch AVX code"
     else
