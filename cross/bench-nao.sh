@@ -20,10 +20,17 @@ for b in target/release/nao-camcal target/nao/x86_64-unknown-linux-gnu/release/n
 done
 
 if command -v hyperfine >/dev/null; then
-    hyperfine --warmup 3 --runs "$runs" --output=null -N \
+    json="$(mktemp)"
+    trap 'rm -f "$json"' EXIT
+    hyperfine --warmup 3 --runs "$runs" --output=null -N --export-json "$json" \
         -n "host build, native" "$host" \
         -n "NAO binary, native" "$nao" \
         -n "NAO binary, qemu Westmere" "$qemu"
+    python3 - "$json" <<'EOF'
+import json, sys
+for r in json.load(open(sys.argv[1]))["results"]:
+    print(f"{r['command']:27} median {r['median'] * 1000:7.1f} ms  (min {r['min'] * 1000:.1f}, max {r['max'] * 1000:.1f}, {len(r['times'])} runs)")
+EOF
     exit 0
 fi
 # median_ms CMD...: the median wall time of $runs runs, in milliseconds.
