@@ -3,7 +3,8 @@
 # checks can fail. docs/nao-build.md lists what is checked and why.
 #
 # 1. ELF: highest GLIBC symbol version <= 2.28, no GLIBCXX/CXXABI (no libstdc++), NEEDED
-#    only glibc's libc, libm, libpthread, libdl, librt (shm_open) and the x86_64 loader.
+#    only glibc's libc, libm, libpthread, libdl and the x86_64 loader (the joint memory is
+#    opened under /dev/shm with open(2), not shm_open, which needs librt before glibc 2.34).
 #    Control: the host build (Debian's shared OpenCV, glibc 2.36) must fail the same check.
 # 2. CPU: `calibrate` of the sample scene under qemu-x86_64 -cpu Westmere,+movbe,+rdrand
 #    (SSE4.2, no AVX: qemu has no Silvermont model) gives the host build's offsets.
@@ -23,9 +24,8 @@ control_bin="$control_dir/x86_64-unknown-linux-gnu/release/nao-camcal"
 scene="samples/penalty-area/scene.toml"
 qemu_cpu="Westmere,+movbe,+rdrand"
 max_glibc="2.28"
-# glibc's own libraries. librt is one of them: before glibc 2.34 shm_open (the joint memory,
-# src/robot/joints/shm.rs) lives there; its symbols go through the same GLIBC version check.
-allowed_needed="libc.so.6 libm.so.6 libpthread.so.0 libdl.so.2 librt.so.1 ld-linux-x86-64.so.2"
+# glibc's own libraries, as the issue lists them.
+allowed_needed="libc.so.6 libm.so.6 libpthread.so.0 libdl.so.2 ld-linux-x86-64.so.2"
 interpreter="/lib64/ld-linux-x86-64.so.2"
 # Offsets must agree to 1e-6 degree (and 1e-6 mm): a millionth of the smallest 1-sigma the
 # sample gives (~0.01 degree), yet far above what summation order in two OpenCV builds

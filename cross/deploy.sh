@@ -8,8 +8,10 @@
 #
 # On the robot (paths relative to nao's home, where ssh starts):
 #   bin/nao-camcal                       the binary (ExecStart=%h/bin/nao-camcal)
-#   .config/nao-camcal/nao-camcal.toml   the config (the robot's previous one kept as .bak);
-#                                        offsets.toml next to it is never touched
+#   .config/nao-camcal/nao-camcal.toml   the config: the repository default only where the
+#                                        robot has none; --config FILE replaces it (the
+#                                        previous one kept as .bak); offsets.toml next to it
+#                                        is never touched
 #   /nao/etc/systemd/user/nao-camcal.service   the unit, enabled into aldebaran.target
 # New files go up as *.new and are renamed into place, so the running service's binary is
 # never written over; the new binary must print its version on the robot (it loads with the
@@ -22,6 +24,9 @@ cd "$(dirname "$0")/.."
 usage="usage: cross/deploy.sh ROBOT [--dry-run] [--bin FILE] [--config FILE] [--unit-dir DIR]"
 robot=""
 dry_run=0
+# The repository default config goes only onto a robot without one; a team config given
+# with --config replaces the robot's (kept as .bak).
+config_given=0
 bin="target/nao/x86_64-unknown-linux-gnu/release/nao-camcal"
 config="config/nao-camcal.toml"
 unit="systemd/nao-camcal-user.service"
@@ -37,7 +42,10 @@ while (($#)); do
         [ $# -ge 2 ] || die "$1 needs a value ($usage)"
         case "$1" in
         --bin) bin="$2" ;;
-        --config) config="$2" ;;
+        --config)
+            config="$2"
+            config_given=1
+            ;;
         --unit-dir) unit_dir="$2" ;;
         esac
         shift
@@ -93,7 +101,13 @@ run ssh "$target" "mkdir -p bin $cfg_dir $unit_dir"
 run scp -q "$bin" "$target:bin/nao-camcal.new"
 run scp -q "$config" "$target:$cfg_dir/nao-camcal.toml.new"
 run scp -q "$unit" "$target:$unit_dir/$name.new"
-run ssh "$target" "chmod 0755 bin/nao-camcal.new && bin/nao-camcal.new --version && mv -f bin/nao-camcal.new bin/nao-camcal && { [ ! -f $cfg_dir/nao-camcal.toml ] || cp -p $cfg_dir/nao-camcal.toml $cfg_dir/nao-camcal.toml.bak; } && mv -f $cfg_dir/nao-camcal.toml.new $cfg_dir/nao-camcal.toml && mv -f $unit_dir/$name.new $unit_dir/$name"
+cfg="$cfg_dir/nao-camcal.toml"
+if [ "$config_given" -eq 1 ]; then
+    install_config="{ [ ! -f $cfg ] || cp -p $cfg $cfg.bak; } && mv -f $cfg.new $cfg"
+else
+    install_config="if [ -f $cfg ]; then rm -f $cfg.new && echo 'kept the robot config $cfg (replace it with --config FILE)'; else mv -f $cfg.new $cfg; fi"
+fi
+run ssh "$target" "chmod 0755 bin/nao-camcal.new && bin/nao-camcal.new --version && mv -f bin/nao-camcal.new bin/nao-camcal && $install_config && mv -f $unit_dir/$name.new $unit_dir/$name"
 # The status is shown whatever the restart did, and a failed restart fails the deploy.
 restart=0
 run ssh "$target" "$user_bus && systemctl --user daemon-reload && systemctl --user enable $name && systemctl --user restart $name" || restart=$?

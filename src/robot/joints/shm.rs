@@ -1,4 +1,9 @@
-//! A POSIX shared-memory object mapped into this process (`shm_open` + `mmap`).
+//! A POSIX shared-memory object mapped into this process (`open` in `/dev/shm` + `mmap`).
+//!
+//! The object is opened as glibc's `shm_open` does it, by its path under `/dev/shm` (the
+//! same object: publishers using `shm_open` and we interoperate), with `open(2)` instead:
+//! before glibc 2.34 `shm_open` lives in librt, and the NAO binary needs only libc, libm,
+//! libpthread and libdl (docs/nao-build.md).
 //!
 //! Readers map read-only: the daemon is a second reader next to the team framework and must
 //! never write into the framework's memory (libbhuman's and Nao Devils' own readers *do*
@@ -42,12 +47,12 @@ impl ShmMap {
     pub(crate) fn open_read_only(name: &str) -> Result<Self, OpenFailure> {
         let c_name = c_name(name);
         // SAFETY: c_name is a valid NUL-terminated string.
-        let raw = unsafe { libc::shm_open(c_name.as_ptr(), libc::O_RDONLY | libc::O_CLOEXEC, 0) };
+        let raw = unsafe { libc::open(c_name.as_ptr(), libc::O_RDONLY | SHM_FLAGS, 0) };
         if raw < 0 {
             let err = io::Error::last_os_error();
             return Err(match err.raw_os_error() {
                 Some(libc::ENOENT) => OpenFailure::NotFound,
-                _ => OpenFailure::Os("shm_open", err),
+                _ => OpenFailure::Os("open", err),
             });
         }
         // SAFETY: raw is a fresh descriptor we own.
@@ -61,13 +66,13 @@ impl ShmMap {
     pub(crate) fn create(name: &str, len: usize) -> io::Result<Self> {
         let c_name = c_name(name);
         // SAFETY: c_name is a valid NUL-terminated string; ENOENT is fine here.
-        unsafe { libc::shm_unlink(c_name.as_ptr()) };
+        unsafe { libc::unlink(c_name.as_ptr()) };
         // SAFETY: as above.
         let raw = unsafe {
-            libc::shm_open(
+            libc::open(
                 c_name.as_ptr(),
-                libc::O_RDWR | libc::O_CREAT | libc::O_EXCL | libc::O_CLOEXEC,
-                0o644 as libc::mode_t,
+                libc::O_RDWR | libc::O_CREAT | libc::O_EXCL | SHM_FLAGS,
+                0o644 as libc::c_uint,
             )
         };
         if raw < 0 {
@@ -79,7 +84,7 @@ impl ShmMap {
         if unsafe { libc::ftruncate(fd.as_raw_fd(), len as libc::off_t) } != 0 {
             let err = io::Error::last_os_error();
             // SAFETY: as above.
-            unsafe { libc::shm_unlink(c_name.as_ptr()) };
+            unsafe { libc::unlink(c_name.as_ptr()) };
             return Err(err);
         }
         Self::map(fd, len, libc::PROT_READ | libc::PROT_WRITE)
@@ -200,12 +205,16 @@ impl Drop for ShmMap {
 pub(crate) fn unlink(name: &str) {
     let c_name = c_name(name);
     // SAFETY: valid NUL-terminated string.
-    unsafe { libc::shm_unlink(c_name.as_ptr()) };
+    unsafe { libc::unlink(c_name.as_ptr()) };
 }
 
+/// The flags `shm_open` adds: no symlinks, closed on exec.
+const SHM_FLAGS: libc::c_int = libc::O_NOFOLLOW | libc::O_CLOEXEC;
+
+/// Where the POSIX object `name` ("/nao-camcal-joints") lives: `/dev/shm/nao-camcal-joints`.
 fn c_name(name: &str) -> CString {
     // Names are checked by `check_name` before they get here; a NUL cannot pass it.
-    CString::new(name).unwrap_or_default()
+    CString::new(format!("/dev/shm/{}", name.trim_start_matches('/'))).unwrap_or_default()
 }
 
 fn object_size(fd: &OwnedFd) -> io::Result<usize> {
