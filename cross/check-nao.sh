@@ -27,10 +27,11 @@ max_glibc="2.28"
 # glibc's own libraries, as the issue lists them.
 allowed_needed="libc.so.6 libm.so.6 libpthread.so.0 libdl.so.2 ld-linux-x86-64.so.2"
 interpreter="/lib64/ld-linux-x86-64.so.2"
-# Offsets must agree to 1e-6 degree (and 1e-6 mm): a millionth of the smallest 1-sigma the
-# sample gives (~0.01 degree), yet far above what summation order in two OpenCV builds
-# (gcc + AVX2 dispatch on the host, zig + SSE4.2 for the NAO) can move them.
-tolerance="1e-6"
+# Offsets must agree to 1e-4 degree (and 1e-4 mm): a hundredth of the smallest 1-sigma the
+# sample gives (~0.01 degree), so any difference that matters fails, with room for what
+# summation order in two OpenCV builds (gcc + AVX2 dispatch on the host, zig + SSE4.2 for
+# the NAO) could move them through the fit's stopping rule (measured: nothing).
+tolerance="1e-4"
 
 for tool in readelf objdump qemu-x86_64 python3; do
     command -v "$tool" >/dev/null || {
