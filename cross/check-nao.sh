@@ -146,28 +146,23 @@ else
 fi
 
 echo "--- CPU: NAO binary under qemu-x86_64 -cpu $qemu_cpu"
-rc=0
-offsets_of "$nao_bin" "$work/qemu.json" qemu || rc=$?
-if [ "$rc" -ne 0 ]; then
-    bad "NAO binary under qemu exited $rc: $(tail -n 2 "$work/qemu.json.err" | tr '\n' ' ')"
-elif [ -s "$work/host.json" ]; then
-    if msg="$(same_offsets "$work/qemu.json" "$work/host.json")"; then
-        ok "same offsets as the host build within $tolerance: $msg"
-    else
-        bad "NAO binary under qemu and host build differ: $msg"
+# matches_host LABEL NAME [qemu]: runs the NAO binary (natively, or under qemu) and compares
+# its offsets with the host build's.
+matches_host() {
+    local label="$1" out="$work/$2.json" rc=0 msg
+    offsets_of "$nao_bin" "$out" "${3:-}" || rc=$?
+    if [ "$rc" -ne 0 ]; then
+        bad "$label exited $rc: $(tail -n 2 "$out.err" | tr '\n' ' ')"
+    elif [ -s "$work/host.json" ]; then
+        if msg="$(same_offsets "$out" "$work/host.json")"; then
+            ok "$label: same offsets as the host build within $tolerance: $msg"
+        else
+            bad "$label and the host build differ: $msg"
+        fi
     fi
-fi
-rc=0
-offsets_of "$nao_bin" "$work/native.json" || rc=$?
-if [ "$rc" -ne 0 ]; then
-    bad "NAO binary natively exited $rc: $(tail -n 1 "$work/native.json.err")"
-elif [ -s "$work/host.json" ]; then
-    if msg="$(same_offsets "$work/native.json" "$work/host.json")"; then
-        ok "NAO binary natively: same offsets as the host build: $msg"
-    else
-        bad "NAO binary natively and host build differ: $msg"
-    fi
-fi
+}
+matches_host "NAO binary under qemu" qemu qemu
+matches_host "NAO binary natively" native
 
 echo "--- control: an AVX2 build (-C target-cpu=haswell, opt-level 0) must die with SIGILL under the same qemu"
 cross/build-nao.sh --rust-cpu haswell --opt-level 0 --target-dir "$control_dir" >"$work/control-build.log" 2>&1 || {
