@@ -75,7 +75,11 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
             "only {nx:.0} points on lines along the field and {ny:.0} across it, {need:.0} needed in each: point the camera where lines of both directions are in view"
         ));
     }
-    let accepted = input.weights.iter().filter(|w| **w > 0.0).count();
+    // The weights past the observations belong to the fit's priors, not to the frames.
+    let accepted = input.weights[..input.observations.len()]
+        .iter()
+        .filter(|w| **w > 0.0)
+        .count();
     let support = accepted as f64 / input.model_samples.max(1) as f64;
     if support < gate.min_model_support {
         return Err(format!(

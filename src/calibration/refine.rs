@@ -60,7 +60,7 @@ pub fn refine(
             })
             .collect();
         if observations.len() < layout.len() * 4 {
-            return last;
+            break;
         }
         // The rounds before the last only bring the model near enough for the next, smaller
         // window: a few iterations do that; the last round converges fully. A placement fit
@@ -77,19 +77,26 @@ pub fn refine(
         };
         let result = fit(intrinsics, nominals, &observations, layout, &theta, &fp);
         theta = result.theta.clone();
-        let samples = (0..frames.len())
-            .map(|v| {
-                let view = CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v]));
-                model_points(model, &view, &params).len()
-            })
-            .sum();
         last = Some(Refined {
             fit: result,
             observations,
-            samples,
+            samples: 0,
         });
     }
-    last
+    // Once, at the pose the last fit ended at (`theta`): where the model lies in view.
+    last.map(|refined| {
+        let spacing = MeasureParams {
+            spacing_px: measure.spacing_px * scale,
+            ..*measure
+        };
+        let samples = (0..frames.len())
+            .map(|v| {
+                let view = CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v]));
+                model_points(model, &view, &spacing).len()
+            })
+            .sum();
+        Refined { samples, ..refined }
+    })
 }
 
 /// The frame with the model projected before (nominal, red) and after the fit (green) and

@@ -430,24 +430,26 @@ impl StripeTest<'_> {
         if !self.is_carpet(a) || !self.is_carpet(b) {
             return Err(Rejection::OutsideNotCarpet);
         }
+        // The stripe's inside, from just past this edge to just before the other, summed
+        // without collecting (this runs for every edge pixel that has a partner).
         let samples = (width as usize).saturating_sub(1).max(2);
-        let inside: Vec<usize> = (0..samples)
-            .filter_map(|k| at(1.0 + k as f64 * (width - 2.0) / (samples - 1) as f64))
-            .collect();
-        let mean = |f: &dyn Fn(usize) -> f64| {
-            inside.iter().map(|&k| f(k)).sum::<f64>() / inside.len() as f64
-        };
+        let inside =
+            (0..samples).filter_map(|k| at(1.0 + k as f64 * (width - 2.0) / (samples - 1) as f64));
         let luma = |k: usize| self.luma.as_raw()[k] as f64;
-        if mean(&luma) < luma(a).max(luma(b)) + self.params.min_contrast {
+        let chroma = |k: usize| self.chroma.map_or(0.0, |c| c.at(k).1);
+        let (mut n, mut luma_sum, mut chroma_sum) = (0.0f64, 0.0, 0.0);
+        for k in inside {
+            (n, luma_sum, chroma_sum) = (n + 1.0, luma_sum + luma(k), chroma_sum + chroma(k));
+        }
+        let n = n.max(1.0);
+        if luma_sum / n < luma(a).max(luma(b)) + self.params.min_contrast {
             return Err(Rejection::NotBrighter);
         }
-        if let Some(chroma) = self.chroma {
-            if width >= self.params.min_colour_width_px {
-                let c = |k: usize| chroma.at(k).1;
-                if mean(&c) > self.params.max_chroma_ratio * 0.5 * (c(a) + c(b)) {
-                    return Err(Rejection::NotWhite);
-                }
-            }
+        if self.chroma.is_some()
+            && width >= self.params.min_colour_width_px
+            && chroma_sum / n > self.params.max_chroma_ratio * 0.5 * (chroma(a) + chroma(b))
+        {
+            return Err(Rejection::NotWhite);
         }
         Ok(partner)
     }
