@@ -88,6 +88,16 @@ pub fn coarse_pose(
         Ok(None) => None,
         Err(e) => return Err(format!("edge alignment failed in OpenCV: {e}")),
     };
+    if debug.enabled() {
+        let img = crate::pipeline::align::draw_alignment(
+            frame,
+            model,
+            &nominal_view,
+            alignment.as_ref(),
+            &params.align,
+        );
+        debug.save(index, "0-align", &img);
+    }
     // Pass 1 from the aligned pose with a narrow search; if that matches poorly, from the
     // nominal pose and from it tilted: a nominal pitch a few degrees too high maps far lines
     // beyond any bird's-eye view, so no search around it can find them.
@@ -102,7 +112,8 @@ pub fn coarse_pose(
         let pose = *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
         starts.push((format!("1nominal{tilt:+}"), pose, params.matching));
     }
-    let mut best: Option<CoarseView> = None;
+    // The best pass so far, and whether it started from the alignment.
+    let mut best: Option<(CoarseView, bool)> = None;
     let mut first_error = None;
     let run = |(label, start, matching): &(String, Isometry<World, Camera>, MatchParams),
                debug: &mut dyn DebugSink| {
@@ -131,13 +142,14 @@ pub fn coarse_pose(
                 run(&batch[k], &mut crate::debug::NoDebug)
             })
         };
+        let from_alignment = std::ptr::eq(batch.as_ptr(), aligned.as_ptr()) && !aligned.is_empty();
         for result in results {
             match result {
                 Ok(r) => {
-                    if best.as_ref().is_none_or(|b| r.better_than(b)) {
-                        best = Some(r);
+                    if best.as_ref().is_none_or(|(b, _)| r.better_than(b)) {
+                        best = Some((r, from_alignment));
                     }
-                    if best.as_ref().is_some_and(CoarseView::confident) {
+                    if best.as_ref().is_some_and(|(b, _)| b.confident()) {
                         break 'batches;
                     }
                 }
@@ -151,7 +163,10 @@ pub fn coarse_pose(
     let trusted = alignment
         .filter(|a| a.score_px <= ALIGNMENT_ACCEPT_PX && a.points >= ALIGNMENT_ACCEPT_POINTS);
     let first = match (best, trusted) {
-        (Some(b), _) if b.confident() => b,
+        // From the aligned pose, pass 1 already warped with a nearly true pose, which is
+        // what the thesis' second pass is for: a second one would only repeat it.
+        (Some((b, true)), _) if b.confident() && b.score_px <= SETTLED_SCORE_PX => return Ok(b),
+        (Some((b, _)), _) if b.confident() => b,
         // The line passes found too few lines, or matched them only loosely, but the whole
         // model lies well on the frame's edges: go on from there; the fine stage and the
         // gate judge the result.
@@ -170,7 +185,7 @@ pub fn coarse_pose(
                 matched_px: a.score_px,
             });
         }
-        (Some(b), None) => b,
+        (Some((b, _)), None) => b,
         (None, None) => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
     };
     // Pass 2, from pass 1's pose with a narrow search.
@@ -199,6 +214,8 @@ const ALIGNED_RANGE_DEG: f64 = 2.0;
 /// Pitch tilts of the nominal pose tried for pass 1 when the aligned start does not match
 /// confidently, in order (deg).
 const FIRST_PASS_TILTS_DEG: [f64; 3] = [0.0, 3.5, -3.5];
+/// A confident pass from the alignment that scores this well (px) needs no second pass.
+const SETTLED_SCORE_PX: f64 = 2.5;
 /// A pass is confident with this many matched lines at this mean distance (px) or better.
 const CONFIDENT_LINES: usize = 4;
 const CONFIDENT_SCORE_PX: f64 = 2.0;
@@ -234,7 +251,8 @@ fn one_pass(
         )
     };
     // a. Bird's-eye view, limited to the carpet. The first pass reaches farther: with the
-    // nominal pitch a few degrees too high, far lines map far beyond where they lie.
+    // nominal pitch a few degrees too high, far lines map far beyond where they lie (and
+    // from the alignment's pose it finds far lines that the alignment left out).
     let d = &model.dimensions;
     let (margin, reach) = if pass.starts_with('1') {
         (FIRST_PASS_MARGIN_MM, FIRST_PASS_REACH_MM)

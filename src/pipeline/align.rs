@@ -351,6 +351,38 @@ pub fn align(
     }))
 }
 
+/// The frame with the model's edge samples where the nominal pose (red) and the alignment
+/// (coloured by orientation bin) put them, for review on a laptop.
+pub fn draw_alignment(
+    frame: &GrayImage,
+    model: &FieldModel,
+    nominal: &CameraView,
+    aligned: Option<&Alignment>,
+    params: &AlignParams,
+) -> image::RgbImage {
+    let mut img = crate::debug::to_rgb(frame);
+    let scale = frame.width() as f64 / nominal.intrinsics.width as f64;
+    let ground = samples(model, nominal, params);
+    let mut dot = |view: &CameraView, s: &Sample, colour: [u8; 3]| {
+        if let Some(p) = view.project(&Point::new(s.ground.x, s.ground.y, 0.0)) {
+            crate::debug::draw_dot(&mut img, (p.x * scale, p.y * scale), 1, colour);
+        }
+    };
+    for s in &ground {
+        dot(nominal, s, [230, 40, 40]);
+    }
+    if let Some(a) = aligned {
+        let view = CameraView::new(nominal.intrinsics, a.pose);
+        for s in &ground {
+            let hue = s.bin as f64 / BINS as f64;
+            let c =
+                |k: f64| ((((hue + k) * std::f64::consts::TAU).cos() * 0.5 + 0.5) * 255.0) as u8;
+            dot(&view, s, [c(0.0), c(1.0 / 3.0), c(2.0 / 3.0)]);
+        }
+    }
+    img
+}
+
 /// The coarse grid scores every this-many-th model point.
 const COARSE_SUBSAMPLE: usize = 3;
 /// The coarse grid's cap, as a multiple of [`AlignParams::cap_px`].
