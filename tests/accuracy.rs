@@ -44,7 +44,7 @@ const ROTATION_P95_FLOOR_DEG: f64 = 0.12;
 /// Where the harsh scenes stand today: rotation median and p95 (deg), success.
 const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
-const HARSH_SUCCESS_FLOOR: f64 = 0.55;
+const HARSH_SUCCESS_FLOOR: f64 = 0.72;
 
 /// A kind's bars: (the issue's bar, the floor held today).
 struct Bars {
@@ -152,7 +152,7 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     let kinds = [
         Bars::new("rot", 0.03, 0.03, 0.98, 0.96).p95(0.1, ROTATION_P95_FLOOR_DEG),
         Bars::new("rot4", 0.08, 0.08, 0.98, 0.83),
-        Bars::new("6dof", 0.15, 0.15, 0.90, 0.71).translation(10.0),
+        Bars::new("6dof", 0.15, 0.15, 0.90, 0.78).translation(10.0),
         Bars::new("6dof4", 0.08, 0.08, 0.98, 0.83).translation(5.0),
         Bars::new("place4", 0.08, 0.08, 0.98, 0.83),
         // A hall at its worst (issue 6): sun stripes, shadows, dark halls, motion blur,

@@ -54,6 +54,12 @@ pub fn points_per_direction(
 }
 
 /// Whether `value` is at most `bound`; false for NaN, so a broken number never passes.
+/// Share of the model's sample positions (`samples`) where the fit accepted a measured
+/// point (the observations' `weights` above zero).
+pub fn model_support(weights: &[f64], samples: usize) -> f64 {
+    weights.iter().filter(|w| **w > 0.0).count() as f64 / samples.max(1) as f64
+}
+
 fn within(value: f64, bound: f64) -> bool {
     value <= bound
 }
@@ -76,11 +82,9 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
         ));
     }
     // The weights past the observations belong to the fit's priors, not to the frames.
-    let accepted = input.weights[..input.observations.len()]
-        .iter()
-        .filter(|w| **w > 0.0)
-        .count();
-    let support = accepted as f64 / input.model_samples.max(1) as f64;
+    let weights = &input.weights[..input.observations.len()];
+    let accepted = weights.iter().filter(|w| **w > 0.0).count();
+    let support = model_support(weights, input.model_samples);
     if support < gate.min_model_support {
         return Err(format!(
             "the frames show only {:.0} % of the field model in view ({accepted} of {} sample positions), {:.0} % needed: the fit may have locked onto shadows, boards or wrong lines; calibrate where more lines are in view and unoccluded",

@@ -3,7 +3,7 @@
 
 use super::fit::{FitParams, Layout, Nominal};
 use super::gate::{check, GateInput};
-use super::refine::{draw_fit, refine};
+use super::refine::{draw_fit, refine, Refined};
 use super::view::{coarse_pose, CoarseParams, CoarseView};
 use super::*;
 use crate::geometry::{CameraView, EulerZyx};
@@ -104,7 +104,6 @@ pub fn run(
     // 2. Views whose coarse pose implies an offset far from the others' went wrong: the
     //    offset is one camera's, common to all views.
     drop_disagreeing_views(input, &mut usable, &mut reports);
-    // Start of the fine fit: the mean of the offsets the views imply.
     let nominals: Vec<_> = usable
         .iter()
         .map(|(i, _)| Nominal {
@@ -112,68 +111,48 @@ pub fn run(
             torso: input.views[*i].torso,
         })
         .collect();
-    let offsets: Vec<_> = usable
-        .iter()
-        .zip(&nominals)
-        .map(|((_, c), n)| n.camera.inverse() * c.pose)
-        .collect();
     tracing::debug!(
         elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
         "coarse stages done"
-    );
-    let coarse_poses: Vec<_> = usable.iter().map(|(_, c)| c.pose).collect();
-    let start = carry_over(
-        input,
-        &layout,
-        &nominals,
-        &coarse_poses,
-        &mean_offset(&layout, &offsets),
-    );
-    tracing::debug!(
-        elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
-        "carried over"
     );
     let frames: Vec<FrameSampler> = usable
         .iter()
         .map(|(i, _)| FrameSampler::new(&input.views[*i].frame))
         .collect();
-    let refined = refine(
-        &frames,
-        &input.intrinsics,
-        &input.field,
-        &nominals,
-        &layout,
-        &start,
-        &MeasureParams::default(),
-        &FitParams::default(),
-    )
-    .ok_or_else(|| CalibrationError::NoUsableView {
-        reasons: vec!["too few points measured on the field lines for the fine fit".to_string()],
-    })?;
+    // 3. The fine fit from each hypothesis: the coarse poses, and where a view's coarse
+    //    judges disagreed, the same with its alternative pose in. The frames decide.
+    let mut hypotheses: Vec<Vec<Isometry<World, Camera>>> =
+        vec![usable.iter().map(|(_, c)| c.pose).collect()];
+    if usable.iter().any(|(_, c)| c.alternative.is_some()) {
+        hypotheses.push(
+            usable
+                .iter()
+                .map(|(_, c)| c.alternative.unwrap_or(c.pose))
+                .collect(),
+        );
+    }
+    let fine_from =
+        |poses: &Vec<Isometry<World, Camera>>| fine_fit(input, &layout, &nominals, &frames, poses);
+    let fits = if hypotheses.len() == 1 {
+        vec![fine_from(&hypotheses[0])]
+    } else {
+        crate::pipeline::parallel::map(hypotheses.len(), |h| fine_from(&hypotheses[h]))
+    };
     tracing::debug!(
         elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
+        hypotheses = fits.len(),
         "fine fit done"
     );
+    let refined = choose(&layout, fits, &input.gate).map_err(|e| match e {
+        Choice::Failed(reason) => CalibrationError::NoUsableView {
+            reasons: vec![reason],
+        },
+        Choice::Ambiguous(reason) => CalibrationError::Gate {
+            reason,
+            views: reports.clone(),
+        },
+    })?;
     let fit = &refined.fit;
-    if !fit.rms_px.is_finite() {
-        return Err(CalibrationError::NoUsableView {
-            reasons: vec![
-                "no point of the field lines could be measured where the coarse pose draws them: the lines were not matched reliably"
-                    .to_string(),
-            ],
-        });
-    }
-    let moved = (layout.offset(&start).inner.rotation.inverse()
-        * layout.offset(&fit.theta).inner.rotation)
-        .angle()
-        .to_degrees();
-    if moved > MAX_FINE_MOVE_DEG {
-        return Err(CalibrationError::NoUsableView {
-            reasons: vec![format!(
-                "the fine fit moved {moved:.1}° away from the line matching (at most {MAX_FINE_MOVE_DEG}° expected): the lines were not matched reliably"
-            )],
-        });
-    }
     if debug.enabled() {
         for (k, (i, _)) in usable.iter().enumerate() {
             let before = CameraView::new(input.intrinsics, nominals[k].camera);
@@ -191,7 +170,7 @@ pub fn run(
             );
         }
     }
-    // 3. Per-view figures.
+    // 4. Per-view figures.
     for (k, (i, _)) in usable.iter().enumerate() {
         let (mut n, mut sum) = (0usize, 0.0);
         for ((o, r), w) in refined
@@ -212,7 +191,7 @@ pub fn run(
             reports[*i].failure = Some("no line points fitted".to_string());
         }
     }
-    // 4. Offset and 1σ.
+    // 5. Offset and 1σ.
     let offset = Offset::of(&layout.offset(&fit.theta));
     let sigma = sigma(&layout, &fit.theta, &fit.covariance);
     let placement = layout.placement.then(|| layout.placement(&fit.theta));
@@ -249,7 +228,7 @@ pub fn run(
         design_effect = fit.design_effect,
         "fine fit"
     );
-    // 5. The gate.
+    // 6. The gate.
     let gate_input = GateInput {
         offset: &offset,
         sigma: &sigma,
@@ -275,6 +254,128 @@ pub fn run(
         quality,
         views: reports,
     })
+}
+
+/// The fine stage from one hypothesis of coarse poses: carried over into the fitted
+/// parameters, refined, and checked that it stayed near its start.
+fn fine_fit(
+    input: &CalibrationInput,
+    layout: &Layout,
+    nominals: &[Nominal],
+    frames: &[FrameSampler],
+    poses: &[Isometry<World, Camera>],
+) -> Result<Refined, String> {
+    // Start: the mean of the offsets the views imply, moved to where the poses draw the model.
+    let offsets: Vec<_> = poses
+        .iter()
+        .zip(nominals)
+        .map(|(pose, n)| n.camera.inverse() * *pose)
+        .collect();
+    let start = carry_over(
+        input,
+        layout,
+        nominals,
+        poses,
+        &mean_offset(layout, &offsets),
+    );
+    let refined = refine(
+        frames,
+        &input.intrinsics,
+        &input.field,
+        nominals,
+        layout,
+        &start,
+        &MeasureParams::default(),
+        &FitParams::default(),
+    )
+    .ok_or_else(|| "too few points measured on the field lines for the fine fit".to_string())?;
+    if !refined.fit.rms_px.is_finite() {
+        return Err(
+            "no point of the field lines could be measured where the coarse pose draws them: the lines were not matched reliably"
+                .to_string(),
+        );
+    }
+    let moved = (layout.offset(&start).inner.rotation.inverse()
+        * layout.offset(&refined.fit.theta).inner.rotation)
+        .angle()
+        .to_degrees();
+    if moved > MAX_FINE_MOVE_DEG {
+        return Err(format!(
+            "the fine fit moved {moved:.1}° away from the line matching (at most {MAX_FINE_MOVE_DEG}° expected): the lines were not matched reliably"
+        ));
+    }
+    Ok(refined)
+}
+
+/// Why no fine fit was chosen.
+enum Choice {
+    /// No hypothesis gave a fit (the first one's reason).
+    Failed(String),
+    /// Two hypotheses fit about equally well but far apart.
+    Ambiguous(String),
+}
+
+/// Share of the model's sample positions in view that the frames support.
+fn support(refined: &Refined) -> f64 {
+    super::gate::model_support(
+        &refined.fit.weights[..refined.observations.len()],
+        refined.samples,
+    )
+}
+
+/// Fits whose offsets differ by more than this (deg) are different answers.
+const DIFFERENT_ANSWER_DEG: f64 = 0.5;
+/// A fit whose support exceeds another's by less than this does not beat it (share 0-1).
+const SUPPORT_MARGIN: f64 = 0.1;
+
+/// The fit the frames support best; refused as ambiguous when another, different answer is
+/// supported nearly as well and well enough to pass the gate.
+fn choose(
+    layout: &Layout,
+    fits: Vec<Result<Refined, String>>,
+    gate: &GateOptions,
+) -> Result<Refined, Choice> {
+    let first_error = fits.iter().find_map(|f| f.as_ref().err().cloned());
+    let mut ok: Vec<(f64, Refined)> = fits
+        .into_iter()
+        .flatten()
+        .map(|r| (support(&r), r))
+        .collect();
+    // Clearly better support wins; about equal support, the lower RMS.
+    let beats = |a: &(f64, Refined), b: &(f64, Refined)| {
+        a.0 > b.0 + SUPPORT_MARGIN
+            || ((a.0 - b.0).abs() <= SUPPORT_MARGIN && a.1.fit.rms_px < b.1.fit.rms_px)
+    };
+    let Some(best_at) = (0..ok.len()).reduce(|b, k| if beats(&ok[k], &ok[b]) { k } else { b })
+    else {
+        return Err(Choice::Failed(
+            first_error.unwrap_or_else(|| "no hypothesis to fit".to_string()),
+        ));
+    };
+    let (best_support, best) = ok.swap_remove(best_at);
+    let rotation = |r: &Refined| layout.offset(&r.fit.theta).inner.rotation;
+    for (other_support, other) in ok {
+        let apart = (rotation(&best).inverse() * rotation(&other))
+            .angle()
+            .to_degrees();
+        tracing::info!(
+            support = best_support,
+            other_support,
+            apart_deg = apart,
+            "fine fits of two hypotheses"
+        );
+        if apart > DIFFERENT_ANSWER_DEG
+            && best_support - other_support < SUPPORT_MARGIN
+            && other_support >= gate.min_model_support
+        {
+            return Err(Choice::Ambiguous(format!(
+                "two line matchings fit the frames about equally well ({:.0} % and {:.0} % of the model supported) but {apart:.1}° apart: the view is ambiguous; calibrate where more lines are in view",
+                100.0 * best_support,
+                100.0 * other_support
+            )));
+        }
+    }
+    Ok(best)
 }
 
 /// The fitted parameters whose poses project the model where the coarse poses do: the
@@ -433,5 +534,94 @@ fn sigma(layout: &Layout, theta: &DVector<f64>, cov: &DMatrix<f64>) -> OffsetSig
         pitch_deg: deg(c_e[(1, 1)]),
         roll_deg: deg(c_e[(2, 2)]),
         translation_mm,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fit::{FitResult, Observation};
+    use super::*;
+    use crate::geometry::Pixel;
+    use crate::pipeline::measure::{Feature, StripePoint};
+    use nalgebra::{Point2, Vector2};
+
+    const ROTATION_ONLY: Layout = Layout {
+        translation: false,
+        placement: false,
+        body: false,
+    };
+
+    /// A fine fit that supports `share` of 20 model sample positions, with its RMS and a yaw.
+    fn fit(share: f64, rms_px: f64, yaw_deg: f64) -> Result<Refined, String> {
+        let point = StripePoint {
+            feature: Feature::Line(0),
+            ground: Point2::origin(),
+            direction: Vector2::x(),
+            half_width_mm: 25.0,
+            pixel: Pixel::new(0.0, 0.0),
+            gradient: 50.0,
+        };
+        let samples = 20;
+        let supported = (share * samples as f64).round() as usize;
+        let offset = Isometry::rotation(EulerZyx::from_degrees(yaw_deg, 0.0, 0.0).rotation());
+        Ok(Refined {
+            fit: FitResult {
+                theta: ROTATION_ONLY.from_offset(&offset),
+                covariance: DMatrix::zeros(3, 3),
+                residuals: vec![0.0; samples],
+                weights: (0..samples)
+                    .map(|k| if k < supported { 1.0 } else { 0.0 })
+                    .collect(),
+                rms_px,
+                design_effect: 1.0,
+            },
+            observations: vec![Observation { view: 0, point }; samples],
+            samples,
+        })
+    }
+
+    fn chosen_yaw(fits: Vec<Result<Refined, String>>) -> Result<f64, String> {
+        match choose(&ROTATION_ONLY, fits, &GateOptions::default()) {
+            Ok(r) => Ok(
+                EulerZyx::of(&ROTATION_ONLY.offset(&r.fit.theta).inner.rotation)
+                    .yaw
+                    .to_degrees(),
+            ),
+            Err(Choice::Failed(e)) => Err(format!("failed: {e}")),
+            Err(Choice::Ambiguous(e)) => Err(format!("ambiguous: {e}")),
+        }
+    }
+
+    /// The hypothesis whose model the frames support clearly better wins, whatever its RMS.
+    #[test]
+    fn the_better_supported_fit_is_kept() {
+        let yaw = chosen_yaw(vec![fit(0.45, 0.2, 2.0), fit(0.9, 0.5, 0.0)]).unwrap();
+        assert!(yaw.abs() < 1e-9, "kept yaw {yaw}");
+    }
+
+    /// About equal support and the same answer: the lower RMS is kept, nothing is refused.
+    #[test]
+    fn between_like_fits_the_lower_rms_is_kept() {
+        let yaw = chosen_yaw(vec![fit(0.8, 0.5, 0.0), fit(0.75, 0.3, 0.2)]).unwrap();
+        assert!((yaw - 0.2).abs() < 1e-9, "kept yaw {yaw}");
+    }
+
+    /// Two different answers that the frames support about equally well: refused, since a
+    /// wrong offset is worse than none.
+    #[test]
+    fn two_well_supported_different_answers_are_refused_as_ambiguous() {
+        let e = chosen_yaw(vec![fit(0.8, 0.3, 0.0), fit(0.75, 0.3, 2.0)]).unwrap_err();
+        assert!(e.starts_with("ambiguous: "), "{e}");
+        assert!(e.contains("2.0° apart"), "{e}");
+    }
+
+    /// A hypothesis whose fine fit failed leaves the other; with none left, the first reason
+    /// is the error.
+    #[test]
+    fn a_failed_hypothesis_leaves_the_other() {
+        let yaw = chosen_yaw(vec![Err("no points".into()), fit(0.7, 0.3, 1.0)]).unwrap();
+        assert!((yaw - 1.0).abs() < 1e-9);
+        let e = chosen_yaw(vec![Err("first".into()), Err("second".into())]).unwrap_err();
+        assert_eq!(e, "failed: first");
     }
 }

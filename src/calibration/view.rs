@@ -46,6 +46,10 @@ pub struct CoarseView {
     pub score_px: f64,
     /// Mean distance of the matched lines from their model edges (px).
     pub matched_px: f64,
+    /// Where the other of the two coarse judges (the edge alignment, the line passes) puts
+    /// the camera when neither was sure: the fine stage tries both and keeps the one the
+    /// frame supports best.
+    pub alternative: Option<Isometry<World, Camera>>,
 }
 
 /// How far beyond the field lines the first pass' bird's-eye view reaches (mm).
@@ -159,18 +163,21 @@ pub fn coarse_pose(
             }
         }
     }
-    // The alignment works on frames binned to 640 px, so its score is in 640-px units.
-    let trusted = alignment
-        .filter(|a| a.score_px <= ALIGNMENT_ACCEPT_PX && a.points >= ALIGNMENT_ACCEPT_POINTS);
-    let first = match (best, trusted) {
+    // An alignment over too few model points means little; otherwise it is a candidate.
+    let trusted = alignment.filter(|a| a.points >= ALIGNMENT_ACCEPT_POINTS);
+    let (first, alternative) = match (best, trusted) {
         // From the aligned pose, pass 1 already warped with a nearly true pose, which is
         // what the thesis' second pass is for: a second one would only repeat it.
         (Some((b, true)), _) if b.confident() && b.score_px <= SETTLED_SCORE_PX => return Ok(b),
-        (Some((b, _)), _) if b.confident() => b,
-        // The line passes found too few lines, or matched them only loosely, but the whole
-        // model lies well on the frame's edges: go on from there; the fine stage and the
+        // Confident from the nominal pose where the aligned start was not: the alignment
+        // stays the alternative.
+        (Some((b, from_alignment)), a) if b.confident() => {
+            (b, a.filter(|_| !from_alignment).map(|a| a.pose))
+        }
+        // The line passes found too few lines, or matched them only loosely: go on from the
+        // alignment, with the loose line match as the alternative; the fine stage and the
         // gate judge the result.
-        (_, Some(a)) => {
+        (loose, Some(a)) => {
             info!(
                 view = index,
                 score_px = a.score_px,
@@ -183,9 +190,10 @@ pub fn coarse_pose(
                 corners: 0,
                 score_px: a.score_px,
                 matched_px: a.score_px,
+                alternative: loose.map(|(b, _)| b.pose),
             });
         }
-        (Some((b, _)), None) => b,
+        (Some((b, _)), None) => (b, None),
         (None, None) => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
     };
     // Pass 2, from pass 1's pose with a narrow search.
@@ -193,20 +201,24 @@ pub fn coarse_pose(
     p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
     p.matching.grid_step_deg = [0.5, 0.25, 0.5];
     let view = CameraView::new(*intrinsics, first.pose);
-    match one_pass(frame, model, edges, &view, &p, index, "2", debug) {
-        Ok(second) => Ok(second),
+    let result = match one_pass(frame, model, edges, &view, &p, index, "2", debug) {
+        Ok(second) => second,
         Err(reason) => {
             // The second pass only sharpens the first; without it the first pose stands.
             info!(view = index, %reason, "second pass failed; keeping the first pass' pose");
-            Ok(first)
+            first
         }
-    }
+    };
+    Ok(CoarseView {
+        alternative,
+        ..result
+    })
 }
 
-/// An edge alignment this good (px RMS at 640 px width, over at least this many model
-/// points) is trusted as the coarse pose when the line passes fail.
-const ALIGNMENT_ACCEPT_PX: f64 = 2.5;
-const ALIGNMENT_ACCEPT_POINTS: usize = 100;
+/// An edge alignment over at least this many model points is the coarse pose when the line
+/// passes are not sure. Its score does not decide: shadows and boards spoil the score of a
+/// right alignment as much as of a wrong one; the fine fit and the gate tell them apart.
+const ALIGNMENT_ACCEPT_POINTS: usize = 50;
 
 /// Search half-width of pass 1's matching after the alignment (deg).
 const ALIGNED_RANGE_DEG: f64 = 2.0;
@@ -362,6 +374,7 @@ fn one_pass(
         score_px: matching.score_px,
         matched_px: matching.matches.iter().map(|m| m.distance_px).sum::<f64>()
             / matching.matches.len().max(1) as f64,
+        alternative: None,
     })
 }
 
