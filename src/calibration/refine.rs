@@ -7,8 +7,11 @@ use crate::geometry::{CameraView, Intrinsics};
 use crate::pipeline::measure::{measure_stripes, model_points, FrameSampler, MeasureParams};
 use nalgebra::DVector;
 
-/// Search windows of the successive rounds at 640 px width (px); scaled with the width.
-pub const WINDOWS_PX: [f64; 4] = [8.0, 5.0, 3.0, 2.0];
+/// Search windows of the successive rounds at 640 px width (px); scaled with the width. The
+/// last window is measured twice: once more at the converged pose, so that which points the
+/// final fit sees no longer depends on where the coarse stages started it (suite: the
+/// rotation-only median moved by up to 0.006° with the start before).
+pub const WINDOWS_PX: [f64; 5] = [8.0, 5.0, 3.0, 2.0, 2.0];
 
 /// Levenberg-Marquardt iterations of the rounds before the last (without placement).
 const EARLY_ITERATIONS: usize = 6;

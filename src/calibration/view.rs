@@ -102,19 +102,21 @@ pub fn coarse_pose(
         );
         debug.save(index, "0-align", &img);
     }
-    // Pass 1 from the aligned pose with a narrow search; if that matches poorly, from the
-    // nominal pose and from it tilted: a nominal pitch a few degrees too high maps far lines
-    // beyond any bird's-eye view, so no search around it can find them.
+    // Pass 1 from the aligned pose with a narrow search, over the carpet near the camera
+    // and then, if that matches poorly, reaching farther (for far lines the alignment left
+    // out); then from the nominal pose and from it tilted: a nominal pitch a few degrees too
+    // high maps far lines beyond any bird's-eye view, so no search around it can find them.
     let mut starts: Vec<(String, Isometry<World, Camera>, MatchParams)> = Vec::new();
     if let Some(pose) = alignment.map(|a| a.pose) {
         let mut m = params.matching;
         m.rotation_range_deg = ALIGNED_RANGE_DEG;
         m.grid_step_deg = [0.5, 0.25, 0.5];
         starts.push(("1".to_string(), pose, m));
+        starts.push((WIDE_ALIGNED_PASS.to_string(), pose, m));
     }
     for tilt in FIRST_PASS_TILTS_DEG {
         let pose = *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
-        starts.push((format!("1nominal{tilt:+}"), pose, params.matching));
+        starts.push((format!("{NOMINAL_PASS}{tilt:+}"), pose, params.matching));
     }
     // The best pass so far, and whether it started from the alignment.
     let mut best: Option<(CoarseView, bool)> = None;
@@ -128,14 +130,11 @@ pub fn coarse_pose(
         };
         one_pass(frame, model, edges, &view, &p, index, label, debug)
     };
-    // The aligned start alone (it is usually confident); the nominal starts two at a time,
-    // side by side when a core is spare (without debug pictures, whose sink is not shared).
-    // Results are taken in order as if run one by one.
-    let mut batches: Vec<&[_]> = Vec::new();
-    let (aligned, nominals) = starts.split_at(usize::from(alignment.is_some()));
-    if !aligned.is_empty() {
-        batches.push(aligned);
-    }
+    // The aligned starts one by one (the first is usually confident); the nominal starts two
+    // at a time, side by side when a core is spare (without debug pictures, whose sink is
+    // not shared). Results are taken in order as if run one by one.
+    let (aligned, nominals) = starts.split_at(if alignment.is_some() { 2 } else { 0 });
+    let mut batches: Vec<&[_]> = aligned.chunks(1).collect();
     let per_batch = if debug.enabled() { 1 } else { 2 };
     batches.extend(nominals.chunks(per_batch));
     'batches: for batch in batches {
@@ -146,7 +145,7 @@ pub fn coarse_pose(
                 run(&batch[k], &mut crate::debug::NoDebug)
             })
         };
-        let from_alignment = std::ptr::eq(batch.as_ptr(), aligned.as_ptr()) && !aligned.is_empty();
+        let from_alignment = !batch[0].0.starts_with(NOMINAL_PASS);
         for result in results {
             match result {
                 Ok(r) => {
@@ -220,6 +219,11 @@ pub fn coarse_pose(
 /// right alignment as much as of a wrong one; the fine fit and the gate tell them apart.
 const ALIGNMENT_ACCEPT_POINTS: usize = 50;
 
+/// Labels (and debug picture names) of the first passes from the nominal pose and of the
+/// aligned first pass that reaches farther.
+const NOMINAL_PASS: &str = "1nominal";
+const WIDE_ALIGNED_PASS: &str = "1wide";
+
 /// Search half-width of pass 1's matching after the alignment (deg).
 const ALIGNED_RANGE_DEG: f64 = 2.0;
 
@@ -262,11 +266,11 @@ fn one_pass(
             "{what}"
         )
     };
-    // a. Bird's-eye view, limited to the carpet. The first pass reaches farther: with the
-    // nominal pitch a few degrees too high, far lines map far beyond where they lie (and
-    // from the alignment's pose it finds far lines that the alignment left out).
+    // a. Bird's-eye view, limited to the carpet. First passes from the nominal pose reach
+    // farther: with the nominal pitch a few degrees too high, far lines map far beyond where
+    // they lie; so does the second try from the alignment, for the far lines it left out.
     let d = &model.dimensions;
-    let (margin, reach) = if pass.starts_with('1') {
+    let (margin, reach) = if pass.starts_with(NOMINAL_PASS) || pass == WIDE_ALIGNED_PASS {
         (FIRST_PASS_MARGIN_MM, FIRST_PASS_REACH_MM)
     } else {
         (d.border_strip_width_mm, params.birds_eye.max_distance_mm)
