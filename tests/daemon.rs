@@ -260,3 +260,30 @@ fn a_head_that_never_stands_still_gives_a_clear_failure_and_no_file() {
     assert!(why.contains("never stood still"), "{why}");
     assert!(!config.output.path.exists());
 }
+
+/// A hand over the lens: the head stands still at its pose, but every frame is black. The
+/// failure names the frame's problem (not a missing line match) and writes nothing.
+#[test]
+fn a_covered_lens_gives_a_clear_failure_and_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = config(dir.path(), "covered");
+    config.trigger.gesture = false;
+    config.calibration.max_views = 1;
+    config.calibration.collect_s = 3.0;
+    let script = HeadScript {
+        poses: vec![[0.0, 18.0]],
+        gesture: false,
+        ..HeadScript::default()
+    };
+    let mut world = SimWorld::new(&config, SimTruth::draw(6), 6).unwrap();
+    world.lens_covered = true;
+    let robot = SimRobot::start(&config, world, script, 6).unwrap();
+    let outcomes = trigger_and_serve(config.clone(), dir.path().join("trigger.sock"));
+    robot.stop();
+    let Outcome::Failed(why) = &outcomes[0] else {
+        panic!("calibrated through a covered lens: {:?}", outcomes[0]);
+    };
+    assert!(why.contains("frame is black"), "{why}");
+    assert!(why.contains("lens covered"), "{why}");
+    assert!(!config.output.path.exists());
+}

@@ -16,8 +16,15 @@ pub const MAX_SATURATED_PERCENT: f64 = 50.0;
 pub const SATURATED_LUMA: u8 = 250;
 /// Smallest accepted standard deviation of the luma.
 pub const MIN_LUMA_STDDEV: f64 = 4.0;
-/// A luma step between neighbours two pixels apart counted as a strong edge.
+/// A luma step between neighbours two pixels apart (at 640 px width; farther apart in wider
+/// frames, whose edges spread over more pixels) counted as a strong edge in a bright frame.
 pub const STRONG_STEP_LUMA: u8 = 40;
+/// In a darker frame the step is this share of its mean luma, but not below
+/// [`MIN_STRONG_STEP_LUMA`]: in a dark hall a line 40 grey levels above the carpet is rare,
+/// and the pipeline calibrates from such frames.
+pub const STRONG_STEP_OF_MEAN: f64 = 0.6;
+/// The smallest step counted as strong, well above the sensor noise of a dark frame.
+pub const MIN_STRONG_STEP_LUMA: u8 = 20;
 /// Smallest accepted share of pixels on a strong edge, percent. A single white line across
 /// a 640×480 frame gives about 0.3 %.
 pub const MIN_STRONG_EDGE_PERCENT: f64 = 0.05;
@@ -73,9 +80,11 @@ pub enum FrameProblem {
     /// Too few strong edges to hold any field line.
     #[error(
         "frame shows no field lines: {strong_edge_percent:.3} % of the pixels on a strong edge \
-         (luma step ≥ {STRONG_STEP_LUMA}), expected at least {min_strong_edge_percent} %"
+         (luma step ≥ {step_luma}), expected at least {min_strong_edge_percent} %"
     )]
     NoEdges {
+        /// The step counted as strong in this frame (luma).
+        step_luma: u8,
         /// Share of pixels on a strong edge (percent).
         strong_edge_percent: f64,
         /// Smallest accepted share (percent).
@@ -149,9 +158,13 @@ pub fn check_frame(frame: &GrayImage) -> Result<(), FrameProblem> {
         });
     }
     // 3. Strong edges: central differences along x or y.
-    let strong_edge_percent = 100.0 * strong_edge_pixels(frame) as f64 / n_f;
+    let step_luma = (STRONG_STEP_OF_MEAN * mean)
+        .round()
+        .clamp(MIN_STRONG_STEP_LUMA as f64, STRONG_STEP_LUMA as f64) as u8;
+    let strong_edge_percent = 100.0 * strong_edge_pixels(frame, step_luma) as f64 / n_f;
     if strong_edge_percent < MIN_STRONG_EDGE_PERCENT {
         return Err(FrameProblem::NoEdges {
+            step_luma,
             strong_edge_percent,
             min_strong_edge_percent: MIN_STRONG_EDGE_PERCENT,
         });
@@ -159,16 +172,18 @@ pub fn check_frame(frame: &GrayImage) -> Result<(), FrameProblem> {
     Ok(())
 }
 
-fn strong_edge_pixels(frame: &GrayImage) -> usize {
+fn strong_edge_pixels(frame: &GrayImage, step_luma: u8) -> usize {
     let (w, h) = (frame.width() as usize, frame.height() as usize);
     let raw = frame.as_raw();
     let at = |x: usize, y: usize| raw[y * w + x];
+    // Neighbours `k` px to each side: 1 at 640 px width, 2 at 1280.
+    let k = (w / 640).max(1);
     let mut count = 0;
-    for y in 1..h.saturating_sub(1) {
-        for x in 1..w.saturating_sub(1) {
-            let gx = at(x + 1, y).abs_diff(at(x - 1, y));
-            let gy = at(x, y + 1).abs_diff(at(x, y - 1));
-            if gx.max(gy) >= STRONG_STEP_LUMA {
+    for y in k..h.saturating_sub(k) {
+        for x in k..w.saturating_sub(k) {
+            let gx = at(x + k, y).abs_diff(at(x - k, y));
+            let gy = at(x, y + k).abs_diff(at(x, y - k));
+            if gx.max(gy) >= step_luma {
                 count += 1;
             }
         }
@@ -233,6 +248,27 @@ mod tests {
         assert_eq!(check_frame(&carpet_with_lines()), Ok(()));
     }
 
+    /// A dark hall: carpet at 25, lines at 55 with a soft edge, at both resolutions. Such
+    /// frames were refused before although the pipeline calibrates from them.
+    #[test]
+    fn a_dark_hall_with_faint_lines_passes() {
+        for width in [640u32, 1280] {
+            let s = width / 640;
+            let frame = GrayImage::from_fn(width, width * 3 / 4, |x, y| {
+                let d = ((x / s + y / s / 2) % 200) as i32;
+                // 12 px line, ramps of 2 px (scaled) each side.
+                let level = match d {
+                    0..=11 => 55,
+                    12..=13 => 45 - (d - 12) * 10,
+                    198..=199 => 35 + (d - 198) * 10,
+                    _ => 25,
+                };
+                Luma([level as u8])
+            });
+            assert_eq!(check_frame(&frame), Ok(()), "{width} px");
+        }
+    }
+
     #[test]
     fn black_saturated_flat_and_edgeless_frames_are_named() {
         let black = GrayImage::from_pixel(640, 480, Luma([3]));
@@ -252,6 +288,16 @@ mod tests {
         assert!(matches!(
             check_frame(&ramp),
             Err(FrameProblem::NoEdges { .. })
+        ));
+        // A dark frame of noise only: its steps stay below the dark frames' threshold.
+        let mut state = 7u32;
+        let noise = GrayImage::from_fn(640, 480, |_, _| {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            Luma([24 + ((state >> 24) % 16) as u8])
+        });
+        assert!(matches!(
+            check_frame(&noise),
+            Err(FrameProblem::NoEdges { step_luma: 20, .. })
         ));
         let empty = GrayImage::new(0, 0);
         assert!(matches!(

@@ -273,6 +273,8 @@ pub fn calibrate_once(
     let mut collector = ViewCollector::new(&config.calibration, &config.placement);
     let (mut frames, mut moving, mut stale, mut same_pose) = (0usize, 0usize, 0usize, 0usize);
     let mut last_camera_error: Option<String> = None;
+    // Frames at new still poses that no calibration could use, and the last one's problem.
+    let (mut unusable, mut unusable_problem) = (0usize, None::<String>);
     while !collector.is_full() && Instant::now() < deadline {
         if stop.load(Ordering::Relaxed) {
             return Outcome::Failed("the service is stopping".to_string());
@@ -308,6 +310,11 @@ pub fn calibrate_once(
             }
             Offer::Moving(_) => moving += 1,
             Offer::SamePose(_) => same_pose += 1,
+            Offer::Unusable(problem) => {
+                tracing::debug!(%problem, "frame not taken");
+                unusable += 1;
+                unusable_problem = Some(problem.to_string());
+            }
             Offer::NoJoints | Offer::Full => {}
         }
     }
@@ -315,11 +322,16 @@ pub fn calibrate_once(
     let taken = collector.views().len();
     tracing::debug!(frames, moving, stale, taken, "views collected");
     if taken < config.calibration.min_views.max(1) {
-        let no_joints = frames - moving - same_pose - taken;
+        let no_joints = frames - moving - same_pose - taken - unusable;
         let why = match (&last_camera_error, joints.problem()) {
             (Some(e), _) => format!("the camera failed: {e}"),
             (None, Some(problem)) => format!("the head joints were lost: {problem}"),
             (None, None) if frames == 0 => "the camera delivered no frame".to_string(),
+            // The head stood still at new poses, but the frames there were unusable.
+            (None, None) if unusable > 0 => format!(
+                "{unusable} frame(s) at still head poses could not be used, the last because the {}",
+                unusable_problem.as_deref().unwrap_or_default()
+            ),
             (None, None) if moving >= same_pose.max(no_joints) => {
                 "the head never stood still (hold it still for a moment at each pose)".to_string()
             }

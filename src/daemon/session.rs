@@ -7,7 +7,9 @@
 //! would read as several degrees per second on a head that does not move.
 
 use super::config::{BodyFit, CalibrationConfig, PlacementConfig};
-use crate::calibration::{CalibrationInput, FitOptions, Freedom, GateOptions, ViewInput};
+use crate::calibration::{
+    check_frame, CalibrationInput, FitOptions, FrameProblem, Freedom, GateOptions, ViewInput,
+};
 use crate::field::FieldModel;
 use crate::geometry::{Camera, Intrinsics, Isometry, World};
 use crate::kinematics::{
@@ -133,6 +135,9 @@ pub enum Offer {
     Moving(f64),
     /// A view at nearly this head pose was taken already (its number).
     SamePose(usize),
+    /// The head stood still at a new pose, but no calibration could use the frame (black,
+    /// saturated, flat, without edges).
+    Unusable(FrameProblem),
     /// Enough views.
     Full,
 }
@@ -191,6 +196,10 @@ impl ViewCollector {
             dy.hypot(dp) < self.config.min_pose_change_deg
         }) {
             return Offer::SamePose(i + 1);
+        }
+        // Last, as it reads the whole frame: only frames that would be taken are checked.
+        if let Err(problem) = check_frame(&frame.luma) {
+            return Offer::Unusable(problem);
         }
         let body = body_state(&joints);
         let nominal = world_from_camera(&self.placement, &body, CameraName::Top);

@@ -175,6 +175,8 @@ pub struct SimWorld {
     pub placement: Placement,
     /// The hidden truth.
     pub truth: SimTruth,
+    /// A hand over the lens: every frame nearly black (for the daemon's bad-frame paths).
+    pub lens_covered: bool,
     props: Props,
     options: RenderOptions,
 }
@@ -199,6 +201,7 @@ impl SimWorld {
             intrinsics,
             placement: config.placement.placement(),
             truth,
+            lens_covered: false,
             props,
             options,
         })
@@ -222,6 +225,13 @@ impl SimWorld {
 
     /// The frame the true camera sees at a head pose; `seed` varies the noise.
     pub fn render(&self, head: &HeadState, seed: u64) -> image::GrayImage {
+        if self.lens_covered {
+            let mut rng = Rng::new(seed);
+            let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+            return image::GrayImage::from_fn(w, h, |_, _| {
+                image::Luma([(4.0 + 2.0 * rng.normal()).clamp(0.0, 255.0) as u8])
+            });
+        }
         let view = CameraView::new(self.intrinsics, self.true_camera(head));
         render_frame(&self.model, &view, &self.props, &self.options, seed)
     }
