@@ -4,7 +4,7 @@
 //! truth against the bars of the core issue. The table it prints is what the README quotes:
 //! `cargo test --release --test accuracy -- --nocapture`.
 
-use nao_camcal::calibration::calibrate;
+use nao_camcal::calibration::{calibrate, check_frame};
 use nao_camcal::debug::NoDebug;
 use nao_camcal::sim::{accuracy_suite, render_scenario, ScenarioParams};
 use std::sync::Mutex;
@@ -20,6 +20,13 @@ struct Outcome {
 fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
     let scenario = render_scenario(seed, params).expect("suite presets exist");
     let input = scenario.calibration_input().expect("suite presets exist");
+    // The frame check that the CLI and the daemon run on every frame first.
+    if let Some(problem) = input.views.iter().find_map(|v| check_frame(&v.frame).err()) {
+        return Outcome {
+            name: name.to_string(),
+            result: Err(problem.to_string()),
+        };
+    }
     let result = calibrate(&input, &mut NoDebug)
         .map(|c| {
             let est = c.offset.to_isometry();
