@@ -51,7 +51,7 @@ const ROTATION_P95_FLOOR_DEG: f64 = 0.12;
 /// Where the harsh scenes stand today: rotation median and p95 (deg), success.
 const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
-const HARSH_SUCCESS_FLOOR: f64 = 0.72;
+const HARSH_SUCCESS_FLOOR: f64 = 0.77;
 
 /// A kind's bars: (the bar, the floor held today).
 struct Bars {

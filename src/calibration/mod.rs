@@ -49,7 +49,9 @@ pub struct FitOptions {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GateOptions {
-    /// Largest accepted reprojection RMS (px, at 640×480; scaled with the width).
+    /// Largest accepted reprojection RMS (px, at 640×480; scaled with the width). The
+    /// default 0.9 px: right fits on motion-blurred frames in a dark hall reach 0.85 px in
+    /// the suite; fits locked onto shadow edges measured 1.07 px and more.
     pub max_rms_px: f64,
     /// Largest accepted offset angle, each of yaw, pitch, roll (deg).
     pub max_rotation_deg: f64,
@@ -70,7 +72,7 @@ pub struct GateOptions {
 impl Default for GateOptions {
     fn default() -> Self {
         Self {
-            max_rms_px: 0.8,
+            max_rms_px: 0.9,
             max_rotation_deg: 10.0,
             max_translation_mm: 50.0,
             max_sigma_rotation_deg: 0.2,

@@ -40,7 +40,7 @@ pub fn run(
         .collect();
     // 1. The thesis pipeline, twice per view.
     let clock = std::time::Instant::now();
-    let coarse_of = |i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
+    let coarse_with = |params: &CoarseParams, i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
         check_view(input, v).and_then(|()| {
             coarse_pose(
                 &v.frame,
@@ -48,11 +48,14 @@ pub fn run(
                 &input.field,
                 edges,
                 &v.nominal,
-                &CoarseParams::default(),
+                params,
                 i,
                 sink,
             )
         })
+    };
+    let coarse_of = |i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
+        coarse_with(&CoarseParams::default(), i, v, sink)
     };
     // Views are independent here: without debug pictures (whose sink is not shared across
     // threads) they run side by side, one thread each.
@@ -143,6 +146,74 @@ pub fn run(
         hypotheses = fits.len(),
         "fine fit done"
     );
+    let first = finish(
+        input,
+        &layout,
+        &usable,
+        &nominals,
+        fits,
+        reports.clone(),
+        debug,
+    );
+    // 4. A second chance: where the fit from a confident match after the edge alignment is
+    //    refused, the alignment may have locked onto shadow or sun edges; the line passes
+    //    from the nominal pose (not tried then) give another hypothesis, judged alone.
+    let refused = matches!(
+        first,
+        Err(CalibrationError::Gate { .. } | CalibrationError::NoUsableView { .. })
+    );
+    if !refused || !usable.iter().any(|(_, c)| c.from_alignment) {
+        return first;
+    }
+    let nominal_only = CoarseParams {
+        nominal_only: true,
+        ..CoarseParams::default()
+    };
+    let rescue: Option<Vec<_>> = usable
+        .iter()
+        .map(|(i, c)| {
+            if !c.from_alignment {
+                return Some(c.pose);
+            }
+            coarse_with(&nominal_only, *i, &input.views[*i], debug)
+                .ok()
+                .map(|r| r.pose)
+        })
+        .collect();
+    let Some(poses) = rescue else {
+        return first;
+    };
+    info!("the fit after the edge alignment was refused; trying the line passes from the nominal pose");
+    let fit = fine_fit(input, &layout, &nominals, &frames, &poses);
+    match finish(
+        input,
+        &layout,
+        &usable,
+        &nominals,
+        vec![fit],
+        reports,
+        debug,
+    ) {
+        Ok(c) => Ok(c),
+        Err(e) => {
+            info!(reason = %e, "the second chance was refused too");
+            first
+        }
+    }
+}
+
+/// From the fine fits of the hypotheses to the answer: the fit chosen, the views' figures,
+/// the offset with its 1σ, and the gate.
+fn finish(
+    input: &CalibrationInput,
+    layout: &Layout,
+    usable: &[(usize, CoarseView)],
+    nominals: &[Nominal],
+    fits: Vec<Result<Refined, String>>,
+    mut reports: Vec<ViewReport>,
+    debug: &mut dyn DebugSink,
+) -> Result<Calibration, CalibrationError> {
+    let layout = *layout;
     let refined = choose(&layout, fits, &input.gate).map_err(|e| match e {
         Choice::Failed(reason) => CalibrationError::NoUsableView {
             reasons: vec![reason],

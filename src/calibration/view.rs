@@ -31,6 +31,9 @@ pub struct CoarseParams {
     pub corners: CornerParams,
     /// Stage g, PnP.
     pub pnp: PnpParams,
+    /// Pass 1 from the nominal pose only, not from the edge alignment (the second chance
+    /// when a fit from the alignment was refused).
+    pub nominal_only: bool,
 }
 
 /// What the coarse stages made of one view.
@@ -50,6 +53,9 @@ pub struct CoarseView {
     /// the camera when neither was sure: the fine stage tries both and keeps the one the
     /// frame supports best.
     pub alternative: Option<Isometry<World, Camera>>,
+    /// Whether a confident first pass from the alignment gave it, so that the passes from
+    /// the nominal pose were never tried.
+    pub from_alignment: bool,
 }
 
 /// How far beyond the field lines the first pass' bird's-eye view reaches (mm).
@@ -79,7 +85,12 @@ pub fn coarse_pose(
     let _busy = crate::pipeline::parallel::Busy::enter();
     // Stage 0: lay the whole model onto the frame's edges around the nominal pose.
     let nominal_view = CameraView::new(*intrinsics, *nominal);
-    let alignment = match align(frame, model, &nominal_view, &params.align) {
+    let aligned = if params.nominal_only {
+        Ok(None)
+    } else {
+        align(frame, model, &nominal_view, &params.align)
+    };
+    let alignment = match aligned {
         Ok(Some(a)) => {
             debug!(
                 view = index,
@@ -167,12 +178,21 @@ pub fn coarse_pose(
     let (first, alternative) = match (best, trusted) {
         // From the aligned pose, pass 1 already warped with a nearly true pose, which is
         // what the thesis' second pass is for: a second one would only repeat it.
-        (Some((b, true)), _) if b.confident() && b.score_px <= SETTLED_SCORE_PX => return Ok(b),
+        (Some((b, true)), _) if b.confident() && b.score_px <= SETTLED_SCORE_PX => {
+            return Ok(CoarseView {
+                from_alignment: true,
+                ..b
+            })
+        }
         // Confident from the nominal pose where the aligned start was not: the alignment
         // stays the alternative.
-        (Some((b, from_alignment)), a) if b.confident() => {
-            (b, a.filter(|_| !from_alignment).map(|a| a.pose))
-        }
+        (Some((b, from_alignment)), a) if b.confident() => (
+            CoarseView {
+                from_alignment,
+                ..b
+            },
+            a.filter(|_| !from_alignment).map(|a| a.pose),
+        ),
         // The line passes found too few lines, or matched them only loosely: go on from the
         // alignment, with the loose line match as the alternative; the fine stage and the
         // gate judge the result.
@@ -190,6 +210,7 @@ pub fn coarse_pose(
                 score_px: a.score_px,
                 matched_px: a.score_px,
                 alternative: loose.map(|(b, _)| b.pose),
+                from_alignment: false,
             });
         }
         (Some((b, _)), None) => (b, None),
@@ -210,6 +231,7 @@ pub fn coarse_pose(
     };
     Ok(CoarseView {
         alternative,
+        from_alignment: first.from_alignment,
         ..result
     })
 }
@@ -379,6 +401,7 @@ fn one_pass(
         matched_px: matching.matches.iter().map(|m| m.distance_px).sum::<f64>()
             / matching.matches.len().max(1) as f64,
         alternative: None,
+        from_alignment: false,
     })
 }
 
