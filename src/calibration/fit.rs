@@ -213,7 +213,7 @@ const UNPROJECTABLE_PX: f64 = 1e3;
 /// the line halfway between the two projected edges, which is what a midpoint of the two
 /// measured edges estimates (the projected centre line lies up to half a pixel off it on
 /// near lines, from perspective).
-fn residual(view: &CameraView, p: &StripePoint) -> f64 {
+pub(crate) fn residual(view: &CameraView, p: &StripePoint) -> f64 {
     let side = Vector2::new(-p.direction.y, p.direction.x) * p.half_width_mm;
     let mid = |g: Point2<f64>| -> Option<Vector2<f64>> {
         let l = view.project(&Point::new(g.x + side.x, g.y + side.y, 0.0))?;

@@ -39,16 +39,17 @@ pub fn points_per_direction(
         if w == 0.0 {
             continue;
         }
-        match o.point.feature {
-            Feature::Line(i) => {
-                let d = model.lines[i].direction();
-                counts[if d.x.abs() >= d.y.abs() { 0 } else { 1 }] += 1.0;
-            }
+        let straight = match o.point.feature {
+            Feature::Line(i) => &model.lines[i],
+            Feature::Mark(i) => &model.marks[i],
             Feature::Circle => {
                 counts[0] += 0.5;
                 counts[1] += 0.5;
+                continue;
             }
-        }
+        };
+        let d = straight.direction();
+        counts[if d.x.abs() >= d.y.abs() { 0 } else { 1 }] += 1.0;
     }
     counts
 }

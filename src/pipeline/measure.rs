@@ -1,7 +1,8 @@
 //! Stage i, first half: sub-pixel measurements of the painted lines in the original frame.
 //!
 //! The bird's-eye stages find which line is which; this stage measures where they are. Each
-//! painted line (and the centre circle) is sampled along its centre line; at each sample the
+//! painted line (and the centre circle, and each bar of the penalty marks once across each
+//! arm) is sampled along its centre line; at each sample the
 //! brightness profile across the projected stripe is read along the *image* normal of the
 //! projected line (pitfalls §2), the two edges of the stripe are located at the gradient
 //! extremes with parabolic sub-pixel interpolation, and their midpoint is the measurement:
@@ -54,6 +55,8 @@ pub enum Feature {
     Line(usize),
     /// The centre circle.
     Circle,
+    /// A bar of a penalty mark, by index into [`FieldModel::marks`].
+    Mark(usize),
 }
 
 /// A point of the model's centre line with where it was measured in the frame.
@@ -157,6 +160,10 @@ fn centre_line(model: &FieldModel, feature: Feature, s: f64) -> (Point2<f64>, Ve
             let l = &model.lines[i];
             (l.start + l.direction() * s, l.direction())
         }
+        Feature::Mark(i) => {
+            let l = &model.marks[i];
+            (l.start + l.direction() * s, l.direction())
+        }
         Feature::Circle => {
             let c = model
                 .circle
@@ -196,6 +203,24 @@ fn stretches(model: &FieldModel, params: &MeasureParams) -> Vec<Stretch> {
             }
         }
     }
+    // Each bar of a penalty mark, once across each arm beyond the crossing bar: the bar's
+    // centre line ends where the other bar's paint begins, and its paint reaches half a
+    // width past the ends, so the arms' middles lie a quarter of the centre line plus half
+    // a width from the mark's centre.
+    for (i, bar) in model.marks.iter().enumerate() {
+        let (half, w) = (bar.length() / 2.0, bar.width_mm);
+        if half < MIN_MARK_ARM_MM {
+            continue;
+        }
+        for side in [-1.0, 1.0] {
+            let s = half + side * (w / 2.0 + half / 2.0);
+            out.push(Stretch {
+                feature: Feature::Mark(i),
+                from: s,
+                to: s,
+            });
+        }
+    }
     if let Some(c) = model.circle {
         // The circle is covered where straight lines cross it; sample the rest.
         let steps = 720;
@@ -232,6 +257,10 @@ fn stretches(model: &FieldModel, params: &MeasureParams) -> Vec<Stretch> {
     }
     out
 }
+
+/// Penalty-mark arms shorter than this (mm) are not measured: the profile across them would
+/// read the crossing bar.
+const MIN_MARK_ARM_MM: f64 = 15.0;
 
 /// Samples one stretch at about `spacing_px` in the image.
 fn sample_stretch(
@@ -429,5 +458,48 @@ fn refine_peak(v: &[f64], k: usize) -> f64 {
         k as f64
     } else {
         k as f64 + (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::FieldDimensions;
+    use crate::geometry::{Intrinsics, PoseRecord};
+    use crate::sim::{render_field, Materials};
+
+    /// The penalty mark's bars are measured on both arms beyond the crossing bar, and each
+    /// measurement sits where the true pose draws that bar (rendered truth, clean frame).
+    #[test]
+    fn penalty_mark_arms_are_measured_where_the_mark_lies() {
+        let model = FieldModel::new(FieldDimensions::preset("spl2020").unwrap());
+        let intrinsics = Intrinsics::nao_v6_upper(640, 480);
+        // 1.5 m in front of the own penalty mark, looking at it.
+        let mark_x = model.marks[0].start.x.max(model.marks[0].end.x);
+        let pose = PoseRecord {
+            x_mm: mark_x.signum() * (mark_x.abs() - 1500.0),
+            y_mm: 0.0,
+            z_mm: 505.0,
+            yaw_deg: if mark_x < 0.0 { 180.0 } else { 0.0 },
+            pitch_deg: 20.0,
+            roll_deg: 0.0,
+        }
+        .to_isometry();
+        let view = CameraView::new(intrinsics, pose);
+        let frame = render_field(&model, &view, &Materials::default());
+        let params = MeasureParams {
+            window_px: 3.0,
+            ..MeasureParams::default()
+        };
+        let points = measure_stripes(&FrameSampler::new(&frame), &model, &view, &params);
+        let on_mark: Vec<_> = points
+            .iter()
+            .filter(|p| matches!(p.feature, Feature::Mark(0) | Feature::Mark(1)))
+            .collect();
+        assert_eq!(on_mark.len(), 4, "two arms of two bars: {on_mark:?}");
+        for p in on_mark {
+            let r = crate::calibration::fit::residual(&view, p);
+            assert!(r.abs() < 0.3, "{:?} measured {r:.3} px off", p.feature);
+        }
     }
 }
