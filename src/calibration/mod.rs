@@ -61,7 +61,8 @@ pub struct GateOptions {
     pub max_sigma_rotation_deg: f64,
     /// Largest accepted 1σ of a translation component (mm).
     pub max_sigma_translation_mm: f64,
-    /// Fewest measured edge points needed along each of the two line directions.
+    /// Fewest measured edge points needed along each of the two line directions (measured
+    /// about 2 px apart at 640 px width, so the default 20 asks for about 40 px of line).
     pub min_points_per_direction: usize,
     /// Least share of the model's sample positions in view (at the fitted pose) where the
     /// frame shows its stripe: a fit locked onto shadows, boards or a wrong line leaves most
@@ -77,7 +78,7 @@ impl Default for GateOptions {
             max_translation_mm: 50.0,
             max_sigma_rotation_deg: 0.2,
             max_sigma_translation_mm: 15.0,
-            min_points_per_direction: 10,
+            min_points_per_direction: 20,
             min_model_support: 0.5,
         }
     }
