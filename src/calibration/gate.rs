@@ -54,13 +54,13 @@ pub fn points_per_direction(
     counts
 }
 
-/// Whether `value` is at most `bound`; false for NaN, so a broken number never passes.
 /// Share of the model's sample positions (`samples`) where the fit accepted a measured
 /// point (the observations' `weights` above zero).
 pub fn model_support(weights: &[f64], samples: usize) -> f64 {
     weights.iter().filter(|w| **w > 0.0).count() as f64 / samples.max(1) as f64
 }
 
+/// Whether `value` is at most `bound`; false for NaN, so a broken number never passes.
 fn within(value: f64, bound: f64) -> bool {
     value <= bound
 }

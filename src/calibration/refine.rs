@@ -65,10 +65,11 @@ pub fn refine(
         if observations.len() < layout.len() * 4 {
             break;
         }
-        // The rounds before the last only bring the model near enough for the next, smaller
-        // window: a few iterations do that; the last round converges fully. A placement fit
+        // The early rounds only bring the model near enough for the next, smaller window: a
+        // few iterations do that; the last two rounds (the smallest window, then the same
+        // once more at the converged pose) converge fully. A placement fit
         // (eight or more parameters, shift and rotation traded off) needs every iteration.
-        let iterations = if round + 1 < WINDOWS_PX.len() && !layout.placement {
+        let iterations = if round + 2 < WINDOWS_PX.len() && !layout.placement {
             fit_params.iterations.min(EARLY_ITERATIONS)
         } else {
             fit_params.iterations

@@ -38,7 +38,8 @@ pub fn run(
             failure: None,
         })
         .collect();
-    // 1. The thesis pipeline, twice per view.
+    // 1. The coarse stages per view: the edge alignment and the thesis pipeline (twice, or
+    //    once when the first pass from the alignment is sure).
     let clock = std::time::Instant::now();
     let coarse_with = |params: &CoarseParams, i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
         check_view(input, v).and_then(|()| {
@@ -151,13 +152,14 @@ pub fn run(
         &layout,
         &usable,
         &nominals,
-        fits,
+        fits.clone(),
         reports.clone(),
         debug,
     );
     // 4. A second chance: where the fit from a confident match after the edge alignment is
     //    refused, the alignment may have locked onto shadow or sun edges; the line passes
-    //    from the nominal pose (not tried then) give another hypothesis, judged alone.
+    //    from the nominal pose (not tried then) give another hypothesis, chosen among all
+    //    of them as before: it must beat the first ones and leave no rival answer.
     let refused = matches!(
         first,
         Err(CalibrationError::Gate { .. } | CalibrationError::NoUsableView { .. })
@@ -184,16 +186,9 @@ pub fn run(
         return first;
     };
     info!("the fit after the edge alignment was refused; trying the line passes from the nominal pose");
-    let fit = fine_fit(input, &layout, &nominals, &frames, &poses);
-    match finish(
-        input,
-        &layout,
-        &usable,
-        &nominals,
-        vec![fit],
-        reports,
-        debug,
-    ) {
+    let mut fits = fits;
+    fits.push(fine_fit(input, &layout, &nominals, &frames, &poses));
+    match finish(input, &layout, &usable, &nominals, fits, reports, debug) {
         Ok(c) => Ok(c),
         Err(e) => {
             info!(reason = %e, "the second chance was refused too");
@@ -214,7 +209,8 @@ fn finish(
     debug: &mut dyn DebugSink,
 ) -> Result<Calibration, CalibrationError> {
     let layout = *layout;
-    let refined = choose(&layout, fits, &input.gate).map_err(|e| match e {
+    let rms_bound_px = input.gate.max_rms_px * input.intrinsics.width as f64 / 640.0;
+    let refined = choose(&layout, fits, &input.gate, rms_bound_px).map_err(|e| match e {
         Choice::Failed(reason) => CalibrationError::NoUsableView {
             reasons: vec![reason],
         },
@@ -405,6 +401,7 @@ fn choose(
     layout: &Layout,
     fits: Vec<Result<Refined, String>>,
     gate: &GateOptions,
+    rms_bound_px: f64,
 ) -> Result<Refined, Choice> {
     let first_error = fits.iter().find_map(|f| f.as_ref().err().cloned());
     let mut ok: Vec<(f64, Refined)> = fits
@@ -412,10 +409,20 @@ fn choose(
         .flatten()
         .map(|r| (support(&r), r))
         .collect();
-    // Clearly better support wins; about equal support, the lower RMS.
-    let beats = |a: &(f64, Refined), b: &(f64, Refined)| {
-        a.0 > b.0 + SUPPORT_MARGIN
-            || ((a.0 - b.0).abs() <= SUPPORT_MARGIN && a.1.fit.rms_px < b.1.fit.rms_px)
+    // Within the gate's support and RMS bounds, or not: only a fit within them can be an
+    // answer, or a rival to one.
+    let passable = |(support, r): &(f64, Refined)| {
+        *support >= gate.min_model_support && r.fit.rms_px <= rms_bound_px
+    };
+    // A passable fit beats one that is not; then clearly better support wins, and about
+    // equal support, the lower RMS.
+    let beats = |a: &(f64, Refined), b: &(f64, Refined)| match (passable(a), passable(b)) {
+        (true, false) => true,
+        (false, true) => false,
+        _ => {
+            a.0 > b.0 + SUPPORT_MARGIN
+                || ((a.0 - b.0).abs() <= SUPPORT_MARGIN && a.1.fit.rms_px < b.1.fit.rms_px)
+        }
     };
     let Some(best_at) = (0..ok.len()).reduce(|b, k| if beats(&ok[k], &ok[b]) { k } else { b })
     else {
@@ -425,7 +432,7 @@ fn choose(
     };
     let (best_support, best) = ok.swap_remove(best_at);
     let rotation = |r: &Refined| layout.offset(&r.fit.theta).inner.rotation;
-    for (other_support, other) in ok {
+    for (other_support, other) in ok.into_iter().filter(|o| passable(o)) {
         let apart = (rotation(&best).inverse() * rotation(&other))
             .angle()
             .to_degrees();
@@ -435,10 +442,7 @@ fn choose(
             apart_deg = apart,
             "fine fits of two hypotheses"
         );
-        if apart > DIFFERENT_ANSWER_DEG
-            && best_support - other_support < SUPPORT_MARGIN
-            && other_support >= gate.min_model_support
-        {
+        if apart > DIFFERENT_ANSWER_DEG && best_support - other_support < SUPPORT_MARGIN {
             return Err(Choice::Ambiguous(format!(
                 "two line matchings fit the frames about equally well ({:.0} % and {:.0} % of the model supported) but {apart:.1}° apart: the view is ambiguous; calibrate where more lines are in view",
                 100.0 * best_support,
@@ -652,7 +656,7 @@ mod tests {
     }
 
     fn chosen_yaw(fits: Vec<Result<Refined, String>>) -> Result<f64, String> {
-        match choose(&ROTATION_ONLY, fits, &GateOptions::default()) {
+        match choose(&ROTATION_ONLY, fits, &GateOptions::default(), 0.9) {
             Ok(r) => Ok(
                 EulerZyx::of(&ROTATION_ONLY.offset(&r.fit.theta).inner.rotation)
                     .yaw
@@ -684,6 +688,18 @@ mod tests {
         let e = chosen_yaw(vec![fit(0.8, 0.3, 0.0), fit(0.75, 0.3, 2.0)]).unwrap_err();
         assert!(e.starts_with("ambiguous: "), "{e}");
         assert!(e.contains("2.0° apart"), "{e}");
+    }
+
+    /// A fit outside the gate's support or RMS bound loses to one within them, and is no
+    /// rival that makes the answer ambiguous.
+    #[test]
+    fn a_fit_the_gate_would_refuse_neither_wins_nor_rivals() {
+        // Lower RMS but support under the gate's 0.5: the passable one is kept.
+        let yaw = chosen_yaw(vec![fit(0.45, 0.2, 0.0), fit(0.55, 0.5, 0.1)]).unwrap();
+        assert!((yaw - 0.1).abs() < 1e-9, "kept yaw {yaw}");
+        // A well-supported fit 2° away with an RMS beyond the bound (0.9 px): no ambiguity.
+        let yaw = chosen_yaw(vec![fit(0.8, 0.3, 0.0), fit(0.85, 2.0, 2.0)]).unwrap();
+        assert!(yaw.abs() < 1e-9, "kept yaw {yaw}");
     }
 
     /// A hypothesis whose fine fit failed leaves the other; with none left, the first reason

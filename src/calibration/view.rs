@@ -1,7 +1,9 @@
 //! The thesis' inner pipeline for one view, run twice (thesis §4.4): warp with the current
 //! pose, find lines, match them to the model, intersect them, solve PnP; the second pass
 //! warps with the first pass' pose, so the bird's-eye view is nearly true and the lines and
-//! corners sharper. Its result only has to be close enough for the fine stage.
+//! corners sharper. After the edge alignment (stage 0) the first pass already warps with a
+//! nearly true pose; when it is sure, the second is skipped. Its result only has to be close
+//! enough for the fine stage.
 
 use crate::debug::DebugSink;
 use crate::field::{FieldModel, ModelEdge};
@@ -50,8 +52,8 @@ pub struct CoarseView {
     /// Mean distance of the matched lines from their model edges (px).
     pub matched_px: f64,
     /// Where the other of the two coarse judges (the edge alignment, the line passes) puts
-    /// the camera when neither was sure: the fine stage tries both and keeps the one the
-    /// frame supports best.
+    /// the camera when they disagree: when the line passes were unsure, or sure only from
+    /// the nominal pose. The fine stage tries both and keeps the one the frame supports best.
     pub alternative: Option<Isometry<World, Camera>>,
     /// Whether a confident first pass from the alignment gave it, so that the passes from
     /// the nominal pose were never tried.
@@ -262,8 +264,10 @@ impl CoarseView {
     fn confident(&self) -> bool {
         self.lines >= CONFIDENT_LINES && self.matched_px <= CONFIDENT_SCORE_PX
     }
+    /// A confident pass beats any unsure one; then more lines, then the lower score.
     fn better_than(&self, other: &CoarseView) -> bool {
-        (self.lines, -self.score_px) > (other.lines, -other.score_px)
+        (self.confident(), self.lines, -self.score_px)
+            > (other.confident(), other.lines, -other.score_px)
     }
 }
 

@@ -328,10 +328,12 @@ pub fn calibrate_once(
             (None, Some(problem)) => format!("the head joints were lost: {problem}"),
             (None, None) if frames == 0 => "the camera delivered no frame".to_string(),
             // The head stood still at new poses, but the frames there were unusable.
-            (None, None) if unusable > 0 => format!(
-                "{unusable} frame(s) at still head poses could not be used, the last because the {}",
-                unusable_problem.as_deref().unwrap_or_default()
-            ),
+            (None, None) if unusable > 0 && unusable >= moving.max(same_pose).max(no_joints) => {
+                format!(
+                    "{unusable} frame(s) at still head poses could not be used, the last because the {}",
+                    unusable_problem.as_deref().unwrap_or_default()
+                )
+            }
             (None, None) if moving >= same_pose.max(no_joints) => {
                 "the head never stood still (hold it still for a moment at each pose)".to_string()
             }

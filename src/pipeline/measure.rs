@@ -205,10 +205,11 @@ fn stretches(model: &FieldModel, params: &MeasureParams) -> Vec<Stretch> {
             }
         }
     }
-    // Each bar of a penalty mark, once across each arm beyond the crossing bar: the bar's
-    // centre line ends where the other bar's paint begins, and its paint reaches half a
-    // width past the ends, so the arms' middles lie a quarter of the centre line plus half
-    // a width from the mark's centre.
+    // Each bar of a penalty mark, once across each arm beyond the crossing bar. The crossing
+    // bar's paint covers half a width each side of the mark's centre, and a bar's paint
+    // reaches half a width past its centre line's ends, so each arm runs from half a width
+    // to half the centre line plus half a width from the centre; its middle lies half a
+    // width plus a quarter of the centre line out.
     for (i, bar) in model.marks.iter().enumerate() {
         let (half, w) = (bar.length() / 2.0, bar.width_mm);
         if half < MIN_MARK_ARM_MM {
