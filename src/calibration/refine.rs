@@ -13,6 +13,9 @@ use nalgebra::DVector;
 /// rotation-only median moved by up to 0.006° with the start before).
 pub const WINDOWS_PX: [f64; 5] = [8.0, 5.0, 3.0, 2.0, 2.0];
 
+/// How much wider the early rounds space their samples than the last two.
+const EARLY_SPACING_FACTOR: f64 = 2.0;
+
 /// Levenberg-Marquardt iterations of the rounds before the last (without placement).
 const EARLY_ITERATIONS: usize = 6;
 
@@ -44,9 +47,15 @@ pub fn refine(
     let mut theta = start.clone();
     let mut last = None;
     for (round, window) in WINDOWS_PX.into_iter().enumerate() {
+        // The early rounds, which only bring the model near, sample half as densely.
+        let sparse = if round + 2 < WINDOWS_PX.len() {
+            EARLY_SPACING_FACTOR
+        } else {
+            1.0
+        };
         let params = MeasureParams {
             window_px: window * scale,
-            spacing_px: measure.spacing_px * scale,
+            spacing_px: measure.spacing_px * scale * sparse,
             ..*measure
         };
         let measured = crate::pipeline::parallel::map(frames.len(), |v| {

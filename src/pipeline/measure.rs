@@ -20,7 +20,8 @@ use nalgebra::{Point2, Vector2};
 pub struct MeasureParams {
     /// Distance between samples along a line in the image (px). 2 px, not wider: halving it
     /// from 4 px took the suite's rotation-only median from 0.028° to 0.020° (the fit's
-    /// line-clustered covariance keeps σ honest for neighbouring samples sharing blur).
+    /// line-clustered covariance keeps σ honest for neighbouring samples sharing blur). The
+    /// fine stage's early rounds use twice this.
     pub spacing_px: f64,
     /// Half-width of the search across a stripe, beyond its expected half width (px).
     pub window_px: f64,
