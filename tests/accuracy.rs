@@ -273,3 +273,17 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
         failures.join("\n")
     );
 }
+
+/// A harsh hall where the first pass from the edge alignment is sure of lines that are shadow
+/// edges (that fit is refused for its RMS, 2.2 px): the line passes from the nominal pose,
+/// tried as the second chance, find the field, and the scene calibrates near the truth.
+#[test]
+fn a_shadow_lock_in_after_the_alignment_gets_a_second_chance() {
+    let (name, seed, params) = accuracy_suite()
+        .into_iter()
+        .find(|(name, _, _)| name == "harsh-spl2020-1280-s2768")
+        .expect("the suite has this scene");
+    let outcome = run_scene(&name, seed, &params);
+    let (rotation_deg, ..) = outcome.result.expect("the second chance calibrates it");
+    assert!(rotation_deg < 0.2, "off by {rotation_deg:.3}°");
+}
