@@ -176,8 +176,8 @@ pub fn coarse_pose(
         }
     }
     // An alignment over too few model points means little; otherwise it is a candidate.
-    let trusted = alignment.filter(|a| a.points >= ALIGNMENT_ACCEPT_POINTS);
-    let (first, alternative) = match (best, trusted) {
+    let candidate = alignment.filter(|a| a.points >= ALIGNMENT_ACCEPT_POINTS);
+    let (first, alternative) = match (best, candidate) {
         // From the aligned pose, pass 1 already warped with a nearly true pose, which is
         // what the thesis' second pass is for: a second one would only repeat it.
         (Some((b, true)), _) if b.confident() && b.score_px <= SETTLED_SCORE_PX => {
