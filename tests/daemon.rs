@@ -6,10 +6,12 @@
 use nao_camcal::daemon::config::DaemonConfig;
 use nao_camcal::daemon::notify::Notifier;
 use nao_camcal::daemon::service::{serve, Context, Outcome, RunLimits};
-use nao_camcal::daemon::trigger::send_trigger;
 use nao_camcal::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
 use std::path::Path;
 use std::time::Duration;
+
+mod common;
+use common::runtime;
 
 fn config(dir: &Path, tag: &str) -> DaemonConfig {
     let mut c = DaemonConfig::default();
@@ -22,14 +24,6 @@ fn config(dir: &Path, tag: &str) -> DaemonConfig {
     c.calibration.max_views = 5;
     c.calibration.collect_s = 20.0;
     c
-}
-
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap()
 }
 
 /// A service that has not finished within a minute has hung: fail instead of waiting.
@@ -126,33 +120,13 @@ fn socket_trigger_without_joint_memory_fails_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let mut config = config(dir.path(), "nojoints");
     config.trigger.gesture = false;
-    let context = Context::new(config.clone()).unwrap();
     let socket = dir.path().join("trigger.sock");
-    let rt = runtime();
-    let outcomes = rt.block_on(async move {
-        let service = tokio::spawn(serve(
-            context,
-            Notifier::disabled(),
-            RunLimits {
-                calibrations: Some(1),
-            },
-        ));
-        // Wait for the socket, then trigger as `nao-camcal trigger` does.
-        let reply = tokio::task::spawn_blocking(move || {
-            for _ in 0..100 {
-                if socket.exists() {
-                    return send_trigger(&socket);
-                }
-                std::thread::sleep(Duration::from_millis(50));
-            }
-            send_trigger(&socket)
-        })
-        .await
-        .unwrap()
-        .unwrap();
-        assert_eq!(reply, "accepted");
-        within_a_minute(service).await.unwrap().unwrap()
-    });
+    let outcomes = common::trigger_and_serve(
+        config.clone(),
+        socket,
+        Duration::ZERO,
+        Duration::from_secs(60),
+    );
     let Outcome::Failed(why) = &outcomes[0] else {
         panic!("calibrated without joints: {:?}", outcomes[0]);
     };
@@ -163,26 +137,12 @@ fn socket_trigger_without_joint_memory_fails_and_writes_nothing() {
 
 /// Triggers a calibration through the socket and returns the service's outcomes.
 fn trigger_and_serve(config: DaemonConfig, socket: std::path::PathBuf) -> Vec<Outcome> {
-    let context = Context::new(config).unwrap();
-    runtime().block_on(async move {
-        let service = tokio::spawn(serve(
-            context,
-            Notifier::disabled(),
-            RunLimits {
-                calibrations: Some(1),
-            },
-        ));
-        let reply = tokio::task::spawn_blocking(move || {
-            // The joint thread needs a moment to see the memory before a calibration.
-            std::thread::sleep(Duration::from_millis(500));
-            send_trigger(&socket)
-        })
-        .await
-        .unwrap()
-        .unwrap();
-        assert_eq!(reply, "accepted");
-        within_a_minute(service).await.unwrap().unwrap()
-    })
+    common::trigger_and_serve(
+        config,
+        socket,
+        Duration::from_millis(500),
+        Duration::from_secs(60),
+    )
 }
 
 #[test]
@@ -191,11 +151,7 @@ fn a_camera_missing_at_the_trigger_is_waited_for_and_used_when_it_appears() {
     let mut config = config(dir.path(), "latecamera");
     config.trigger.gesture = false;
     config.calibration.max_views = 1;
-    let script = HeadScript {
-        poses: vec![[0.0, 18.0]],
-        gesture: false,
-        ..HeadScript::default()
-    };
+    let script = HeadScript::still_at(0.0, 18.0);
     let truth = SimTruth {
         body_error_deg: [0.0; 2],
         ..SimTruth::draw(5)
@@ -270,11 +226,7 @@ fn a_covered_lens_gives_a_clear_failure_and_no_file() {
     config.trigger.gesture = false;
     config.calibration.max_views = 1;
     config.calibration.collect_s = 3.0;
-    let script = HeadScript {
-        poses: vec![[0.0, 18.0]],
-        gesture: false,
-        ..HeadScript::default()
-    };
+    let script = HeadScript::still_at(0.0, 18.0);
     let mut world = SimWorld::new(&config, SimTruth::draw(6), 6).unwrap();
     world.lens_covered = true;
     let robot = SimRobot::start(&config, world, script, 6).unwrap();

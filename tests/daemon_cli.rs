@@ -68,11 +68,7 @@ fn joints_prints_a_fresh_sample_of_the_simulated_robot() {
     config.camera.sim_socket = dir.path().join("frames.sock");
     let name = format!("/nao_camcal_cli_{}", std::process::id());
     config.joints.shm_name = Some(name.clone());
-    let script = HeadScript {
-        poses: vec![[12.0, 18.0]],
-        gesture: false,
-        ..HeadScript::default()
-    };
+    let script = HeadScript::still_at(12.0, 18.0);
     let world = SimWorld::new(&config, SimTruth::draw(1), 1).unwrap();
     let robot = SimRobot::start(&config, world, script, 1).unwrap();
     let path = dir.path().join("c.toml");

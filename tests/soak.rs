@@ -47,11 +47,7 @@ fn a_thousand_triggers_without_errors_or_memory_growth() {
         body_error_deg: [0.0; 2],
         ..SimTruth::draw(3)
     };
-    let script = HeadScript {
-        poses: vec![[0.0, 18.0]],
-        gesture: false,
-        ..HeadScript::default()
-    };
+    let script = HeadScript::still_at(0.0, 18.0);
     let world = SimWorld::new(&config, truth, 3).unwrap();
     let robot = SimRobot::start(&config, world, script, 3).unwrap();
     let socket = dir.path().join("trigger.sock");

@@ -21,9 +21,7 @@
 //! Runs as a plain program (`harness = false`): one VM boot for all of it.
 
 use nao_camcal::daemon::config::{DaemonConfig, FlipMode, FrameSourceKind};
-use nao_camcal::daemon::notify::Notifier;
-use nao_camcal::daemon::service::{serve, Context, Outcome, RunLimits};
-use nao_camcal::daemon::trigger::send_trigger;
+use nao_camcal::daemon::service::Outcome;
 use nao_camcal::robot::camera::{open, Backoff, CameraError, ReopeningSource};
 use serde_json::{json, Map, Value};
 use std::path::{Path, PathBuf};
@@ -31,6 +29,8 @@ use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+mod common;
 
 /// Set in the guest: the folder results go to.
 const GUEST_ENV: &str = "NAO_CAMCAL_VIVID_GUEST";
@@ -684,34 +684,13 @@ fn loopback_step(out: &Path, results: &mut Results) {
     let truth: nao_camcal::sim::robot::SimTruth =
         toml::from_str(&std::fs::read_to_string(&truth_path).unwrap()).unwrap();
     let socket = private.join("trigger.sock");
-    let context = Context::new(config.clone()).unwrap();
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
     let triggered = Instant::now();
-    let outcomes = runtime.block_on(async move {
-        let service = tokio::spawn(serve(
-            context,
-            Notifier::disabled(),
-            RunLimits {
-                calibrations: Some(1),
-            },
-        ));
-        let reply = tokio::task::spawn_blocking(move || {
-            std::thread::sleep(Duration::from_millis(1000));
-            send_trigger(&socket)
-        })
-        .await
-        .unwrap();
-        assert_eq!(reply.as_deref().ok(), Some("accepted"), "{reply:?}");
-        tokio::time::timeout(Duration::from_secs(240), service)
-            .await
-            .expect("the calibration did not finish within 240 s")
-            .unwrap()
-            .unwrap()
-    });
+    let outcomes = common::trigger_and_serve(
+        config.clone(),
+        socket,
+        Duration::from_millis(1000),
+        Duration::from_secs(240),
+    );
     let calibration_s = triggered.elapsed().as_secs_f64();
     // SAFETY: kill(2) of the child we started.
     unsafe { libc::kill(sim.id() as i32, libc::SIGTERM) };

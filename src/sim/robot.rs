@@ -111,6 +111,15 @@ impl Default for HeadScript {
 }
 
 impl HeadScript {
+    /// The head still at one pose (yaw, pitch in deg), without the gesture.
+    pub fn still_at(yaw_deg: f64, pitch_deg: f64) -> Self {
+        Self {
+            poses: vec![[yaw_deg, pitch_deg]],
+            gesture: false,
+            ..Self::default()
+        }
+    }
+
     /// When the head starts moving through the poses (s).
     fn motion_start_s(&self) -> f64 {
         if self.gesture {
