@@ -46,12 +46,13 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
     }
 }
 
-/// Where the rotation-only p95 stands today (deg); the bar is 0.1°.
-const ROTATION_P95_FLOOR_DEG: f64 = 0.12;
+/// The rotation-only p95 (deg): the bar of 0.1°, met since lens polynomials stopped
+/// folding far points back into the frame (0.094°).
+const ROTATION_P95_FLOOR_DEG: f64 = 0.1;
 /// Where the harsh scenes stand today: rotation median and p95 (deg), success.
 const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
-const HARSH_SUCCESS_FLOOR: f64 = 0.77;
+const HARSH_SUCCESS_FLOOR: f64 = 0.8;
 
 /// A kind's bars: (the bar, the floor held today).
 struct Bars {

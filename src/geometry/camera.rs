@@ -89,14 +89,15 @@ impl Intrinsics {
         )
     }
 
-    /// Inverts [`Self::distort`] by fixed-point iteration (converges for NAO-like lenses).
+    /// Inverts [`Self::distort_within_range`] by fixed-point iteration (converges for NAO-like
+    /// lenses).
     pub fn undistort(&self, d: Vector2<f64>) -> Vector2<f64> {
         if !self.has_distortion() {
             return d;
         }
         let mut n = d;
         for _ in 0..30 {
-            let err = self.distort(n) - d;
+            let err = self.distort_within_range(n) - d;
             if err.norm() < 1e-12 {
                 break;
             }
@@ -110,8 +111,33 @@ impl Intrinsics {
         if p.z <= 1e-9 {
             return None;
         }
-        let d = self.distort(Vector2::new(p.x / p.z, p.y / p.z));
+        let d = self.distort_within_range(Vector2::new(p.x / p.z, p.y / p.z));
         Some(Pixel::new(self.fx * d.x + self.cx, self.fy * d.y + self.cy))
+    }
+
+    /// Normalised radius beyond which the distortion polynomial is not trusted:
+    /// [`LENS_RANGE`] times the radius of the image corner farthest from the principal point.
+    pub fn lens_range(&self) -> f64 {
+        let rx = self.cx.max(self.width as f64 - self.cx) / self.fx;
+        let ry = self.cy.max(self.height as f64 - self.cy) / self.fy;
+        LENS_RANGE * (rx * rx + ry * ry).sqrt()
+    }
+
+    /// [`Self::distort`] inside [`Self::lens_range`]; beyond it the distortion at the range
+    /// is carried outward along the same ray. The polynomial, fitted to the image, folds back
+    /// far outside it: a point 70° off the axis would land inside the frame (a field-corner
+    /// view put the centre circle, far to the camera's side, on the carpet in front of it).
+    /// Carried outward, such a point lands far outside the frame, where it belongs.
+    pub fn distort_within_range(&self, n: Vector2<f64>) -> Vector2<f64> {
+        if !self.has_distortion() {
+            return n;
+        }
+        let (r, range) = (n.norm(), self.lens_range());
+        if r <= range {
+            self.distort(n)
+        } else {
+            self.distort(n * (range / r)) * (r / range)
+        }
     }
 
     /// The viewing ray of a pixel in OpenCV's camera frame, with z = 1.
@@ -129,6 +155,11 @@ impl Intrinsics {
             && p.y <= self.height as f64 - 1.0 - margin
     }
 }
+
+/// How far beyond the image corners (as a multiple of their radius from the principal point,
+/// in normalised coordinates) the distortion polynomial is applied as it is: well past the
+/// frame, and short of where NAO lens polynomials fold back (about twice the corner radius).
+pub const LENS_RANGE: f64 = 1.5;
 
 /// A camera with intrinsics standing at a pose in the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -242,6 +273,36 @@ mod tests {
             let px = v.project(&p).unwrap();
             let g = v.ground_point(&px, 1e9).unwrap();
             assert!((g - Point2::new(x, y)).norm() < 1e-6, "{x},{y} -> {g:?}");
+        }
+    }
+
+    #[test]
+    fn points_far_off_the_axis_do_not_fold_into_the_frame() {
+        // A lens from the suite whose polynomial folds back about 65° off the axis.
+        let v = view([0.0056, -0.0109, -0.0004, -0.0005, 0.0]);
+        let c = v.intrinsics;
+        let off_axis = |deg: f64| {
+            let a = deg.to_radians();
+            v.world_from_camera * Point::<Camera>::new(3000.0 * a.cos(), 3000.0 * a.sin(), 0.0)
+        };
+        // 72° to the left: the bare polynomial puts it near the image centre.
+        let n = Vector2::new(-(72f64.to_radians().tan()), 0.0);
+        let folded = c.distort(n);
+        assert!(c.contains(
+            &Pixel::new(c.fx * folded.x + c.cx, c.fy * folded.y + c.cy),
+            0.0
+        ));
+        let far = v.project(&off_axis(72.0)).unwrap();
+        assert!(far.x < -1000.0, "{far:?}");
+        // Projections keep their order outward across the range, and the frame is untouched.
+        let xs: Vec<f64> = (20..89)
+            .map(|d| v.project(&off_axis(d as f64)).unwrap().x)
+            .collect();
+        assert!(xs.windows(2).all(|w| w[1] < w[0]), "{xs:?}");
+        for corner in [Pixel::new(0.0, 0.0), Pixel::new(639.0, 479.0)] {
+            let ray = c.ray_cv(&corner);
+            let back = c.project_cv(&ray).unwrap();
+            assert!((back - corner).norm() < 1e-6, "{corner:?} -> {back:?}");
         }
     }
 }
