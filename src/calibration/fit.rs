@@ -293,16 +293,15 @@ pub fn fit(
     let steps = layout.steps();
     let eval =
         |theta: &DVector<f64>| residuals(intrinsics, nominals, observations, layout, theta, params);
-    let jacobian = |theta: &DVector<f64>| {
-        let mut j = DMatrix::zeros(
-            observations.len() + if layout.translation { 3 } else { 0 },
-            n,
-        );
+    // Forward differences from the residuals at `theta`, which every caller has already:
+    // one evaluation per parameter instead of two. With steps of a millionth of a radian
+    // (a thousandth of a mm) the truncation error is far below the measurement noise.
+    let jacobian = |theta: &DVector<f64>, at: &DVector<f64>| {
+        let mut j = DMatrix::zeros(at.len(), n);
         for k in 0..n {
-            let (mut plus, mut minus) = (theta.clone(), theta.clone());
+            let mut plus = theta.clone();
             plus[k] += steps[k];
-            minus[k] -= steps[k];
-            j.set_column(k, &((eval(&plus) - eval(&minus)) / (2.0 * steps[k])));
+            j.set_column(k, &((eval(&plus) - at) / steps[k]));
         }
         j
     };
@@ -312,7 +311,7 @@ pub fn fit(
     let mut r = eval(&theta);
     for _ in 0..params.iterations {
         let w = weights(&r, params);
-        let j = jacobian(&theta);
+        let j = jacobian(&theta, &r);
         let (a, g) = normal_equations(&j, &r, &w);
         let mut improved = false;
         for _ in 0..6 {
@@ -342,7 +341,7 @@ pub fn fit(
         }
     }
     let w = weights(&r, params);
-    let j = jacobian(&theta);
+    let j = jacobian(&theta, &r);
     let (statistical, design_effect) = covariance(&j, &r, &w, observations, n);
     let views: Vec<CameraView> = nominals
         .iter()

@@ -43,6 +43,8 @@ pub fn refine(
     measure: &MeasureParams,
     fit_params: &FitParams,
 ) -> Option<Refined> {
+    // Splits below (the stripe measurement) use the second core only when it is idle.
+    let _busy = crate::pipeline::parallel::Busy::enter();
     let scale = intrinsics.width as f64 / 640.0;
     let mut theta = start.clone();
     let mut last = None;

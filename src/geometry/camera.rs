@@ -73,11 +73,13 @@ impl Intrinsics {
     }
 
     /// Whether any distortion coefficient is set.
+    #[inline]
     pub fn has_distortion(&self) -> bool {
         self.distortion.iter().any(|&k| k != 0.0)
     }
 
     /// Applies OpenCV's distortion model to a normalised image point (x/z, y/z).
+    #[inline]
     pub fn distort(&self, n: Vector2<f64>) -> Vector2<f64> {
         let [k1, k2, p1, p2, k3] = self.distortion;
         let (x, y) = (n.x, n.y);
@@ -118,9 +120,13 @@ impl Intrinsics {
     /// Normalised radius beyond which the distortion polynomial is not trusted:
     /// [`LENS_RANGE`] times the radius of the image corner farthest from the principal point.
     pub fn lens_range(&self) -> f64 {
+        self.lens_range_squared().sqrt()
+    }
+
+    fn lens_range_squared(&self) -> f64 {
         let rx = self.cx.max(self.width as f64 - self.cx) / self.fx;
         let ry = self.cy.max(self.height as f64 - self.cy) / self.fy;
-        LENS_RANGE * (rx * rx + ry * ry).sqrt()
+        LENS_RANGE * LENS_RANGE * (rx * rx + ry * ry)
     }
 
     /// [`Self::distort`] inside [`Self::lens_range`]; beyond it the distortion at the range
@@ -128,15 +134,17 @@ impl Intrinsics {
     /// far outside it: a point 70° off the axis would land inside the frame (a field-corner
     /// view put the centre circle, far to the camera's side, on the carpet in front of it).
     /// Carried outward, such a point lands far outside the frame, where it belongs.
+    #[inline]
     pub fn distort_within_range(&self, n: Vector2<f64>) -> Vector2<f64> {
         if !self.has_distortion() {
             return n;
         }
-        let (r, range) = (n.norm(), self.lens_range());
-        if r <= range {
+        let (r2, range2) = (n.norm_squared(), self.lens_range_squared());
+        if r2 <= range2 {
             self.distort(n)
         } else {
-            self.distort(n * (range / r)) * (r / range)
+            let shrink = (range2 / r2).sqrt();
+            self.distort(n * shrink) / shrink
         }
     }
 

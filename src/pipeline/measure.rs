@@ -147,13 +147,23 @@ fn sample_model(
     model: &FieldModel,
     view: &CameraView,
     params: &MeasureParams,
-    measure: impl Fn(&Local, f64) -> Option<(f64, f64)>,
+    measure: impl Fn(&Local, f64) -> Option<(f64, f64)> + Sync,
 ) -> Vec<StripePoint> {
-    let mut out = Vec::new();
-    for stretch in stretches(model, params) {
-        sample_stretch(model, view, params, &stretch, &mut out, &measure);
-    }
-    out
+    let stretches = stretches(model, params);
+    // Every other stretch on each core (neighbouring stretches are alike in length); the
+    // points come out in stretch order, as one core would give them.
+    let halves = crate::pipeline::parallel::map(2, |half| {
+        let mut out: Vec<(usize, Vec<StripePoint>)> = Vec::new();
+        for (i, stretch) in stretches.iter().enumerate().skip(half).step_by(2) {
+            let mut points = Vec::new();
+            sample_stretch(model, view, params, stretch, &mut points, &measure);
+            out.push((i, points));
+        }
+        out
+    });
+    let mut by_stretch: Vec<(usize, Vec<StripePoint>)> = halves.into_iter().flatten().collect();
+    by_stretch.sort_by_key(|(i, _)| *i);
+    by_stretch.into_iter().flat_map(|(_, p)| p).collect()
 }
 
 /// Ground point and unit direction of a feature's centre line at `s`.

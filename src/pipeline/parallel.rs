@@ -55,7 +55,11 @@ pub fn join<A: Send, B: Send>(
         return (a(), b());
     }
     std::thread::scope(|s| {
-        let other = s.spawn(b);
+        // The second thread counts as busy, so that what it calls does not split again.
+        let other = s.spawn(|| {
+            let _busy = Busy::enter();
+            b()
+        });
         let first = a();
         (first, other.join().expect("a parallel stage panicked"))
     })

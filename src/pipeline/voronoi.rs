@@ -138,6 +138,28 @@ pub fn line_to_line_px(from: &[Point2<f64>; 2], to: &[Point2<f64>; 2], step_px: 
     sum / n
 }
 
+/// Whether [`line_to_line_px`] is below `limit`, stopping as soon as the distances summed
+/// so far settle it: the filters ask this of every pair of lines.
+pub fn line_to_line_below(
+    from: &[Point2<f64>; 2],
+    to: &[Point2<f64>; 2],
+    step_px: f64,
+    limit: f64,
+) -> bool {
+    let [a, b] = *from;
+    let n = ((b - a).norm() / step_px).ceil().max(1.0) as usize + 1;
+    // Distances are never negative: once their sum reaches limit·n, the mean cannot drop.
+    let budget = limit * n as f64;
+    let mut sum = 0.0;
+    for p in samples(from, step_px) {
+        sum += distance_to_segment(&p, to);
+        if sum >= budget {
+            return false;
+        }
+    }
+    true
+}
+
 impl EdgeField {
     fn index(&self, p: &Point2<f64>) -> Option<usize> {
         let x = round_index(p.x, self.width as usize)?;
