@@ -372,18 +372,17 @@ pub fn fit(
 
 /// JᵀWJ and JᵀWr.
 fn normal_equations(j: &DMatrix<f64>, r: &DVector<f64>, w: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
-    let n = j.ncols();
-    let mut a = DMatrix::zeros(n, n);
-    let mut g = DVector::zeros(n);
+    let wj = weighted_rows(j, w);
+    (wj.tr_mul(j), wj.tr_mul(r))
+}
+
+/// W·J: each row of `j` times its weight.
+fn weighted_rows(j: &DMatrix<f64>, w: &[f64]) -> DMatrix<f64> {
+    let mut wj = j.clone();
     for (i, &wi) in w.iter().enumerate() {
-        if wi == 0.0 {
-            continue;
-        }
-        let row = j.row(i);
-        a += row.transpose() * row * wi;
-        g += row.transpose() * (wi * r[i]);
+        wj.row_mut(i).scale_mut(wi);
     }
-    (a, g)
+    wj
 }
 
 /// One feature's sums for [`field_tolerance`]: its key, Σ Jᵢᵀwᵢsᵢ, and each sample's
@@ -402,13 +401,7 @@ fn field_tolerance(
     params: &FitParams,
 ) -> DMatrix<f64> {
     let n = j.ncols();
-    let mut a = DMatrix::zeros(n, n);
-    for (i, &wi) in w.iter().enumerate() {
-        if wi > 0.0 {
-            let row = j.row(i);
-            a += row.transpose() * row * wi;
-        }
-    }
+    let a = weighted_rows(j, w).tr_mul(j);
     let Some(a_inv) = a.try_inverse() else {
         return DMatrix::zeros(n, n);
     };

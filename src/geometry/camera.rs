@@ -177,27 +177,37 @@ pub struct CameraView {
     /// Where the camera stands: maps camera coordinates to world coordinates.
     pub world_from_camera: Isometry<World, Camera>,
     cv_from_world: Isometry<CameraCv, World>,
+    /// `cv_from_world` as a rotation matrix and translation: a projection is then nine
+    /// multiplications, not a quaternion turn (projections are most of the fine fit's work).
+    cv_rotation: Matrix3<f64>,
+    cv_translation: Vector3<f64>,
 }
 
 impl CameraView {
     /// A camera at `world_from_camera`.
     pub fn new(intrinsics: Intrinsics, world_from_camera: Isometry<World, Camera>) -> Self {
+        let cv_from_world = cv_from_camera() * world_from_camera.inverse();
         Self {
             intrinsics,
             world_from_camera,
-            cv_from_world: cv_from_camera() * world_from_camera.inverse(),
+            cv_from_world,
+            cv_rotation: cv_from_world
+                .inner
+                .rotation
+                .to_rotation_matrix()
+                .into_inner(),
+            cv_translation: cv_from_world.inner.translation.vector,
         }
     }
 
     /// Projects a world point to a pixel; `None` behind the camera.
     pub fn project(&self, p: &Point<World>) -> Option<Pixel> {
-        let c = &self.cv_from_world * p;
-        self.intrinsics.project_cv(&c.inner.coords)
+        self.intrinsics.project_cv(&self.to_cv(p))
     }
 
     /// The point in OpenCV's camera frame (for depth tests).
     pub fn to_cv(&self, p: &Point<World>) -> Vector3<f64> {
-        (&self.cv_from_world * p).inner.coords
+        self.cv_rotation * p.inner.coords + self.cv_translation
     }
 
     /// The world-frame direction of the ray through a pixel (not normalised).

@@ -171,9 +171,6 @@ pub fn warp_to_birds_eye(
     // Pixels that see no frame read frame pixel (0, 0) and are blacked out after the remap:
     // OpenCV's constant border costs a slow path per such pixel.
     let (bwu, bhu) = (bw as usize, bh as usize);
-    let mut map_x = vec![0.0f32; bwu * bhu];
-    let mut map_y = vec![0.0f32; bwu * bhu];
-    let mut valid = vec![0u8; bwu * bhu];
     let (nx, ny) = (
         bwu.div_ceil(MAP_NODE_STEP_PX) + 1,
         bhu.div_ceil(MAP_NODE_STEP_PX) + 1,
@@ -191,68 +188,89 @@ pub fn warp_to_birds_eye(
         view.intrinsics.width as f64 - 1.0,
         view.intrinsics.height as f64 - 1.0,
     );
-    for y in 0..bhu {
-        let (j, fy) = (y / MAP_NODE_STEP_PX, (y % MAP_NODE_STEP_PX) as f64 / step);
-        let (top_nodes, bottom_nodes) = (&nodes[j * nx..(j + 1) * nx], &nodes[(j + 1) * nx..]);
-        let row = y * bwu;
-        let along_v = e_v * y as f64;
-        let inside = row_span(
-            origin + along_v * mm_per_px,
-            e_u * mm_per_px,
-            c,
-            params,
-            bwu,
-        );
-        // One node cell at a time: its four nodes serve up to MAP_NODE_STEP_PX pixels.
-        for i in 0..bwu.div_ceil(MAP_NODE_STEP_PX) {
-            let (Some(a), Some(b), Some(d), Some(e)) = (
-                top_nodes[i],
-                top_nodes[i + 1],
-                bottom_nodes[i],
-                bottom_nodes[i + 1],
-            ) else {
-                continue;
-            };
-            let x0 = i * MAP_NODE_STEP_PX;
-            for x in x0.max(inside.0)..(x0 + MAP_NODE_STEP_PX).min(bwu).min(inside.1) {
-                // A pixel off the span's ends by two or more lies a pixel inside the limits.
-                let sure = x >= inside.0 + 3 && x + 4 <= inside.1;
-                if !sure {
-                    let g = origin + (e_u * x as f64 + along_v) * mm_per_px;
-                    if (g - c).norm() > params.max_distance_mm || params.clip(g) != g {
-                        continue;
+    // The map and the resampling of a band of rows: the image and its valid mask.
+    let band = |rows: std::ops::Range<usize>| -> Result<(Vec<u8>, Vec<u8>), WarpError> {
+        let len = rows.len() * bwu;
+        let (mut map_x, mut map_y, mut valid) =
+            (vec![0.0f32; len], vec![0.0f32; len], vec![0u8; len]);
+        for y in rows.clone() {
+            let (j, fy) = (y / MAP_NODE_STEP_PX, (y % MAP_NODE_STEP_PX) as f64 / step);
+            let (top_nodes, bottom_nodes) = (&nodes[j * nx..(j + 1) * nx], &nodes[(j + 1) * nx..]);
+            let row = (y - rows.start) * bwu;
+            let along_v = e_v * y as f64;
+            let inside = row_span(
+                origin + along_v * mm_per_px,
+                e_u * mm_per_px,
+                c,
+                params,
+                bwu,
+            );
+            // One node cell at a time: its four nodes serve up to MAP_NODE_STEP_PX pixels.
+            for i in 0..bwu.div_ceil(MAP_NODE_STEP_PX) {
+                let (Some(a), Some(b), Some(d), Some(e)) = (
+                    top_nodes[i],
+                    top_nodes[i + 1],
+                    bottom_nodes[i],
+                    bottom_nodes[i + 1],
+                ) else {
+                    continue;
+                };
+                let x0 = i * MAP_NODE_STEP_PX;
+                for x in x0.max(inside.0)..(x0 + MAP_NODE_STEP_PX).min(bwu).min(inside.1) {
+                    // A pixel off the span's ends by two or more lies a pixel inside the limits.
+                    let sure = x >= inside.0 + 3 && x + 4 <= inside.1;
+                    if !sure {
+                        let g = origin + (e_u * x as f64 + along_v) * mm_per_px;
+                        if (g - c).norm() > params.max_distance_mm || params.clip(g) != g {
+                            continue;
+                        }
                     }
-                }
-                let fx = (x - x0) as f64 / step;
-                let top = a.coords * (1.0 - fx) + b.coords * fx;
-                let bottom = d.coords * (1.0 - fx) + e.coords * fx;
-                let p = top * (1.0 - fy) + bottom * fy;
-                if p.x >= 0.0 && p.y >= 0.0 && p.x <= max_x && p.y <= max_y {
-                    map_x[row + x] = p.x as f32;
-                    map_y[row + x] = p.y as f32;
-                    valid[row + x] = 255;
+                    let fx = (x - x0) as f64 / step;
+                    let top = a.coords * (1.0 - fx) + b.coords * fx;
+                    let bottom = d.coords * (1.0 - fx) + e.coords * fx;
+                    let p = top * (1.0 - fy) + bottom * fy;
+                    if p.x >= 0.0 && p.y >= 0.0 && p.x <= max_x && p.y <= max_y {
+                        map_x[row + x] = p.x as f32;
+                        map_y[row + x] = p.y as f32;
+                        valid[row + x] = 255;
+                    }
                 }
             }
         }
-    }
-    // 4. Resample.
-    let src = mat_from_gray(frame)?;
-    let mut dst = Mat::default();
-    opencv::imgproc::remap(
-        &src,
-        &mut dst,
-        &Mat::new_rows_cols_with_data(bh, bw, &map_x)?,
-        &Mat::new_rows_cols_with_data(bh, bw, &map_y)?,
-        opencv::imgproc::INTER_LINEAR,
-        BORDER_CONSTANT,
-        Scalar::all(0.0),
-    )?;
-    let mut image = gray_from_mat(&dst)?;
-    for (p, v) in image.as_mut().iter_mut().zip(&valid) {
-        if *v == 0 {
-            *p = 0;
+        if len == 0 {
+            return Ok((Vec::new(), valid));
         }
+        // 4. Resample.
+        let src = mat_from_gray(frame)?;
+        let mut dst = Mat::default();
+        let band_rows = rows.len() as i32;
+        opencv::imgproc::remap(
+            &src,
+            &mut dst,
+            &Mat::new_rows_cols_with_data(band_rows, bw, &map_x)?,
+            &Mat::new_rows_cols_with_data(band_rows, bw, &map_y)?,
+            opencv::imgproc::INTER_LINEAR,
+            BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )?;
+        let mut image = gray_from_mat(&dst)?.into_raw();
+        for (p, v) in image.iter_mut().zip(&valid) {
+            if *v == 0 {
+                *p = 0;
+            }
+        }
+        Ok((image, valid))
+    };
+    // Two bands of rows, side by side when a core is spare.
+    let mid = bhu.div_ceil(2);
+    let bands = crate::pipeline::parallel::map(2, |k| band(if k == 0 { 0..mid } else { mid..bhu }));
+    let (mut image, mut valid) = (Vec::with_capacity(bwu * bhu), Vec::with_capacity(bwu * bhu));
+    for b in bands {
+        let (i, v) = b?;
+        image.extend(i);
+        valid.extend(v);
     }
+    let image = GrayImage::from_raw(bw as u32, bh as u32, image).expect("size matches");
     let valid = GrayImage::from_raw(bw as u32, bh as u32, valid).expect("size matches");
     Ok(BirdsEye {
         image,
