@@ -52,7 +52,7 @@ const ROTATION_P95_FLOOR_DEG: f64 = 0.1;
 /// Where the harsh scenes stand today: rotation median and p95 (deg), success.
 const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
-const HARSH_SUCCESS_FLOOR: f64 = 0.8;
+const HARSH_SUCCESS_FLOOR: f64 = 0.875;
 
 /// A kind's bars: (the bar, the floor held today).
 struct Bars {
@@ -287,4 +287,25 @@ fn a_shadow_lock_in_after_the_alignment_gets_a_second_chance() {
     let outcome = run_scene(&name, seed, &params);
     let (rotation_deg, ..) = outcome.result.expect("the second chance calibrates it");
     assert!(rotation_deg < 0.2, "off by {rotation_deg:.3}°");
+}
+
+/// A harsh hall where the edge alignment lays the model right, but the line match from the
+/// aligned pose slides onto shadow edges a degree away (that fit shows only 41 % of the
+/// model): the alignment's pose, kept as the alternative hypothesis, is the fit the frame
+/// supports, and the scene calibrates near the truth.
+#[test]
+fn a_line_match_sliding_off_a_right_alignment_leaves_the_alignment_as_a_hypothesis() {
+    let (name, seed, params) = accuracy_suite()
+        .into_iter()
+        .find(|(name, _, _)| name == "harsh-spl2019-640-s2751")
+        .expect("the suite has this scene");
+    let outcome = run_scene(&name, seed, &params);
+    let (rotation_deg, _, sigma_deg, _) = outcome
+        .result
+        .expect("the alignment's hypothesis calibrates it");
+    assert!(rotation_deg < 0.3, "off by {rotation_deg:.3}°");
+    assert!(
+        rotation_deg < 3.0 * sigma_deg,
+        "{rotation_deg:.3}° beyond 3σ ({sigma_deg:.3}°)"
+    );
 }

@@ -186,14 +186,17 @@ pub fn coarse_pose(
                 ..b
             })
         }
-        // Confident from the nominal pose where the aligned start was not: the alignment
-        // stays the alternative.
+        // Confident, but not settled: the alignment stays the alternative where the line
+        // match moved away from it (from the nominal pose, or from the aligned pose by more
+        // than a refinement's worth: a match in a hall full of shadow edges can slide onto
+        // them while the whole-model alignment was right).
         (Some((b, from_alignment)), a) if b.confident() => (
             CoarseView {
                 from_alignment,
                 ..b
             },
-            a.filter(|_| !from_alignment).map(|a| a.pose),
+            a.map(|a| a.pose)
+                .filter(|p| !from_alignment || apart_deg(p, &b.pose) > MOVED_FROM_ALIGNMENT_DEG),
         ),
         // The line passes found too few lines, or matched them only loosely: go on from the
         // alignment, with the loose line match as the alternative; the fine stage and the
@@ -242,6 +245,17 @@ pub fn coarse_pose(
 /// passes are not sure. Its score does not decide: shadows and boards spoil the score of a
 /// right alignment as much as of a wrong one; the fine fit and the gate tell them apart.
 const ALIGNMENT_ACCEPT_POINTS: usize = 50;
+
+/// A line match from the aligned pose that ends farther than this from it (deg) keeps the
+/// alignment as the alternative hypothesis.
+const MOVED_FROM_ALIGNMENT_DEG: f64 = 0.5;
+
+/// Rotation between two poses (deg).
+fn apart_deg(a: &Isometry<World, Camera>, b: &Isometry<World, Camera>) -> f64 {
+    (a.inner.rotation.inverse() * b.inner.rotation)
+        .angle()
+        .to_degrees()
+}
 
 /// Labels (and debug picture names) of the first passes from the nominal pose and of the
 /// aligned first pass that reaches farther.

@@ -339,6 +339,15 @@ pub fn align(
         (fx, x)
     });
     let mut best: Option<(f64, [f64; 3])> = None;
+    for &(fx, x) in &searched {
+        tracing::debug!(
+            score_px = fx,
+            yaw = x[0],
+            pitch = x[1],
+            roll = x[2],
+            "alignment candidate"
+        );
+    }
     for (fx, x) in searched {
         if best.is_none_or(|b| fx < b.0) {
             best = Some((fx, x));
