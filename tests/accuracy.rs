@@ -275,16 +275,21 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     );
 }
 
+/// Calibrates one scene of the suite by name.
+fn run_suite_scene(wanted: &str) -> Outcome {
+    let (name, seed, params) = accuracy_suite()
+        .into_iter()
+        .find(|(name, _, _)| name == wanted)
+        .expect("the suite has this scene");
+    run_scene(&name, seed, &params)
+}
+
 /// A harsh hall where the first pass from the edge alignment is sure of lines that are shadow
 /// edges (that fit is refused for its RMS, 2.2 px): the line passes from the nominal pose,
 /// tried as the second chance, find the field, and the scene calibrates near the truth.
 #[test]
 fn a_shadow_lock_in_after_the_alignment_gets_a_second_chance() {
-    let (name, seed, params) = accuracy_suite()
-        .into_iter()
-        .find(|(name, _, _)| name == "harsh-spl2020-1280-s2768")
-        .expect("the suite has this scene");
-    let outcome = run_scene(&name, seed, &params);
+    let outcome = run_suite_scene("harsh-spl2020-1280-s2768");
     let (rotation_deg, ..) = outcome.result.expect("the second chance calibrates it");
     assert!(rotation_deg < 0.2, "off by {rotation_deg:.3}°");
 }
@@ -295,11 +300,7 @@ fn a_shadow_lock_in_after_the_alignment_gets_a_second_chance() {
 /// supports, and the scene calibrates near the truth.
 #[test]
 fn a_line_match_sliding_off_a_right_alignment_leaves_the_alignment_as_a_hypothesis() {
-    let (name, seed, params) = accuracy_suite()
-        .into_iter()
-        .find(|(name, _, _)| name == "harsh-spl2019-640-s2751")
-        .expect("the suite has this scene");
-    let outcome = run_scene(&name, seed, &params);
+    let outcome = run_suite_scene("harsh-spl2019-640-s2751");
     let (rotation_deg, _, sigma_deg, _) = outcome
         .result
         .expect("the alignment's hypothesis calibrates it");
