@@ -2,7 +2,9 @@
 //! tools, and a short summary for a person at the field.
 //!
 //! Keys and their meaning are a contract: `offsets`, `sigma`, `quality`, `views` always;
-//! `placement_mm` and `placement_sigma_mm` only with placement free, `body_deg` and
+//! `placement_mm` and `placement_sigma_mm` (with `placement_heading_deg` and
+//! `placement_heading_sigma_deg`, the robot's heading correction) only with placement free,
+//! `body_deg` and
 //! `body_sigma_deg` (`roll_deg`, `pitch_deg` of the torso correction) only with body free;
 //! `{"error": ...}` on
 //! failure. Per view, `failure` is added when a view was left out, and `reprojection_rms_px`
@@ -124,6 +126,12 @@ pub struct CalibrationJson {
     /// Its 1σ (mm).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placement_sigma_mm: Option<[f64; 2]>,
+    /// Heading correction of the robot (deg, positive turns it left), with placement free.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placement_heading_deg: Option<f64>,
+    /// Its 1σ (deg).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placement_heading_sigma_deg: Option<f64>,
     /// Torso roll and pitch correction (deg), with body free.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub body_deg: Option<BodyJson>,
@@ -151,6 +159,10 @@ impl CalibrationJson {
             views: c.views.iter().map(ViewJson::of).collect(),
             placement_mm: c.placement_mm,
             placement_sigma_mm: c.placement_sigma_mm.or(c.placement_mm.map(|_| [0.0; 2])),
+            placement_heading_deg: c.placement_heading_deg,
+            placement_heading_sigma_deg: c
+                .placement_heading_sigma_deg
+                .or(c.placement_heading_deg.map(|_| 0.0)),
             body_deg: c.body.map(|b| BodyJson {
                 roll_deg: b.roll_deg,
                 pitch_deg: b.pitch_deg,
@@ -233,6 +245,10 @@ pub fn human_summary(c: &Calibration, fit: &FitOptions) -> String {
             "  robot placement shift dx {dx:+.1} ± {sx:.1} mm, dy {dy:+.1} ± {sy:.1} mm"
         );
     }
+    if let Some(h) = c.placement_heading_deg {
+        let sh = c.placement_heading_sigma_deg.unwrap_or(0.0);
+        let _ = writeln!(s, "  robot heading turn {h:+.2}° ± {sh:.2}°");
+    }
     if let Some(b) = &c.body {
         let _ = writeln!(
             s,
@@ -301,6 +317,8 @@ mod tests {
             },
             placement_mm: placement.then_some([12.0, -3.0]),
             placement_sigma_mm: placement.then_some([2.0, 2.5]),
+            placement_heading_deg: placement.then_some(4.5),
+            placement_heading_sigma_deg: placement.then_some(0.25),
             body: None,
             quality: Quality {
                 reprojection_rms_px: 0.31,
@@ -367,6 +385,8 @@ mod tests {
             serde_json::from_str(&to_json_line(&CalibrationJson::of(&sample(true)))).unwrap();
         assert_eq!(v["placement_mm"], serde_json::json!([12.0, -3.0]));
         assert_eq!(v["placement_sigma_mm"], serde_json::json!([2.0, 2.5]));
+        assert_eq!(v["placement_heading_deg"], 4.5);
+        assert_eq!(v["placement_heading_sigma_deg"], 0.25);
     }
 
     #[test]

@@ -23,6 +23,8 @@ fn calibration(offset: Offset, points: usize) -> Calibration {
         },
         placement_mm: Some([12.0, -3.0]),
         placement_sigma_mm: Some([2.0, 2.5]),
+        placement_heading_deg: Some(-4.5),
+        placement_heading_sigma_deg: Some(0.25),
         body: None,
         quality: Quality {
             reprojection_rms_px: 0.31,
@@ -106,6 +108,11 @@ fn the_cli_write_replaces_the_file_and_leaves_no_temporary() {
         Some("1970-01-01T00:00:00Z")
     );
     assert_eq!(parsed["placement"]["sigma_mm"][1].as_float(), Some(2.5));
+    assert_eq!(parsed["placement"]["heading_deg"].as_float(), Some(-4.5));
+    assert_eq!(
+        parsed["placement"]["sigma_heading_deg"].as_float(),
+        Some(0.25)
+    );
     assert!(parsed.get("head_id").is_none() && parsed.get("body").is_none());
     store::write_offsets(&path, &c(-0.4), Path::new("scene.toml"), UNIX_EPOCH).unwrap();
     assert_eq!(toml_of(&path)["offsets"]["yaw_deg"].as_float(), Some(-0.4));

@@ -17,28 +17,53 @@ use crate::pipeline::measure::{Feature, StripePoint};
 use nalgebra::{DMatrix, DVector, Point2, UnitQuaternion, Vector2, Vector3};
 
 /// A view's nominal pose, whole and, when it comes from the kinematics, split at the torso
-/// (for the body correction).
+/// (for the body correction), with the ground point a heading correction turns about.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Nominal {
     /// Nominal `world_from_camera`.
     pub camera: Isometry<World, Camera>,
     /// The same pose split at the torso.
     pub torso: Option<TorsoSplit>,
+    /// Where the robot nominally stands on the ground (world x, y in mm): the fitted heading
+    /// turns the robot about the vertical through it. Common to all views of one placement.
+    pub pivot: [f64; 2],
 }
 
 impl Nominal {
-    /// A nominal pose without the torso split (no body correction possible).
+    /// A nominal pose without the torso split (no body correction possible), turning about
+    /// the camera's own ground point.
     pub fn plain(camera: Isometry<World, Camera>) -> Self {
+        let t = camera.inner.translation.vector;
         Self {
             camera,
             torso: None,
+            pivot: [t.x, t.y],
         }
     }
 }
 
+/// The ground point a heading correction turns the views about: the robot's nominal ground
+/// position when every view's pose comes from the kinematics (the torso stands above it),
+/// else the mean nominal camera ground position of the views.
+pub fn placement_pivot(views: &[(Isometry<World, Camera>, Option<TorsoSplit>)]) -> [f64; 2] {
+    let ground = |(camera, torso): &(Isometry<World, Camera>, Option<TorsoSplit>)| {
+        let t = match (torso, views.iter().all(|(_, t)| t.is_some())) {
+            (Some(split), true) => split.world_from_torso.inner.translation.vector,
+            _ => camera.inner.translation.vector,
+        };
+        [t.x, t.y]
+    };
+    let n = views.len().max(1) as f64;
+    views
+        .iter()
+        .map(ground)
+        .fold([0.0, 0.0], |[x, y], [gx, gy]| [x + gx / n, y + gy / n])
+}
+
 /// What the parameter vector holds: the offset rotation vector (3, rad, nominal camera
-/// frame), then the offset translation (3, mm) if free, then the placement (2, mm) if free,
-/// then the body roll and pitch (2, rad, torso frame) if free.
+/// frame), then the offset translation (3, mm) if free, then the placement (dx, dy in mm and
+/// the heading dθ in rad about the world vertical through the views' pivot) if free, then
+/// the body roll and pitch (2, rad, torso frame) if free.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {
     /// Whether the offset translation is fitted.
@@ -57,7 +82,7 @@ impl Layout {
 
     /// Index of the first body parameter.
     pub fn body_index(&self) -> usize {
-        self.placement_index() + if self.placement { 2 } else { 0 }
+        self.placement_index() + if self.placement { 3 } else { 0 }
     }
 
     /// Always false: there is always a rotation.
@@ -91,6 +116,36 @@ impl Layout {
         }
     }
 
+    /// The heading correction of the robot (rad, about the world vertical through the pivot;
+    /// positive turns it left).
+    pub fn heading(&self, theta: &DVector<f64>) -> f64 {
+        if self.placement {
+            theta[self.heading_index()]
+        } else {
+            0.0
+        }
+    }
+
+    /// Index of the heading parameter (with placement free).
+    pub fn heading_index(&self) -> usize {
+        self.placement_index() + 2
+    }
+
+    /// The world correction of the robot's placement: turned by the heading about the pivot,
+    /// then shifted by (dx, dy).
+    pub fn placement_correction(
+        &self,
+        theta: &DVector<f64>,
+        pivot: [f64; 2],
+    ) -> Isometry<World, World> {
+        let [dx, dy] = self.placement(theta);
+        let [px, py] = pivot;
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.heading(theta));
+        let there: Isometry<World, World> = Isometry::translation(px + dx, py + dy, 0.0);
+        let back: Isometry<World, World> = Isometry::translation(-px, -py, 0.0);
+        there * Isometry::rotation(turn) * back
+    }
+
     /// The torso correction (roll, pitch in rad).
     pub fn body(&self, theta: &DVector<f64>) -> [f64; 2] {
         if self.body {
@@ -103,8 +158,7 @@ impl Layout {
 
     /// The true pose of a view under the parameters.
     pub fn pose(&self, theta: &DVector<f64>, nominal: &Nominal) -> Isometry<World, Camera> {
-        let [dx, dy] = self.placement(theta);
-        let shift: Isometry<World, World> = Isometry::translation(dx, dy, 0.0);
+        let shift = self.placement_correction(theta, nominal.pivot);
         let camera = match (self.body, &nominal.torso) {
             (true, Some(split)) => {
                 let [roll, pitch] = self.body(theta);
@@ -116,7 +170,7 @@ impl Layout {
         shift * camera * self.offset(theta)
     }
 
-    /// Parameters from an offset (placement zero).
+    /// Parameters from an offset (placement and heading zero).
     pub fn from_offset(&self, offset: &Isometry<Camera, Camera>) -> DVector<f64> {
         let mut theta = DVector::zeros(self.len());
         let w = offset.inner.rotation.scaled_axis();
@@ -136,7 +190,7 @@ impl Layout {
             s.extend([1e-3; 3]);
         }
         if self.placement {
-            s.extend([1e-3; 2]);
+            s.extend([1e-3, 1e-3, 1e-6]);
         }
         if self.body {
             s.extend([1e-6; 2]);

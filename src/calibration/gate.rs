@@ -26,6 +26,55 @@ pub struct GateInput<'a> {
     pub translation_free: bool,
     /// Model sample positions in view at the fitted pose, all views.
     pub model_samples: usize,
+    /// With placement free: the offset's 1σ had the robot's heading been known, and had its
+    /// whole placement (position and heading) been known. When these pass where [`Self::sigma`]
+    /// does not, the placement is what the views leave open, and the refusal says so.
+    pub sigma_if_known: Option<PlacementKnown>,
+}
+
+/// The offset's 1σ under a placement taken as known (the conditional covariance).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacementKnown {
+    /// 1σ with the heading known (position still fitted).
+    pub heading: OffsetSigma,
+    /// 1σ with position and heading known.
+    pub placement: OffsetSigma,
+    /// How far the views' nominal camera pitches spread (deg): a heading error and a camera
+    /// yaw look alike from views at one pitch, and make the fit singular (σ not a number).
+    pub camera_pitch_span_deg: f64,
+}
+
+/// Views whose camera pitches spread less than this (deg) are at one head pitch.
+pub const ONE_PITCH_SPAN_DEG: f64 = 2.0;
+
+/// Whether all three angle σ are within the bound.
+fn angles_within(s: &OffsetSigma, bound: f64) -> bool {
+    [s.yaw_deg, s.pitch_deg, s.roll_deg]
+        .iter()
+        .all(|v| within(*v, bound))
+}
+
+/// Why the offset's rotation is open when a known placement would close it: a heading
+/// error turns the views about the world vertical, as a camera yaw does at one head pitch.
+fn placement_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> {
+    let known = input.sigma_if_known?;
+    let bound = gate.max_sigma_rotation_deg;
+    let s = input.sigma;
+    if angles_within(s, bound) {
+        return None;
+    }
+    let worst = s.yaw_deg.max(s.pitch_deg).max(s.roll_deg);
+    if angles_within(&known.heading, bound) || known.camera_pitch_span_deg < ONE_PITCH_SPAN_DEG {
+        Some(format!(
+            "the robot's heading and the camera's yaw cannot be told apart from views at one head pitch (offset uncertainty {worst:.2}°, {bound:.2}° allowed): add views at other head pitches, or place the robot exactly and set placement = \"fixed\""
+        ))
+    } else if angles_within(&known.placement, bound) {
+        Some(format!(
+            "the robot's placement (position and heading) and the camera's rotation cannot be told apart from these views (offset uncertainty {worst:.2}°, {bound:.2}° allowed): add views at other head yaws and pitches, or place the robot exactly and set placement = \"fixed\""
+        ))
+    } else {
+        None
+    }
 }
 
 /// Accepted points along field x and field y (centre-circle points count half to each).
@@ -93,6 +142,10 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
             input.model_samples,
             100.0 * gate.min_model_support
         ));
+    }
+    // Before the offset's size: a heading taken up by the yaw makes the yaw large, too.
+    if let Some(reason) = placement_left_open(input, gate) {
+        return Err(reason);
     }
     let o = input.offset;
     for (name, v) in [

@@ -36,7 +36,10 @@ pub enum Freedom {
 pub struct FitOptions {
     /// `fixed`: the offset is a rotation; `free`: also `translation_mm` (6-DoF).
     pub translation: Freedom,
-    /// `free`: also a ground-plane shift (dx, dy) of the robot, common to all views.
+    /// `free`: also a correction of the robot's placement on the ground, common to all
+    /// views: a shift (dx, dy) and a heading turn about the vertical through its nominal
+    /// ground position. The heading is told from a camera yaw only by views at different
+    /// head pitches (or torso tilts).
     pub placement: Freedom,
     /// `free`: also a roll and pitch correction of the torso (the IMU's tilt), common to all
     /// views; needs views whose pose comes from the kinematics, at head yaws far enough apart
@@ -182,6 +185,11 @@ pub struct Calibration {
     pub placement_mm: Option<[f64; 2]>,
     /// 1σ of the placement correction (mm).
     pub placement_sigma_mm: Option<[f64; 2]>,
+    /// Heading correction of the robot (deg, positive turns it left about the vertical
+    /// through its nominal ground position), with `placement = "free"`.
+    pub placement_heading_deg: Option<f64>,
+    /// 1σ of the heading correction (deg).
+    pub placement_heading_sigma_deg: Option<f64>,
     /// Torso roll and pitch correction, with `body = "free"`.
     pub body: Option<BodyCorrection>,
     /// Overall quality.

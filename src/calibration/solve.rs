@@ -2,7 +2,7 @@
 //! the offset with its 1σ, the gate.
 
 use super::fit::{FitParams, Layout, Nominal};
-use super::gate::{check, GateInput};
+use super::gate::{check, GateInput, PlacementKnown};
 use super::refine::{draw_fit, refine, Refined};
 use super::view::{coarse_pose, CoarseParams, CoarseView};
 use super::*;
@@ -107,12 +107,19 @@ pub fn run(
     }
     // 2. Views whose coarse pose implies an offset far from the others' went wrong: the
     //    offset is one camera's, common to all views.
-    drop_disagreeing_views(input, &mut usable, &mut reports);
+    drop_disagreeing_views(input, &layout, &mut usable, &mut reports);
+    let pivot = super::fit::placement_pivot(
+        &usable
+            .iter()
+            .map(|(i, _)| (input.views[*i].nominal, input.views[*i].torso))
+            .collect::<Vec<_>>(),
+    );
     let nominals: Vec<_> = usable
         .iter()
         .map(|(i, _)| Nominal {
             camera: input.views[*i].nominal,
             torso: input.views[*i].torso,
+            pivot,
         })
         .collect();
     tracing::debug!(
@@ -267,6 +274,12 @@ fn finish(
         let i = layout.placement_index();
         [sigma_at(i), sigma_at(i + 1)]
     });
+    let heading = layout
+        .placement
+        .then(|| layout.heading(&fit.theta).to_degrees());
+    let heading_sigma = layout
+        .placement
+        .then(|| sigma_at(layout.heading_index()).to_degrees());
     let body = layout.body.then(|| {
         let [roll, pitch] = layout.body(&fit.theta);
         let i = layout.body_index();
@@ -305,6 +318,23 @@ fn finish(
         weights: &fit.weights,
         translation_free: layout.translation,
         model_samples: refined.samples,
+        sigma_if_known: layout.placement.then(|| {
+            let p = layout.placement_index();
+            let known = |indices: &[usize]| {
+                self::sigma(&layout, &fit.theta, &conditional(&fit.covariance, indices))
+            };
+            let pitches: Vec<f64> = nominals
+                .iter()
+                .map(|n| EulerZyx::of(&n.camera.inner.rotation).pitch.to_degrees())
+                .collect();
+            let span = pitches.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b))
+                - pitches.iter().fold(f64::INFINITY, |a, b| a.min(*b));
+            PlacementKnown {
+                heading: known(&[layout.heading_index()]),
+                placement: known(&[p, p + 1, p + 2]),
+                camera_pitch_span_deg: span,
+            }
+        }),
     };
     if let Err(reason) = check(&input.field, &gate_input, &input.gate) {
         return Err(CalibrationError::Gate {
@@ -317,6 +347,8 @@ fn finish(
         sigma,
         placement_mm: placement,
         placement_sigma_mm: placement_sigma,
+        placement_heading_deg: heading,
+        placement_heading_sigma_deg: heading_sigma,
         body,
         quality,
         views: reports,
@@ -332,19 +364,24 @@ fn fine_fit(
     frames: &[FrameSampler],
     poses: &[Isometry<World, Camera>],
 ) -> Result<Refined, String> {
-    // Start: the mean of the offsets the views imply, moved to where the poses draw the model.
+    // Start: the mean of the offsets the views imply (under the heading that makes them
+    // agree best), moved to where the poses draw the model.
+    let cameras: Vec<_> = nominals.iter().map(|n| n.camera).collect();
+    let heading = coarse_heading(layout, &cameras, poses);
     let offsets: Vec<_> = poses
         .iter()
         .zip(nominals)
-        .map(|(pose, n)| n.camera.inverse() * *pose)
+        .zip(implied_offsets(&cameras, poses, heading))
+        .map(|((pose, n), rotation)| {
+            let t = (n.camera.inverse() * *pose).inner.translation.vector;
+            Isometry::from_parts(t, rotation)
+        })
         .collect();
-    let start = carry_over(
-        input,
-        layout,
-        nominals,
-        poses,
-        &mean_offset(layout, &offsets),
-    );
+    let mut start = mean_offset(layout, &offsets);
+    if layout.placement {
+        start[layout.heading_index()] = heading;
+    }
+    let start = carry_over(input, layout, nominals, poses, &start);
     let refined = refine(
         frames,
         &input.intrinsics,
@@ -518,31 +555,85 @@ fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {
 /// How far a view's coarse offset may turn from the views' medoid (deg).
 const MAX_VIEW_DISAGREEMENT_DEG: f64 = 1.5;
 
+/// Angle between two rotations (deg).
+fn angle_deg(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    (a.inverse() * b).angle().to_degrees()
+}
+
+/// The offset rotation each view's coarse pose implies, had the robot been turned by
+/// `heading` (rad) about the world vertical: `N⁻¹ · Rz(−heading) · pose`.
+fn implied_offsets(
+    nominals: &[Isometry<World, Camera>],
+    poses: &[Isometry<World, Camera>],
+    heading: f64,
+) -> Vec<UnitQuaternion<f64>> {
+    let unturn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -heading);
+    nominals
+        .iter()
+        .zip(poses)
+        .map(|(n, p)| n.inner.rotation.inverse() * unturn * p.inner.rotation)
+        .collect()
+}
+
+/// The medoid of rotations and the sum of the angles from it to all (deg).
+fn medoid(rotations: &[UnitQuaternion<f64>]) -> (UnitQuaternion<f64>, f64) {
+    rotations
+        .iter()
+        .map(|a| (*a, rotations.iter().map(|o| angle_deg(a, o)).sum::<f64>()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((UnitQuaternion::identity(), 0.0))
+}
+
+/// Largest heading error the coarse poses are searched for (deg), and the search step.
+const MAX_HEADING_DEG: f64 = 25.0;
+const HEADING_STEP_DEG: f64 = 0.25;
+
+/// The robot heading correction (rad) under which the views' coarse poses imply the most
+/// alike offsets: the offset is one camera's, so a heading error shows as views that
+/// disagree once their head pitches differ. Zero with placement fixed; the smallest turn
+/// among equals when the views cannot tell (one head pitch).
+fn coarse_heading(
+    layout: &Layout,
+    nominals: &[Isometry<World, Camera>],
+    poses: &[Isometry<World, Camera>],
+) -> f64 {
+    if !layout.placement || poses.len() < 2 {
+        return 0.0;
+    }
+    let steps = (MAX_HEADING_DEG / HEADING_STEP_DEG).round() as i32;
+    let mut best = (0.0, medoid(&implied_offsets(nominals, poses, 0.0)).1);
+    // Outward from zero, so a flat spread keeps the smallest turn.
+    for k in (1..=steps).flat_map(|k| [k, -k]) {
+        let heading = (k as f64 * HEADING_STEP_DEG).to_radians();
+        let spread = medoid(&implied_offsets(nominals, poses, heading)).1;
+        if spread < best.1 - 1e-3 * poses.len() as f64 {
+            best = (heading, spread);
+        }
+    }
+    best.0
+}
+
 /// Leaves out views whose coarse offset is far from the medoid of all views' offsets (with
-/// three or more views; with two, neither can be told wrong).
+/// three or more views; with two, neither can be told wrong). With placement free, the
+/// offsets are compared under the heading that makes them agree best.
 fn drop_disagreeing_views(
     input: &CalibrationInput,
+    layout: &Layout,
     usable: &mut Vec<(usize, super::view::CoarseView)>,
     reports: &mut [ViewReport],
 ) {
     if usable.len() < 3 {
         return;
     }
-    let offsets: Vec<_> = usable
+    let nominal: Vec<_> = usable
         .iter()
-        .map(|(i, c)| (input.views[*i].nominal.inverse() * c.pose).inner.rotation)
+        .map(|(i, _)| input.views[*i].nominal)
         .collect();
-    let angle =
-        |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| (a.inverse() * b).angle().to_degrees();
-    let medoid = offsets
-        .iter()
-        .min_by(|a, b| {
-            let sa: f64 = offsets.iter().map(|o| angle(a, o)).sum();
-            let sb: f64 = offsets.iter().map(|o| angle(b, o)).sum();
-            sa.total_cmp(&sb)
-        })
-        .copied()
-        .expect("three or more views");
+    let poses: Vec<_> = usable.iter().map(|(_, c)| c.pose).collect();
+    let heading = coarse_heading(layout, &nominal, &poses);
+    let offsets = implied_offsets(&nominal, &poses, heading);
+    let angle = angle_deg;
+    let (medoid, _) = medoid(&offsets);
     let mut k = 0;
     usable.retain(|(i, _)| {
         let off = angle(&medoid, &offsets[k]);
@@ -571,6 +662,18 @@ fn mean_offset(layout: &Layout, offsets: &[Isometry<Camera, Camera>]) -> DVector
     let n = offsets.len() as f64;
     let rotation = first * UnitQuaternion::from_scaled_axis(w / n);
     layout.from_offset(&Isometry::from_parts(t / n, rotation))
+}
+
+/// The covariance of the other parameters had those at `known` been known: the Schur
+/// complement C − C₍·k₎ C₍kk₎⁻¹ C₍k·₎. NaN throughout when C₍kk₎ cannot be inverted.
+fn conditional(cov: &DMatrix<f64>, known: &[usize]) -> DMatrix<f64> {
+    let n = cov.nrows();
+    let cross = DMatrix::from_fn(n, known.len(), |r, c| cov[(r, known[c])]);
+    let block = DMatrix::from_fn(known.len(), known.len(), |r, c| cov[(known[r], known[c])]);
+    match block.try_inverse() {
+        Some(inv) => cov - &cross * inv * cross.transpose(),
+        None => DMatrix::from_element(n, n, f64::NAN),
+    }
 }
 
 /// 1σ of yaw, pitch, roll (through the Jacobian of the Euler angles) and translation.

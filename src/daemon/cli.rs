@@ -580,6 +580,10 @@ fn print_comparison(truth: &SimTruth, c: &crate::calibration::Calibration) {
         row("placement dx", truth.placement_error_mm[0], dx, sx, "mm");
         row("placement dy", truth.placement_error_mm[1], dy, sy, "mm");
     }
+    if let (Some(h), Some(sh)) = (c.placement_heading_deg, c.placement_heading_sigma_deg) {
+        // The simulated robot stands on its plate at the right heading.
+        row("heading", 0.0, h, sh, "°");
+    }
     let error = (o.to_isometry().inner.rotation.inverse() * t.to_isometry().inner.rotation)
         .angle()
         .to_degrees();

@@ -482,10 +482,12 @@ fn log_result(c: &Calibration, files: &WrittenFiles, fit_ms: f64) {
         );
     }
     if let Some([dx, dy]) = c.placement_mm {
+        let heading = c.placement_heading_deg.unwrap_or(0.0);
         info!(
             placement_dx_mm = dx,
             placement_dy_mm = dy,
-            "robot stands {dx:+.0} mm, {dy:+.0} mm off its plate"
+            placement_heading_deg = heading,
+            "robot stands {dx:+.0} mm, {dy:+.0} mm off its plate, turned {heading:+.2}°"
         );
     }
     info!(file = %files.offsets.display(), "offsets written to {}", files.offsets.display());

@@ -60,6 +60,16 @@ pub struct RenderArgs {
     /// Largest offset angle, each of yaw, pitch, roll (deg).
     #[arg(long, default_value_t = 5.0)]
     pub max_rotation_deg: f64,
+    /// Largest placement error in x and y with `--placement free` (mm).
+    #[arg(long, default_value_t = 100.0)]
+    pub max_placement_error_mm: f64,
+    /// Largest heading error with `--placement free` (deg): a robot set down by eye.
+    #[arg(long, default_value_t = 0.0)]
+    pub max_heading_error_deg: f64,
+    /// Head pitch span of 4-view scenes (deg): the views alternate between two head pitches
+    /// this far apart, which tells a heading error from a camera yaw.
+    #[arg(long, default_value_t = 0.0)]
+    pub head_pitch_span_deg: f64,
     /// Write the whole accuracy suite into OUT/<name>/ instead (other scene options ignored).
     #[arg(long)]
     pub suite: bool,
@@ -99,6 +109,9 @@ impl RenderArgs {
             translation: self.translation,
             placement: self.placement,
             max_rotation_deg: self.max_rotation_deg,
+            max_placement_error_mm: self.max_placement_error_mm,
+            max_heading_error_deg: self.max_heading_error_deg,
+            head_pitch_span_deg: self.head_pitch_span_deg,
             effects: if self.clean {
                 EffectLevel::Clean
             } else if self.harsh {

@@ -2,8 +2,10 @@
 //! offset (and placement error), one or four views rendered from the true camera, and the
 //! nominal poses the kinematics would report. Everything follows from the seed and params.
 //!
-//! Definitions (CONVENTIONS): `T_true = Translate(dx, dy, 0) · T_nominal · T_offset`, where
-//! (dx, dy) is the placement error: the robot stands at its nominal placement plus (dx, dy).
+//! Definitions (CONVENTIONS): `T_true = Translate(dx, dy, 0) · Turn(dθ) · T_nominal · T_offset`,
+//! where (dx, dy, dθ) is the placement error: the robot stands at its nominal placement plus
+//! (dx, dy), turned by dθ about the vertical through its nominal ground point (`Turn`, zero
+//! unless a heading error is asked for).
 
 use super::dressing::{draw_boards, draw_render_options, place_occluders, EffectLevel};
 use super::options::RenderOptions;
@@ -65,6 +67,15 @@ pub struct ScenarioParams {
     /// People (their legs) standing in view, with clutter.
     #[serde(default, skip_serializing_if = "is_none")]
     pub people: usize,
+    /// Largest error of the robot's heading when placement is free (deg): a robot set down
+    /// by eye. 0: none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub max_heading_error_deg: f64,
+    /// Head pitch span of a 4-view scene (deg): the views alternate between the stance's
+    /// pitch minus and plus half of it, so that a heading error can be told from a camera
+    /// yaw. 0: all views at one pitch.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub head_pitch_span_deg: f64,
 }
 
 fn is_none(v: &usize) -> bool {
@@ -94,6 +105,8 @@ impl Default for ScenarioParams {
             site: None,
             max_body_error_deg: 0.0,
             people: 0,
+            max_heading_error_deg: 0.0,
+            head_pitch_span_deg: 0.0,
         }
     }
 }
@@ -134,6 +147,9 @@ pub struct Scenario {
     pub offset: Offset,
     /// The hidden placement error (dx, dy) (mm); zero when placement is fixed.
     pub placement_error_mm: [f64; 2],
+    /// The hidden heading error (deg, positive turns the robot left about the vertical
+    /// through its nominal ground point); zero unless asked for.
+    pub heading_error_deg: f64,
     /// The hidden torso roll and pitch error (deg): true torso = nominal · Ry(pitch)·Rx(roll).
     pub body_error_deg: [f64; 2],
     /// Where the robot stands.
@@ -156,16 +172,21 @@ pub struct ScenarioPlan {
     pub offset: Offset,
     /// The hidden placement error (mm).
     pub placement_error_mm: [f64; 2],
+    /// The hidden heading error (deg).
+    pub heading_error_deg: f64,
     /// The hidden torso roll and pitch error (deg).
     pub body_error_deg: [f64; 2],
     /// Where the robot stands.
     pub site: Site,
     /// The robot's nominal placement.
     pub placement: Placement,
-    /// HeadPitch joint of every view (deg).
+    /// HeadPitch joint of the stance (deg): of every view, unless the params ask for a
+    /// pitch span.
     pub head_pitch_deg: f64,
     /// HeadYaw joint per view (deg).
     pub head_yaws_deg: Vec<f64>,
+    /// HeadPitch joint per view (deg).
+    pub head_pitches_deg: Vec<f64>,
     /// Nominal `world_from_camera` per view.
     pub nominal_poses: Vec<Isometry<World, Camera>>,
     /// The nominal poses split at the torso.
@@ -204,6 +225,14 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
     } else {
         [0.0; 2]
     };
+    // Likewise the heading error, only with placement free.
+    let heading_error_deg =
+        if params.max_heading_error_deg > 0.0 && params.placement == Freedom::Free {
+            let e = params.max_heading_error_deg;
+            rng.uniform(-e, e)
+        } else {
+            0.0
+        };
     // 2. A stance whose every true view sees two line directions.
     let base = Props {
         goals: params.clutter,
@@ -222,7 +251,7 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
         views,
         &intrinsics,
         &offset,
-        placement_error_mm,
+        (placement_error_mm, heading_error_deg),
         body_error_deg,
         &base,
         &mut rng,
@@ -257,11 +286,13 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
         intrinsics,
         offset,
         placement_error_mm,
+        heading_error_deg,
         body_error_deg,
         site,
         placement: stance.placement,
         head_pitch_deg: stance.head_pitch_deg,
         head_yaws_deg: poses.iter().map(|p| p.2).collect(),
+        head_pitches_deg: poses.iter().map(|p| p.4).collect(),
         nominal_poses: poses.iter().map(|p| p.0).collect(),
         torso_splits: poses.iter().map(|p| p.3).collect(),
         true_poses: poses.iter().map(|p| p.1).collect(),
@@ -285,7 +316,7 @@ pub fn render_scenario(seed: u64, params: &ScenarioParams) -> Result<Scenario, U
                 nominal_pose: plan.nominal_poses[i],
                 torso: plan.torso_splits[i],
                 head_yaw_deg: plan.head_yaws_deg[i],
-                head_pitch_deg: plan.head_pitch_deg,
+                head_pitch_deg: plan.head_pitches_deg[i],
                 visibility: plan.visibility[i].clone(),
             }
         })
@@ -306,6 +337,7 @@ pub fn render_scenario(seed: u64, params: &ScenarioParams) -> Result<Scenario, U
         },
         offset: plan.offset,
         placement_error_mm: plan.placement_error_mm,
+        heading_error_deg: plan.heading_error_deg,
         body_error_deg: plan.body_error_deg,
         site: plan.site,
         placement: plan.placement,
@@ -352,13 +384,24 @@ fn draw_offset(params: &ScenarioParams, rng: &mut Rng) -> Offset {
     }
 }
 
-/// (nominal, true, head yaw) of every view.
+/// (nominal, true, head yaw, torso split, head pitch) of every view.
 type ViewPoses = Vec<(
     Isometry<World, Camera>,
     Isometry<World, Camera>,
     f64,
     TorsoSplit,
+    f64,
 )>;
+
+/// The head pitch of view `i` of a stance: alternating half the span below and above.
+fn head_pitch_of(stance: &Stance, params: &ScenarioParams, views: usize, i: usize) -> f64 {
+    if views > 1 && params.head_pitch_span_deg > 0.0 {
+        let half = params.head_pitch_span_deg / 2.0;
+        stance.head_pitch_deg + if i % 2 == 0 { -half } else { half }
+    } else {
+        stance.head_pitch_deg
+    }
+}
 
 /// Draws stances until every view's true camera sees enough lines.
 #[allow(clippy::too_many_arguments)]
@@ -368,23 +411,36 @@ fn draw_views(
     views: usize,
     intrinsics: &Intrinsics,
     offset: &Offset,
-    error_mm: [f64; 2],
+    (error_mm, heading_deg): ([f64; 2], f64),
     body_error_deg: [f64; 2],
     base: &Props,
     rng: &mut Rng,
 ) -> (Site, Stance, ViewPoses) {
     let d = &model.dimensions;
-    let shift: Isometry<World, World> = Isometry::translation(error_mm[0], error_mm[1], 0.0);
     let poses_of = |stance: &Stance| -> ViewPoses {
+        // Turned about the robot's nominal ground point, then shifted.
+        let (px, py) = (stance.placement.x_mm, stance.placement.y_mm);
+        let there: Isometry<World, World> =
+            Isometry::translation(px + error_mm[0], py + error_mm[1], 0.0);
+        let back: Isometry<World, World> = Isometry::translation(-px, -py, 0.0);
+        let turn = EulerZyx::from_degrees(heading_deg, 0.0, 0.0).rotation();
+        // Without a heading error exactly the plain shift, so older scenes render as before.
+        let shift = if heading_deg == 0.0 {
+            Isometry::translation(error_mm[0], error_mm[1], 0.0)
+        } else {
+            there * Isometry::rotation(turn) * back
+        };
         head_yaws_deg(stance, views)
             .into_iter()
-            .map(|yaw| {
-                let body = BodyState::standing(yaw, stance.head_pitch_deg);
+            .enumerate()
+            .map(|(i, yaw)| {
+                let pitch = head_pitch_of(stance, params, views, i);
+                let body = BodyState::standing(yaw, pitch);
                 let nominal = world_from_camera(&stance.placement, &body, CameraName::Top);
                 let split = TorsoSplit::of(&stance.placement, &body, CameraName::Top);
                 let tilt = EulerZyx::from_degrees(0.0, body_error_deg[1], body_error_deg[0]);
                 let tilted = split.world_from_camera(&Isometry::rotation(tilt.rotation()));
-                (nominal, shift * offset.apply(&tilted), yaw, split)
+                (nominal, shift * offset.apply(&tilted), yaw, split, pitch)
             })
             .collect()
     };
@@ -399,7 +455,7 @@ fn draw_views(
             continue;
         }
         let poses = poses_of(&stance);
-        let all_see_lines = poses.iter().all(|(_, truth, _, _)| {
+        let all_see_lines = poses.iter().all(|(_, truth, _, _, _)| {
             let view = CameraView::new(*intrinsics, *truth);
             is_calibratable(&visible_lines(model, &view, base), intrinsics.width)
         });
@@ -422,7 +478,8 @@ fn draw_views(
     (Site::PenaltyArea, stance, poses)
 }
 
-/// The nominal pose that a true pose, offset and placement error imply:
+/// The nominal pose that a true pose, offset and placement error (without a heading error)
+/// imply:
 /// `T_nominal = Translate(-dx, -dy, 0) · T_true · T_offset⁻¹`.
 pub fn nominal_from_truth(
     true_pose: &Isometry<World, Camera>,

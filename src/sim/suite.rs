@@ -1,6 +1,8 @@
 //! The accuracy suite: fixed seeds and params spanning both field presets, both resolutions,
 //! clean to strong effects, distortion, clutter and occluders, rotation-only and 6-DoF
-//! offsets, one and four views, and scenes where the robot's placement is also unknown.
+//! offsets, one and four views, and scenes where the robot's placement is also unknown: off
+//! by a plate's centimetres, or set down by eye (±300 mm, ±15° heading, head poses spanning
+//! yaw and pitch).
 //! Changing an entry changes the suite's numbers; add entries rather than edit them.
 
 use super::dressing::EffectLevel;
@@ -23,9 +25,28 @@ struct Kind {
     /// A hall at its worst: harsh light, people's legs, robots and balls in every scene,
     /// from anywhere on the field.
     harsh: bool,
+    /// Largest placement error in x and y (mm), with placement free.
+    placement_error_mm: f64,
+    /// Largest heading error (deg), with placement free.
+    heading_error_deg: f64,
+    /// Head pitch span of the views (deg).
+    pitch_span_deg: f64,
 }
 
-const KINDS: [Kind; 6] = [
+/// What most kinds leave at the scenario's plain settings.
+const PLAIN: Kind = Kind {
+    name: "",
+    count: 0,
+    views: 1,
+    translation: Freedom::Fixed,
+    placement: Freedom::Fixed,
+    harsh: false,
+    placement_error_mm: 100.0,
+    heading_error_deg: 0.0,
+    pitch_span_deg: 0.0,
+};
+
+const KINDS: [Kind; 7] = [
     Kind {
         name: "rot",
         count: 28,
@@ -33,6 +54,7 @@ const KINDS: [Kind; 6] = [
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
         harsh: false,
+        ..PLAIN
     },
     Kind {
         name: "6dof",
@@ -41,6 +63,7 @@ const KINDS: [Kind; 6] = [
         translation: Freedom::Free,
         placement: Freedom::Fixed,
         harsh: false,
+        ..PLAIN
     },
     Kind {
         name: "6dof4",
@@ -49,6 +72,7 @@ const KINDS: [Kind; 6] = [
         translation: Freedom::Free,
         placement: Freedom::Fixed,
         harsh: false,
+        ..PLAIN
     },
     Kind {
         name: "rot4",
@@ -57,6 +81,7 @@ const KINDS: [Kind; 6] = [
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
         harsh: false,
+        ..PLAIN
     },
     Kind {
         name: "place4",
@@ -65,6 +90,7 @@ const KINDS: [Kind; 6] = [
         translation: Freedom::Fixed,
         placement: Freedom::Free,
         harsh: false,
+        ..PLAIN
     },
     Kind {
         name: "harsh",
@@ -73,10 +99,25 @@ const KINDS: [Kind; 6] = [
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
         harsh: true,
+        ..PLAIN
+    },
+    // Placement by eye (issue 6): a robot set down by eye, its heading and position unknown;
+    // two head pitches 10° apart tell its heading from the camera's yaw. Last, so that the
+    // kinds before keep their seeds.
+    Kind {
+        name: "eye4",
+        count: 10,
+        views: 4,
+        translation: Freedom::Fixed,
+        placement: Freedom::Free,
+        harsh: false,
+        placement_error_mm: 300.0,
+        heading_error_deg: 15.0,
+        pitch_span_deg: 10.0,
     },
 ];
 
-/// The suite: (readable name, seed, params), 106 scenes.
+/// The suite: (readable name, seed, params), 116 scenes.
 pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
     let mut out = Vec::new();
     let mut index = 0u64;
@@ -114,7 +155,7 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 placement: kind.placement,
                 max_rotation_deg: 5.0,
                 max_translation_mm: 20.0,
-                max_placement_error_mm: 100.0,
+                max_placement_error_mm: kind.placement_error_mm,
                 effects,
                 distortion,
                 clutter,
@@ -123,6 +164,8 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 site,
                 max_body_error_deg: 0.0,
                 people: if kind.harsh { 1 + i % 2 } else { 0 },
+                max_heading_error_deg: kind.heading_error_deg,
+                head_pitch_span_deg: kind.pitch_span_deg,
             };
             out.push((
                 format!("{}-{preset}-{width_px}-s{seed}", kind.name),

@@ -6,6 +6,7 @@
 //! seed = 17
 //! site = "penalty-area"
 //! placement_mm = [12.5, -40.0]      # the robot truly stands here off its nominal placement
+//! placement_heading_deg = 7.5       # ... turned this far left (only with a heading error)
 //! [offset]                          # hidden T_offset (CONVENTIONS)
 //! yaw_deg = 1.2
 //! pitch_deg = -0.4
@@ -71,6 +72,10 @@ pub struct TruthFile {
     pub site: Site,
     /// The robot's true position minus its nominal one (mm).
     pub placement_mm: [f64; 2],
+    /// The robot's true heading minus its nominal one (deg), about the vertical through its
+    /// nominal ground point; absent (0) without a heading error.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub placement_heading_deg: f64,
     /// The hidden offset (CONVENTIONS).
     pub offset: Offset,
     /// The params the scene was rendered from.
@@ -94,6 +99,10 @@ pub struct TruthView {
     pub head_yaw_deg: f64,
     /// HeadPitch joint (deg).
     pub head_pitch_deg: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Frame file name of view `i` of `n`: `frame.png` alone, else `frame-0.png`, ...
@@ -138,6 +147,7 @@ pub fn write_scenario(dir: &Path, scenario: &Scenario) -> io::Result<PathBuf> {
         seed: scenario.seed,
         site: scenario.site,
         placement_mm: scenario.placement_error_mm,
+        placement_heading_deg: scenario.heading_error_deg,
         offset: scenario.offset,
         params: scenario.params.clone(),
         props: scenario.props.clone(),

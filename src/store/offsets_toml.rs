@@ -21,6 +21,8 @@
 //! [placement]      # only with [fit] placement = "free"
 //! correction_mm = [12.0, -3.0]
 //! sigma_mm = [2.0, 2.0]
+//! heading_deg = 4.2          # the robot's heading correction, turned left positive
+//! sigma_heading_deg = 0.3
 //! [body]           # only when the body correction was fitted
 //! roll_deg = 0.2
 //! pitch_deg = -0.4
@@ -71,6 +73,10 @@ pub struct PlacementRecord {
     pub correction_mm: [f64; 2],
     /// Their 1σ (mm).
     pub sigma_mm: [f64; 2],
+    /// Heading correction about the vertical through the nominal ground point (deg).
+    pub heading_deg: f64,
+    /// Its 1σ (deg).
+    pub sigma_heading_deg: f64,
 }
 
 impl PlacementRecord {
@@ -79,6 +85,8 @@ impl PlacementRecord {
         calibration.placement_mm.map(|correction_mm| Self {
             correction_mm,
             sigma_mm: calibration.placement_sigma_mm.unwrap_or([0.0; 2]),
+            heading_deg: calibration.placement_heading_deg.unwrap_or(0.0),
+            sigma_heading_deg: calibration.placement_heading_sigma_deg.unwrap_or(0.0),
         })
     }
 }
