@@ -3,6 +3,7 @@
 //! memory and its frames from the frame socket, calibrates, and writes the offsets, backup
 //! and history. The offsets must match the robot's hidden truth.
 
+use nao_camcal::calibration::Freedom;
 use nao_camcal::daemon::config::DaemonConfig;
 use nao_camcal::daemon::notify::Notifier;
 use nao_camcal::daemon::service::{serve, Context, Outcome, RunLimits};
@@ -95,7 +96,18 @@ fn gesture_views_offsets_backup_and_history() {
         "{:?}",
         calibration.quality
     );
-    assert!(error < 0.1, "camera offset off by {error:.3}°");
+    // The robot's heading is fitted too (placement free): the two head pitches 14° apart
+    // tell it from the camera's yaw, at a yaw σ of about 0.06°.
+    let s = calibration.sigma;
+    let sigma = (s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2)).sqrt();
+    assert!(
+        error < 0.2 && error < 3.0 * sigma,
+        "camera offset off by {error:.3}° (σ {sigma:.3}°)"
+    );
+    let heading = calibration
+        .placement_heading_deg
+        .expect("the heading is fitted with the placement");
+    assert!(heading.abs() < 0.5, "heading {heading:.2}° on the plate");
     let body = calibration
         .body
         .expect("head yaw spans 80°: the body is fitted");
@@ -151,9 +163,13 @@ fn a_camera_missing_at_the_trigger_is_waited_for_and_used_when_it_appears() {
     let mut config = config(dir.path(), "latecamera");
     config.trigger.gesture = false;
     config.calibration.max_views = 1;
+    // One view cannot tell the robot's heading from the camera's yaw: the robot stands
+    // exactly on its plate here, and the placement is not fitted.
+    config.calibration.placement = Freedom::Fixed;
     let script = HeadScript::still_at(0.0, 18.0);
     let truth = SimTruth {
         body_error_deg: [0.0; 2],
+        placement_error_mm: [0.0; 2],
         ..SimTruth::draw(5)
     };
     let robot = SimRobot::start(

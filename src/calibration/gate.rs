@@ -63,14 +63,25 @@ fn placement_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> 
     if angles_within(s, bound) {
         return None;
     }
-    let worst = s.yaw_deg.max(s.pitch_deg).max(s.roll_deg);
-    if angles_within(&known.heading, bound) || known.camera_pitch_span_deg < ONE_PITCH_SPAN_DEG {
+    // NaN when the fit is singular: said so, not shown as a small number.
+    let angles = [s.yaw_deg, s.pitch_deg, s.roll_deg];
+    let worst = if angles.iter().any(|v| v.is_nan()) {
+        "not determined".to_string()
+    } else {
+        format!("{:.2}°", angles.iter().fold(0.0f64, |a, b| a.max(*b)))
+    };
+    let span = known.camera_pitch_span_deg;
+    if span < ONE_PITCH_SPAN_DEG {
         Some(format!(
-            "the robot's heading and the camera's yaw cannot be told apart from views at one head pitch (offset uncertainty {worst:.2}°, {bound:.2}° allowed): add views at other head pitches, or place the robot exactly and set placement = \"fixed\""
+            "the robot's heading and the camera's yaw cannot be told apart from views at one head pitch (offset uncertainty {worst}, {bound:.2}° allowed): add views at other head pitches, or place the robot exactly and set placement = \"fixed\""
+        ))
+    } else if angles_within(&known.heading, bound) {
+        Some(format!(
+            "the robot's heading and the camera's yaw are told apart only weakly by views {span:.0}° apart in head pitch (offset uncertainty {worst}, {bound:.2}° allowed): add views at head pitches farther apart, or place the robot exactly and set placement = \"fixed\""
         ))
     } else if angles_within(&known.placement, bound) {
         Some(format!(
-            "the robot's placement (position and heading) and the camera's rotation cannot be told apart from these views (offset uncertainty {worst:.2}°, {bound:.2}° allowed): add views at other head yaws and pitches, or place the robot exactly and set placement = \"fixed\""
+            "the robot's placement (position and heading) and the camera's rotation cannot be told apart from these views (offset uncertainty {worst}, {bound:.2}° allowed): add views at other head yaws and pitches, or place the robot exactly and set placement = \"fixed\""
         ))
     } else {
         None

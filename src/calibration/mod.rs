@@ -10,6 +10,7 @@ pub use frame_check::{
 
 pub mod fit;
 pub mod gate;
+pub mod placement;
 pub mod refine;
 mod solve;
 pub mod view;

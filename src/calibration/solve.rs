@@ -3,6 +3,7 @@
 
 use super::fit::{FitParams, Layout, Nominal};
 use super::gate::{check, GateInput, PlacementKnown};
+use super::placement::PlacementGuess;
 use super::refine::{draw_fit, refine, Refined};
 use super::view::{coarse_pose, CoarseParams, CoarseView};
 use super::*;
@@ -41,19 +42,26 @@ pub fn run(
     // 1. The coarse stages per view: the edge alignment and the thesis pipeline (twice, or
     //    once when the first pass from the alignment is sure).
     let clock = std::time::Instant::now();
-    let coarse_with = |params: &CoarseParams, i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
+    let coarse_from = |params: &CoarseParams,
+                       i: usize,
+                       v: &ViewInput,
+                       start: &Isometry<World, Camera>,
+                       sink: &mut dyn DebugSink| {
         check_view(input, v).and_then(|()| {
             coarse_pose(
                 &v.frame,
                 &input.intrinsics,
                 &input.field,
                 edges,
-                &v.nominal,
+                start,
                 params,
                 i,
                 sink,
             )
         })
+    };
+    let coarse_with = |params: &CoarseParams, i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
+        coarse_from(params, i, v, &v.nominal, sink)
     };
     let coarse_of = |i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
         coarse_with(&CoarseParams::default(), i, v, sink)
@@ -84,8 +92,34 @@ pub fn run(
                 .collect()
         })
     };
+    // The ground point a heading correction turns about: the robot's, common to all views.
+    let pivot = super::fit::placement_pivot(
+        &input
+            .views
+            .iter()
+            .map(|v| (v.nominal, v.torso))
+            .collect::<Vec<_>>(),
+    );
+    // 1b. Placement by eye: where each confident view puts the robot, the other views'
+    //     coarse stages again from the poses that placement predicts.
+    let by_eye = if layout.placement && input.views.len() > 1 {
+        let starts = |i: usize, start: Isometry<World, Camera>| {
+            coarse_from(
+                &CoarseParams::default(),
+                i,
+                &input.views[i],
+                &start,
+                &mut crate::debug::NoDebug,
+            )
+        };
+        placement_hypotheses(input, &results, pivot, &starts)
+    } else {
+        Vec::new()
+    };
     let mut usable = Vec::new();
     for (i, (v, coarse)) in input.views.iter().zip(results).enumerate() {
+        // A view the nominal start missed may come from a placement hypothesis.
+        let coarse = coarse.or_else(|reason| by_eye.iter().find_map(|h| h[i]).ok_or(reason));
         match coarse {
             Ok(c) => {
                 reports[i].lines = c.lines;
@@ -106,14 +140,12 @@ pub fn run(
         });
     }
     // 2. Views whose coarse pose implies an offset far from the others' went wrong: the
-    //    offset is one camera's, common to all views.
-    drop_disagreeing_views(input, &layout, &mut usable, &mut reports);
-    let pivot = super::fit::placement_pivot(
-        &usable
-            .iter()
-            .map(|(i, _)| (input.views[*i].nominal, input.views[*i].torso))
-            .collect::<Vec<_>>(),
-    );
+    //    offset is one camera's, common to all views. With placement hypotheses the views
+    //    stay (another hypothesis may place them right); each hypothesis starts without its
+    //    disagreeing ones.
+    if by_eye.is_empty() {
+        drop_disagreeing_views(input, &layout, &mut usable, &mut reports);
+    }
     let nominals: Vec<_> = usable
         .iter()
         .map(|(i, _)| Nominal {
@@ -132,18 +164,30 @@ pub fn run(
         .collect();
     // 3. The fine fit from each hypothesis: the coarse poses, and where a view's coarse
     //    judges disagreed, the same with its alternative pose in. The frames decide.
-    let mut hypotheses: Vec<Vec<Isometry<World, Camera>>> =
-        vec![usable.iter().map(|(_, c)| c.pose).collect()];
+    let mut hypotheses: Vec<Vec<Option<Isometry<World, Camera>>>> =
+        vec![usable.iter().map(|(_, c)| Some(c.pose)).collect()];
     if usable.iter().any(|(_, c)| c.alternative.is_some()) {
         hypotheses.push(
             usable
                 .iter()
-                .map(|(_, c)| c.alternative.unwrap_or(c.pose))
+                .map(|(_, c)| Some(c.alternative.unwrap_or(c.pose)))
                 .collect(),
         );
     }
-    let fine_from =
-        |poses: &Vec<Isometry<World, Camera>>| fine_fit(input, &layout, &nominals, &frames, poses);
+    if !by_eye.is_empty() {
+        hypotheses.extend(
+            by_eye
+                .iter()
+                .map(|h| usable.iter().map(|(i, _)| h[*i].map(|c| c.pose)).collect()),
+        );
+        let cameras: Vec<_> = nominals.iter().map(|n| n.camera).collect();
+        for poses in &mut hypotheses {
+            leave_out_disagreeing(&layout, &cameras, poses);
+        }
+    }
+    let fine_from = |poses: &Vec<Option<Isometry<World, Camera>>>| {
+        fine_fit(input, &layout, &nominals, &frames, poses)
+    };
     let fits = if hypotheses.len() == 1 {
         vec![fine_from(&hypotheses[0])]
     } else {
@@ -182,11 +226,11 @@ pub fn run(
         .iter()
         .map(|(i, c)| {
             if !c.from_alignment {
-                return Some(c.pose);
+                return Some(Some(c.pose));
             }
             coarse_with(&nominal_only, *i, &input.views[*i], debug)
                 .ok()
-                .map(|r| r.pose)
+                .map(|r| Some(r.pose))
         })
         .collect();
     let Some(poses) = rescue else {
@@ -362,16 +406,24 @@ fn fine_fit(
     layout: &Layout,
     nominals: &[Nominal],
     frames: &[FrameSampler],
-    poses: &[Isometry<World, Camera>],
+    poses: &[Option<Isometry<World, Camera>>],
 ) -> Result<Refined, String> {
-    // Start: the mean of the offsets the views imply (under the heading that makes them
-    // agree best), moved to where the poses draw the model.
-    let cameras: Vec<_> = nominals.iter().map(|n| n.camera).collect();
-    let heading = coarse_heading(layout, &cameras, poses);
-    let offsets: Vec<_> = poses
+    // Start: the mean of the offsets the views with a coarse pose imply (under the heading
+    // that makes them agree best), moved to where the poses draw the model.
+    let (nominals_posed, posed): (Vec<Nominal>, Vec<Isometry<World, Camera>>) = nominals
         .iter()
-        .zip(nominals)
-        .zip(implied_offsets(&cameras, poses, heading))
+        .zip(poses)
+        .filter_map(|(n, p)| p.map(|p| (*n, p)))
+        .unzip();
+    if posed.is_empty() {
+        return Err("no view kept a coarse pose".to_string());
+    }
+    let cameras: Vec<_> = nominals_posed.iter().map(|n| n.camera).collect();
+    let heading = coarse_heading(layout, &cameras, &posed);
+    let offsets: Vec<_> = posed
+        .iter()
+        .zip(&nominals_posed)
+        .zip(implied_offsets(&cameras, &posed, heading))
         .map(|((pose, n), rotation)| {
             let t = (n.camera.inverse() * *pose).inner.translation.vector;
             Isometry::from_parts(t, rotation)
@@ -497,15 +549,16 @@ fn carry_over(
     input: &CalibrationInput,
     layout: &Layout,
     nominals: &[Nominal],
-    coarse: &[Isometry<World, Camera>],
+    coarse: &[Option<Isometry<World, Camera>>],
     start: &DVector<f64>,
 ) -> DVector<f64> {
     let params = MeasureParams::default();
     let observations: Vec<_> = coarse
         .iter()
         .enumerate()
+        .filter_map(|(v, pose)| pose.map(|p| (v, p)))
         .flat_map(|(v, pose)| {
-            let view = CameraView::new(input.intrinsics, *pose);
+            let view = CameraView::new(input.intrinsics, pose);
             crate::pipeline::measure::model_points(&input.field, &view, &params)
                 .into_iter()
                 .map(move |point| super::fit::Observation { view: v, point })
@@ -554,6 +607,117 @@ fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {
 
 /// How far a view's coarse offset may turn from the views' medoid (deg).
 const MAX_VIEW_DISAGREEMENT_DEG: f64 = 1.5;
+
+/// Most placement hypotheses tried (one per distinct confident view).
+const MAX_PLACEMENT_GUESSES: usize = 3;
+
+/// Placement by eye: per distinct guess of the robot's placement from a confident view, every
+/// view's coarse result (indexed as the input's views), the others' coarse stages run again
+/// from the poses the guess predicts. When no view was confident from its nominal pose,
+/// views start turned by a heading first. Guesses near the nominal placement are left out:
+/// the first coarse stages started there.
+fn placement_hypotheses(
+    input: &CalibrationInput,
+    first: &[Result<CoarseView, String>],
+    pivot: [f64; 2],
+    coarse_at: &(dyn Fn(usize, Isometry<World, Camera>) -> Result<CoarseView, String> + Sync),
+) -> Vec<Vec<Option<CoarseView>>> {
+    let n = input.views.len();
+    let nominal = |i: usize| input.views[i].nominal;
+    let run = |starts: Vec<(usize, Isometry<World, Camera>)>| -> Vec<(usize, Result<CoarseView, String>)> {
+        let results = crate::pipeline::parallel::map(starts.len(), |k| coarse_at(starts[k].0, starts[k].1));
+        starts.iter().map(|(i, _)| *i).zip(results).collect()
+    };
+    let confident_of =
+        |results: Vec<(usize, Result<CoarseView, String>)>| -> Vec<(usize, CoarseView)> {
+            results
+                .into_iter()
+                .filter_map(|(i, r)| r.ok().filter(|c| c.confident()).map(|c| (i, c)))
+                .collect()
+        };
+    let mut confident = confident_of(first.iter().cloned().enumerate().collect());
+    for turn in super::placement::TURNED_STARTS_DEG {
+        if !confident.is_empty() {
+            break;
+        }
+        let turned = super::placement::correction(turn.to_radians(), [0.0, 0.0], pivot);
+        info!(
+            turn_deg = turn,
+            "no view matched confidently; trying the robot turned"
+        );
+        confident = confident_of(run((0..n).map(|i| (i, turned * nominal(i))).collect()));
+    }
+    confident.sort_by(|a, b| {
+        (b.1.lines, -b.1.matched_px)
+            .partial_cmp(&(a.1.lines, -a.1.matched_px))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let at_nominal = PlacementGuess {
+        heading: 0.0,
+        shift: [0.0, 0.0],
+        offset: UnitQuaternion::identity(),
+    };
+    let mut guesses: Vec<(usize, CoarseView, PlacementGuess)> = Vec::new();
+    for (i, c) in confident {
+        let guess = PlacementGuess::of(&nominal(i), &c.pose, pivot);
+        if guesses.len() < MAX_PLACEMENT_GUESSES
+            && !guess.same_as(&at_nominal)
+            && !guesses.iter().any(|(_, _, g)| guess.same_as(g))
+        {
+            info!(
+                view = %input.views[i].name,
+                heading_deg = guess.heading.to_degrees(),
+                dx_mm = guess.shift[0],
+                dy_mm = guess.shift[1],
+                "a placement guess"
+            );
+            guesses.push((i, c, guess));
+        }
+    }
+    guesses
+        .iter()
+        .map(|(reference, c, guess)| {
+            let mut views = vec![None; n];
+            views[*reference] = Some(*c);
+            let starts = (0..n)
+                .filter(|j| j != reference)
+                .map(|j| (j, guess.predict(&nominal(j), pivot)))
+                .collect();
+            for (j, result) in run(starts) {
+                views[j] = result.ok();
+            }
+            views
+        })
+        .collect()
+}
+
+/// Leaves out of a hypothesis' start the views whose coarse offset is far from the medoid
+/// of its views' offsets, compared under the heading that makes them agree best (with three
+/// or more views).
+fn leave_out_disagreeing(
+    layout: &Layout,
+    nominals: &[Isometry<World, Camera>],
+    poses: &mut [Option<Isometry<World, Camera>>],
+) {
+    let (cameras, posed): (Vec<_>, Vec<_>) = nominals
+        .iter()
+        .zip(poses.iter())
+        .filter_map(|(n, p)| p.map(|p| (*n, p)))
+        .unzip();
+    if posed.len() < 3 {
+        return;
+    }
+    let heading = coarse_heading(layout, &cameras, &posed);
+    let offsets = implied_offsets(&cameras, &posed, heading);
+    let (centre, _) = medoid(&offsets);
+    let mut k = 0;
+    for pose in poses.iter_mut().filter(|p| p.is_some()) {
+        if angle_deg(&centre, &offsets[k]) > MAX_VIEW_DISAGREEMENT_DEG {
+            *pose = None;
+        }
+        k += 1;
+    }
+}
 
 /// Angle between two rotations (deg).
 fn angle_deg(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {

@@ -261,7 +261,8 @@ const CONFIDENT_LINES: usize = 4;
 const CONFIDENT_SCORE_PX: f64 = 2.0;
 
 impl CoarseView {
-    fn confident(&self) -> bool {
+    /// Whether the last pass matched enough lines closely enough to be sure of them.
+    pub fn confident(&self) -> bool {
         self.lines >= CONFIDENT_LINES && self.matched_px <= CONFIDENT_SCORE_PX
     }
     /// A confident pass beats any unsure one; then more lines, then the lower score.

@@ -95,13 +95,18 @@ const HEAD_PRESS_S: (f64, f64) = (0.4, 0.6);
 const CHEST_PRESS_S: (f64, f64) = (0.9, 2.2);
 
 impl Default for HeadScript {
-    /// Five head yaws over ±40° at the pitch that shows the penalty area from the plate.
+    /// Five head yaws over ±40°, at two pitches 14° apart that show the penalty area from the
+    /// plate: a heading error of the robot and a yaw of the camera look alike from one pitch.
     fn default() -> Self {
         Self {
-            poses: [-40.0, -20.0, 0.0, 20.0, 40.0]
-                .iter()
-                .map(|&y| [y, 18.0])
-                .collect(),
+            poses: [
+                [-40.0, 15.0],
+                [-20.0, 29.0],
+                [0.0, 15.0],
+                [20.0, 29.0],
+                [40.0, 15.0],
+            ]
+            .to_vec(),
             hold_s: 1.0,
             speed_deg_s: 60.0,
             gesture: true,
