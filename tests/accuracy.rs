@@ -1,10 +1,12 @@
 //! The accuracy suite: every scene of `sim::accuracy_suite()` (fixed seeds, both presets,
 //! both resolutions, noise, blur, distortion, clutter, single and 4-view, rotation-only,
-//! 6-DoF and placement-free) rendered with a hidden offset, calibrated, and compared with the
-//! truth against the bars of the core issue. The table it prints is what the README quotes:
+//! 6-DoF and placement-free, a robot set down by eye) rendered with a hidden offset,
+//! calibrated, and compared with the truth against the bars of the core issue. Placement-free
+//! scenes at one head pitch (place4) must be refused: the robot's heading is fitted too. The table it prints is what the README quotes:
 //! `cargo test --release --test accuracy -- --nocapture`.
 
 use nao_camcal::calibration::{calibrate, check_frame};
+use nao_camcal::calibration::{CalibrationError, Freedom};
 use nao_camcal::debug::NoDebug;
 use nao_camcal::sim::{accuracy_suite, render_scenario, ScenarioParams};
 use std::sync::Mutex;
@@ -53,6 +55,8 @@ const ROTATION_P95_FLOOR_DEG: f64 = 0.1;
 const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
 const HARSH_SUCCESS_FLOOR: f64 = 0.8;
+/// Where the placement-by-eye scenes stand today: 9 of 10.
+const EYE_SUCCESS_FLOOR: f64 = 0.85;
 
 /// A kind's bars: (the issue's bar, the floor held today).
 struct Bars {
@@ -162,7 +166,10 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
         Bars::new("rot4", 0.08, 0.08, 0.98, 0.83),
         Bars::new("6dof", 0.15, 0.15, 0.90, 0.78).translation(10.0),
         Bars::new("6dof4", 0.08, 0.08, 0.98, 0.83).translation(5.0),
-        Bars::new("place4", 0.08, 0.08, 0.98, 0.83),
+        // Placement by eye (issue 6): ±300 mm, ±15° heading, views at two head pitches 10°
+        // apart. The scene the gate refuses (9 of 10 pass today) has the heading told from
+        // the camera's yaw only weakly (σ 0.29°).
+        Bars::new("eye4", 0.08, 0.08, 0.98, EYE_SUCCESS_FLOOR),
         // A hall at its worst (issue 6): sun stripes, shadows, dark halls, motion blur,
         // people's legs, robots and balls, from anywhere on the field.
         Bars::new(
@@ -245,6 +252,17 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     if !within(rms_median, 0.8) {
         failures.push(format!("RMS median {rms_median:.3} px > 0.8 px"));
     }
+    // A robot off its placement, fitted from views at one head pitch (place4): its heading
+    // and the camera's yaw look alike, so every such scene is refused, naming the cause.
+    for o in outcomes.iter().filter(|o| o.name.starts_with("place4-")) {
+        match &o.result {
+            Err(e) if e.contains("heading") && e.contains("one head pitch") => {}
+            other => failures.push(format!(
+                "{}: not refused for its one head pitch: {other:?}",
+                o.name
+            )),
+        }
+    }
     for o in &outcomes {
         if let Ok((r, _, s, _)) = o.result {
             if r > 0.5 {
@@ -287,4 +305,27 @@ fn a_shadow_lock_in_after_the_alignment_gets_a_second_chance() {
     let outcome = run_scene(&name, seed, &params);
     let (rotation_deg, ..) = outcome.result.expect("the second chance calibrates it");
     assert!(rotation_deg < 0.2, "off by {rotation_deg:.3}°");
+}
+
+/// A robot set down by eye, one view, placement free: its heading and the camera's yaw look
+/// alike, so the result is refused with the reason and the fix, never accepted wrongly.
+#[test]
+fn one_view_of_a_robot_set_down_by_eye_is_refused_with_the_heading_named() {
+    let params = ScenarioParams {
+        placement: Freedom::Free,
+        max_placement_error_mm: 200.0,
+        max_heading_error_deg: 12.0,
+        ..ScenarioParams::default()
+    };
+    let scenario = render_scenario(31, &params).unwrap();
+    assert!(scenario.heading_error_deg.abs() > 2.0);
+    let input = scenario.calibration_input().unwrap();
+    match nao_camcal::calibration::calibrate(&input, &mut NoDebug) {
+        Err(CalibrationError::Gate { reason, .. }) => assert!(
+            reason.contains("heading") && reason.contains("placement = \"fixed\""),
+            "{reason}"
+        ),
+        Err(e) => panic!("refused for another reason: {e}"),
+        Ok(c) => panic!("accepted: {:?}", c.offset),
+    }
 }

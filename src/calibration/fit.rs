@@ -554,3 +554,94 @@ fn covariance(
     let effect = ratio.max(1.0);
     (standard * effect, effect)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibration::Freedom;
+    use crate::sim::{plan_scenario, ScenarioParams};
+
+    /// Catches a heading turned about the wrong point, in the wrong order with the shift or
+    /// the offset, or in the wrong sense: the fit's pose with the hidden placement error and
+    /// offset of a scene set down by eye is the pose its frames were rendered from.
+    #[test]
+    fn a_pose_with_the_hidden_heading_and_shift_is_the_true_pose() {
+        let params = ScenarioParams {
+            views: 4,
+            placement: Freedom::Free,
+            max_placement_error_mm: 300.0,
+            max_heading_error_deg: 15.0,
+            head_pitch_span_deg: 10.0,
+            ..ScenarioParams::default()
+        };
+        let plan = plan_scenario(23, &params).unwrap();
+        assert!(
+            plan.heading_error_deg.abs() > 1.0,
+            "{}",
+            plan.heading_error_deg
+        );
+        let layout = Layout {
+            translation: false,
+            placement: true,
+            body: false,
+        };
+        let mut theta = layout.from_offset(&plan.offset.to_isometry());
+        let p = layout.placement_index();
+        theta[p] = plan.placement_error_mm[0];
+        theta[p + 1] = plan.placement_error_mm[1];
+        theta[layout.heading_index()] = plan.heading_error_deg.to_radians();
+        let views: Vec<_> = plan
+            .nominal_poses
+            .iter()
+            .zip(&plan.torso_splits)
+            .map(|(n, t)| (*n, Some(*t)))
+            .collect();
+        let pivot = placement_pivot(&views);
+        assert!(
+            (pivot[0] - plan.placement.x_mm).abs() < 1e-9
+                && (pivot[1] - plan.placement.y_mm).abs() < 1e-9,
+            "pivot {pivot:?} is not where the robot stands"
+        );
+        for (k, (nominal, truth)) in plan.nominal_poses.iter().zip(&plan.true_poses).enumerate() {
+            let nominal = Nominal {
+                camera: *nominal,
+                torso: Some(plan.torso_splits[k]),
+                pivot,
+            };
+            let pose = layout.pose(&theta, &nominal);
+            let angle = (pose.inner.rotation.inverse() * truth.inner.rotation).angle();
+            let distance = (pose.inner.translation.vector - truth.inner.translation.vector).norm();
+            assert!(
+                angle < 1e-9 && distance < 1e-6,
+                "view {k}: {angle} rad, {distance} mm"
+            );
+        }
+        // Without the heading the poses are off: the test sees it.
+        theta[layout.heading_index()] = 0.0;
+        let off = layout.pose(
+            &theta,
+            &Nominal {
+                camera: plan.nominal_poses[0],
+                torso: None,
+                pivot,
+            },
+        );
+        assert!((off.inner.rotation.inverse() * plan.true_poses[0].inner.rotation).angle() > 0.01);
+    }
+
+    /// Catches a layout that reads the heading where the shift or the body is, or steps it
+    /// by a millimetre's worth (a radian-sized parameter needs the rotations' step).
+    #[test]
+    fn the_heading_is_the_last_placement_parameter_with_a_rotation_step() {
+        let layout = Layout {
+            translation: true,
+            placement: true,
+            body: true,
+        };
+        assert_eq!(layout.len(), 3 + 3 + 3 + 2);
+        assert_eq!(layout.heading_index(), 8);
+        assert_eq!(layout.body_index(), 9);
+        assert_eq!(layout.steps()[8], 1e-6);
+        assert_eq!(layout.steps()[6], 1e-3);
+    }
+}

@@ -710,12 +710,10 @@ fn leave_out_disagreeing(
     let heading = coarse_heading(layout, &cameras, &posed);
     let offsets = implied_offsets(&cameras, &posed, heading);
     let (centre, _) = medoid(&offsets);
-    let mut k = 0;
-    for pose in poses.iter_mut().filter(|p| p.is_some()) {
-        if angle_deg(&centre, &offsets[k]) > MAX_VIEW_DISAGREEMENT_DEG {
+    for (pose, offset) in poses.iter_mut().filter(|p| p.is_some()).zip(&offsets) {
+        if angle_deg(&centre, offset) > MAX_VIEW_DISAGREEMENT_DEG {
             *pose = None;
         }
-        k += 1;
     }
 }
 

@@ -311,6 +311,9 @@ fn write_the_suite_for_inspection() {
         balls: 1,
         people: 0,
         max_rotation_deg: 5.0,
+        max_placement_error_mm: 100.0,
+        max_heading_error_deg: 0.0,
+        head_pitch_span_deg: 0.0,
         suite: true,
     };
     let paths = run_render(&args).unwrap();

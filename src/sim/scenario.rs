@@ -397,7 +397,7 @@ type ViewPoses = Vec<(
 fn head_pitch_of(stance: &Stance, params: &ScenarioParams, views: usize, i: usize) -> f64 {
     if views > 1 && params.head_pitch_span_deg > 0.0 {
         let half = params.head_pitch_span_deg / 2.0;
-        stance.head_pitch_deg + if i % 2 == 0 { -half } else { half }
+        stance.head_pitch_deg + if i.is_multiple_of(2) { -half } else { half }
     } else {
         stance.head_pitch_deg
     }

@@ -83,6 +83,8 @@ const KINDS: [Kind; 7] = [
         harsh: false,
         ..PLAIN
     },
+    // A placement error at one head pitch: the robot's heading (fitted with the placement)
+    // cannot be told from the camera's yaw, and the gate must refuse every scene.
     Kind {
         name: "place4",
         count: 6,
