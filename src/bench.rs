@@ -115,6 +115,7 @@ pub fn run(runs: usize) -> Result<String, String> {
         let layout = Layout {
             translation: false,
             placement: false,
+            heading: false,
             body: false,
         };
         let start = layout.from_offset(&(v.nominal.inverse() * pose.pose));

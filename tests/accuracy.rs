@@ -1,10 +1,12 @@
 //! The accuracy suite: every scene of `sim::accuracy_suite()` (fixed seeds, both presets,
 //! both resolutions, noise, blur, distortion, clutter, single and 4-view, rotation-only,
-//! 6-DoF and placement-free) rendered with a hidden offset, calibrated, and compared with the
-//! truth against the bars of the core issue. The table it prints is what the README quotes:
+//! 6-DoF and placement-free, a robot set down by eye) rendered with a hidden offset,
+//! calibrated, and compared with the truth against the bars of the core issue. The table it
+//! prints is what the README quotes:
 //! `cargo test --release --test accuracy -- --nocapture`.
 
 use nao_camcal::calibration::{calibrate, check_frame};
+use nao_camcal::calibration::{CalibrationError, Freedom};
 use nao_camcal::debug::NoDebug;
 use nao_camcal::sim::{accuracy_suite, render_scenario, ScenarioParams};
 use std::sync::Mutex;
@@ -53,6 +55,8 @@ const ROTATION_P95_FLOOR_DEG: f64 = 0.1;
 const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
 const HARSH_SUCCESS_FLOOR: f64 = 0.875;
+/// Where the placement-by-eye scenes stand today: 9 of 10.
+const EYE_SUCCESS_FLOOR: f64 = 0.85;
 
 /// A kind's bars: (the issue's bar, the floor held today).
 struct Bars {
@@ -163,6 +167,10 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
         Bars::new("6dof", 0.15, 0.15, 0.90, 0.78).translation(10.0),
         Bars::new("6dof4", 0.08, 0.08, 0.98, 0.83).translation(5.0),
         Bars::new("place4", 0.08, 0.08, 0.98, 0.83),
+        // Placement by eye (issue 6): ±300 mm, ±15° heading, views at two head pitches 10°
+        // apart. The scene the gate refuses (9 of 10 pass today) has the heading told from
+        // the camera's yaw only weakly (σ 0.29°).
+        Bars::new("eye4", 0.08, 0.08, 0.98, EYE_SUCCESS_FLOOR),
         // A hall at its worst (issue 6): sun stripes, shadows, dark halls, motion blur,
         // people's legs, robots and balls, from anywhere on the field.
         Bars::new(
@@ -309,4 +317,27 @@ fn a_line_match_sliding_off_a_right_alignment_leaves_the_alignment_as_a_hypothes
         rotation_deg < 3.0 * sigma_deg,
         "{rotation_deg:.3}° beyond 3σ ({sigma_deg:.3}°)"
     );
+}
+
+/// A robot set down by eye, one view, placement free: its heading and the camera's yaw look
+/// alike, so the result is refused with the reason and the fix, never accepted wrongly.
+#[test]
+fn one_view_of_a_robot_set_down_by_eye_is_refused_with_the_heading_named() {
+    let params = ScenarioParams {
+        placement: Freedom::Free,
+        max_placement_error_mm: 200.0,
+        max_heading_error_deg: 12.0,
+        ..ScenarioParams::default()
+    };
+    let scenario = render_scenario(31, &params).unwrap();
+    assert!(scenario.heading_error_deg.abs() > 2.0);
+    let input = scenario.calibration_input().unwrap();
+    match nao_camcal::calibration::calibrate(&input, &mut NoDebug) {
+        Err(CalibrationError::Gate { reason, .. }) => assert!(
+            reason.contains("heading") && reason.contains("heading = \"fixed\""),
+            "{reason}"
+        ),
+        Err(e) => panic!("refused for another reason: {e}"),
+        Ok(c) => panic!("accepted: {:?}", c.offset),
+    }
 }

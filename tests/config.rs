@@ -298,6 +298,12 @@ fn bad_values_name_their_line_and_key() {
             "found \"free\"",
         ),
         (
+            "[calibration]\nplacement = \"fixed\"\nheading = \"free\"\n",
+            3,
+            "[calibration] heading",
+            "with placement = \"fixed\" (the heading turns the placement), found \"free\"",
+        ),
+        (
             "[calibration]\ncollect_s = 0.0\n",
             2,
             "[calibration] collect_s",

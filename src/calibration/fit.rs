@@ -17,34 +17,61 @@ use crate::pipeline::measure::{Feature, StripePoint};
 use nalgebra::{DMatrix, DVector, Point2, UnitQuaternion, Vector2, Vector3};
 
 /// A view's nominal pose, whole and, when it comes from the kinematics, split at the torso
-/// (for the body correction).
+/// (for the body correction), with the ground point a heading correction turns about.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Nominal {
     /// Nominal `world_from_camera`.
     pub camera: Isometry<World, Camera>,
     /// The same pose split at the torso.
     pub torso: Option<TorsoSplit>,
+    /// Where the robot nominally stands on the ground (world x, y in mm): the fitted heading
+    /// turns the robot about the vertical through it. Common to all views of one placement.
+    pub pivot: [f64; 2],
 }
 
 impl Nominal {
-    /// A nominal pose without the torso split (no body correction possible).
+    /// A nominal pose without the torso split (no body correction possible), turning about
+    /// the camera's own ground point.
     pub fn plain(camera: Isometry<World, Camera>) -> Self {
+        let t = camera.inner.translation.vector;
         Self {
             camera,
             torso: None,
+            pivot: [t.x, t.y],
         }
     }
 }
 
+/// The ground point a heading correction turns the views about: the robot's nominal ground
+/// position when every view's pose comes from the kinematics (the torso stands above it),
+/// else the mean nominal camera ground position of the views.
+pub fn placement_pivot(views: &[(Isometry<World, Camera>, Option<TorsoSplit>)]) -> [f64; 2] {
+    let ground = |(camera, torso): &(Isometry<World, Camera>, Option<TorsoSplit>)| {
+        let t = match (torso, views.iter().all(|(_, t)| t.is_some())) {
+            (Some(split), true) => split.world_from_torso.inner.translation.vector,
+            _ => camera.inner.translation.vector,
+        };
+        [t.x, t.y]
+    };
+    let n = views.len().max(1) as f64;
+    views
+        .iter()
+        .map(ground)
+        .fold([0.0, 0.0], |[x, y], [gx, gy]| [x + gx / n, y + gy / n])
+}
+
 /// What the parameter vector holds: the offset rotation vector (3, rad, nominal camera
-/// frame), then the offset translation (3, mm) if free, then the placement (2, mm) if free,
-/// then the body roll and pitch (2, rad, torso frame) if free.
+/// frame), then the offset translation (3, mm) if free, then the placement (dx, dy in mm and
+/// the heading dθ in rad about the world vertical through the views' pivot) if free, then
+/// the body roll and pitch (2, rad, torso frame) if free.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {
     /// Whether the offset translation is fitted.
     pub translation: bool,
     /// Whether the ground placement is fitted.
     pub placement: bool,
+    /// Whether the placement's heading is fitted too (only with `placement`).
+    pub heading: bool,
     /// Whether the torso's roll and pitch are fitted.
     pub body: bool,
 }
@@ -57,12 +84,26 @@ impl Layout {
 
     /// Index of the first body parameter.
     pub fn body_index(&self) -> usize {
-        self.placement_index() + if self.placement { 2 } else { 0 }
+        self.placement_index() + self.placement_len()
     }
 
     /// Always false: there is always a rotation.
     pub fn is_empty(&self) -> bool {
         false
+    }
+
+    /// Number of placement parameters: dx, dy, and the heading when it is fitted.
+    fn placement_len(&self) -> usize {
+        match (self.placement, self.heading) {
+            (false, _) => 0,
+            (true, false) => 2,
+            (true, true) => 3,
+        }
+    }
+
+    /// Whether the heading is a parameter.
+    pub fn fits_heading(&self) -> bool {
+        self.placement && self.heading
     }
 
     /// Index of the first placement parameter.
@@ -91,6 +132,36 @@ impl Layout {
         }
     }
 
+    /// The heading correction of the robot (rad, about the world vertical through the pivot;
+    /// positive turns it left).
+    pub fn heading(&self, theta: &DVector<f64>) -> f64 {
+        if self.fits_heading() {
+            theta[self.heading_index()]
+        } else {
+            0.0
+        }
+    }
+
+    /// Index of the heading parameter (with the heading fitted).
+    pub fn heading_index(&self) -> usize {
+        self.placement_index() + 2
+    }
+
+    /// The world correction of the robot's placement: turned by the heading about the pivot,
+    /// then shifted by (dx, dy).
+    pub fn placement_correction(
+        &self,
+        theta: &DVector<f64>,
+        pivot: [f64; 2],
+    ) -> Isometry<World, World> {
+        let [dx, dy] = self.placement(theta);
+        let [px, py] = pivot;
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.heading(theta));
+        let there: Isometry<World, World> = Isometry::translation(px + dx, py + dy, 0.0);
+        let back: Isometry<World, World> = Isometry::translation(-px, -py, 0.0);
+        there * Isometry::rotation(turn) * back
+    }
+
     /// The torso correction (roll, pitch in rad).
     pub fn body(&self, theta: &DVector<f64>) -> [f64; 2] {
         if self.body {
@@ -103,8 +174,7 @@ impl Layout {
 
     /// The true pose of a view under the parameters.
     pub fn pose(&self, theta: &DVector<f64>, nominal: &Nominal) -> Isometry<World, Camera> {
-        let [dx, dy] = self.placement(theta);
-        let shift: Isometry<World, World> = Isometry::translation(dx, dy, 0.0);
+        let shift = self.placement_correction(theta, nominal.pivot);
         let camera = match (self.body, &nominal.torso) {
             (true, Some(split)) => {
                 let [roll, pitch] = self.body(theta);
@@ -116,7 +186,7 @@ impl Layout {
         shift * camera * self.offset(theta)
     }
 
-    /// Parameters from an offset (placement zero).
+    /// Parameters from an offset (placement and heading zero).
     pub fn from_offset(&self, offset: &Isometry<Camera, Camera>) -> DVector<f64> {
         let mut theta = DVector::zeros(self.len());
         let w = offset.inner.rotation.scaled_axis();
@@ -137,6 +207,9 @@ impl Layout {
         }
         if self.placement {
             s.extend([1e-3; 2]);
+        }
+        if self.fits_heading() {
+            s.push(1e-6);
         }
         if self.body {
             s.extend([1e-6; 2]);
@@ -491,4 +564,97 @@ fn covariance(
         / n as f64;
     let effect = ratio.max(1.0);
     (standard * effect, effect)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibration::Freedom;
+    use crate::sim::{plan_scenario, ScenarioParams};
+
+    /// Catches a heading turned about the wrong point, in the wrong order with the shift or
+    /// the offset, or in the wrong sense: the fit's pose with the hidden placement error and
+    /// offset of a scene set down by eye is the pose its frames were rendered from.
+    #[test]
+    fn a_pose_with_the_hidden_heading_and_shift_is_the_true_pose() {
+        let params = ScenarioParams {
+            views: 4,
+            placement: Freedom::Free,
+            max_placement_error_mm: 300.0,
+            max_heading_error_deg: 15.0,
+            head_pitch_span_deg: 10.0,
+            ..ScenarioParams::default()
+        };
+        let plan = plan_scenario(23, &params).unwrap();
+        assert!(
+            plan.heading_error_deg.abs() > 1.0,
+            "{}",
+            plan.heading_error_deg
+        );
+        let layout = Layout {
+            translation: false,
+            placement: true,
+            heading: true,
+            body: false,
+        };
+        let mut theta = layout.from_offset(&plan.offset.to_isometry());
+        let p = layout.placement_index();
+        theta[p] = plan.placement_error_mm[0];
+        theta[p + 1] = plan.placement_error_mm[1];
+        theta[layout.heading_index()] = plan.heading_error_deg.to_radians();
+        let views: Vec<_> = plan
+            .nominal_poses
+            .iter()
+            .zip(&plan.torso_splits)
+            .map(|(n, t)| (*n, Some(*t)))
+            .collect();
+        let pivot = placement_pivot(&views);
+        assert!(
+            (pivot[0] - plan.placement.x_mm).abs() < 1e-9
+                && (pivot[1] - plan.placement.y_mm).abs() < 1e-9,
+            "pivot {pivot:?} is not where the robot stands"
+        );
+        for (k, (nominal, truth)) in plan.nominal_poses.iter().zip(&plan.true_poses).enumerate() {
+            let nominal = Nominal {
+                camera: *nominal,
+                torso: Some(plan.torso_splits[k]),
+                pivot,
+            };
+            let pose = layout.pose(&theta, &nominal);
+            let angle = (pose.inner.rotation.inverse() * truth.inner.rotation).angle();
+            let distance = (pose.inner.translation.vector - truth.inner.translation.vector).norm();
+            assert!(
+                angle < 1e-9 && distance < 1e-6,
+                "view {k}: {angle} rad, {distance} mm"
+            );
+        }
+        // Without the heading the poses are off: the test sees it.
+        theta[layout.heading_index()] = 0.0;
+        let off = layout.pose(
+            &theta,
+            &Nominal {
+                camera: plan.nominal_poses[0],
+                torso: None,
+                pivot,
+            },
+        );
+        assert!((off.inner.rotation.inverse() * plan.true_poses[0].inner.rotation).angle() > 0.01);
+    }
+
+    /// Catches a layout that reads the heading where the shift or the body is, or steps it
+    /// by a millimetre's worth (a radian-sized parameter needs the rotations' step).
+    #[test]
+    fn the_heading_is_the_last_placement_parameter_with_a_rotation_step() {
+        let layout = Layout {
+            translation: true,
+            placement: true,
+            heading: true,
+            body: true,
+        };
+        assert_eq!(layout.len(), 3 + 3 + 3 + 2);
+        assert_eq!(layout.heading_index(), 8);
+        assert_eq!(layout.body_index(), 9);
+        assert_eq!(layout.steps()[8], 1e-6);
+        assert_eq!(layout.steps()[6], 1e-3);
+    }
 }

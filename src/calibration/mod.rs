@@ -10,6 +10,7 @@ pub use frame_check::{
 
 pub mod fit;
 pub mod gate;
+pub mod placement;
 pub mod refine;
 mod solve;
 pub mod view;
@@ -36,8 +37,13 @@ pub enum Freedom {
 pub struct FitOptions {
     /// `fixed`: the offset is a rotation; `free`: also `translation_mm` (6-DoF).
     pub translation: Freedom,
-    /// `free`: also a ground-plane shift (dx, dy) of the robot, common to all views.
+    /// `free`: also a shift (dx, dy) of the robot on the ground, common to all views.
     pub placement: Freedom,
+    /// `free` (with placement free; our addition to CONVENTIONS' `[fit]`): also a heading turn
+    /// of the robot about the vertical through its nominal ground position, for a robot set
+    /// down by eye. A heading error turns the views as a camera yaw does when they share one
+    /// head pitch, so it is told apart only by views at different head pitches.
+    pub heading: Freedom,
     /// `free`: also a roll and pitch correction of the torso (the IMU's tilt), common to all
     /// views; needs views whose pose comes from the kinematics, at head yaws far enough apart
     /// to tell a torso tilt from a camera tilt.
@@ -182,6 +188,11 @@ pub struct Calibration {
     pub placement_mm: Option<[f64; 2]>,
     /// 1σ of the placement correction (mm).
     pub placement_sigma_mm: Option<[f64; 2]>,
+    /// Heading correction of the robot (deg, positive turns it left about the vertical
+    /// through its nominal ground position), with `placement = "free"`.
+    pub placement_heading_deg: Option<f64>,
+    /// 1σ of the heading correction (deg).
+    pub placement_heading_sigma_deg: Option<f64>,
     /// Torso roll and pitch correction, with `body = "free"`.
     pub body: Option<BodyCorrection>,
     /// Overall quality.

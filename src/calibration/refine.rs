@@ -163,6 +163,7 @@ mod tests {
         let layout = Layout {
             translation: false,
             placement: false,
+            heading: false,
             body: false,
         };
         let mut errors = Vec::new();

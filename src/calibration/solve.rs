@@ -2,7 +2,8 @@
 //! the offset with its 1σ, the gate.
 
 use super::fit::{FitParams, Layout, Nominal};
-use super::gate::{check, GateInput};
+use super::gate::{check, GateInput, PlacementKnown};
+use super::placement::PlacementGuess;
 use super::refine::{draw_fit, refine, Refined};
 use super::view::{coarse_pose, CoarseParams, CoarseView};
 use super::*;
@@ -22,6 +23,7 @@ pub fn run(
     let layout = Layout {
         translation: input.fit.translation == Freedom::Free,
         placement: input.fit.placement == Freedom::Free,
+        heading: input.fit.heading == Freedom::Free,
         body: input.fit.body == Freedom::Free,
     };
     let edges = input.field.straight_edges();
@@ -41,19 +43,26 @@ pub fn run(
     // 1. The coarse stages per view: the edge alignment and the thesis pipeline (twice, or
     //    once when the first pass from the alignment is sure).
     let clock = std::time::Instant::now();
-    let coarse_with = |params: &CoarseParams, i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
+    let coarse_from = |params: &CoarseParams,
+                       i: usize,
+                       v: &ViewInput,
+                       start: &Isometry<World, Camera>,
+                       sink: &mut dyn DebugSink| {
         check_view(input, v).and_then(|()| {
             coarse_pose(
                 &v.frame,
                 &input.intrinsics,
                 &input.field,
                 edges,
-                &v.nominal,
+                start,
                 params,
                 i,
                 sink,
             )
         })
+    };
+    let coarse_with = |params: &CoarseParams, i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
+        coarse_from(params, i, v, &v.nominal, sink)
     };
     let coarse_of = |i: usize, v: &ViewInput, sink: &mut dyn DebugSink| {
         coarse_with(&CoarseParams::default(), i, v, sink)
@@ -84,8 +93,34 @@ pub fn run(
                 .collect()
         })
     };
+    // The ground point a heading correction turns about: the robot's, common to all views.
+    let pivot = super::fit::placement_pivot(
+        &input
+            .views
+            .iter()
+            .map(|v| (v.nominal, v.torso))
+            .collect::<Vec<_>>(),
+    );
+    // 1b. Placement by eye: where each confident view puts the robot, the other views'
+    //     coarse stages again from the poses that placement predicts.
+    let by_eye = if layout.fits_heading() && input.views.len() > 1 {
+        let starts = |i: usize, start: Isometry<World, Camera>| {
+            coarse_from(
+                &CoarseParams::default(),
+                i,
+                &input.views[i],
+                &start,
+                &mut crate::debug::NoDebug,
+            )
+        };
+        placement_hypotheses(input, &results, pivot, &starts)
+    } else {
+        Vec::new()
+    };
     let mut usable = Vec::new();
     for (i, (v, coarse)) in input.views.iter().zip(results).enumerate() {
+        // A view the nominal start missed may come from a placement hypothesis.
+        let coarse = coarse.or_else(|reason| by_eye.iter().find_map(|h| h[i]).ok_or(reason));
         match coarse {
             Ok(c) => {
                 reports[i].lines = c.lines;
@@ -106,13 +141,18 @@ pub fn run(
         });
     }
     // 2. Views whose coarse pose implies an offset far from the others' went wrong: the
-    //    offset is one camera's, common to all views.
-    drop_disagreeing_views(input, &mut usable, &mut reports);
+    //    offset is one camera's, common to all views. With placement hypotheses the views
+    //    stay (another hypothesis may place them right); each hypothesis starts without its
+    //    disagreeing ones.
+    if by_eye.is_empty() {
+        drop_disagreeing_views(input, &layout, &mut usable, &mut reports);
+    }
     let nominals: Vec<_> = usable
         .iter()
         .map(|(i, _)| Nominal {
             camera: input.views[*i].nominal,
             torso: input.views[*i].torso,
+            pivot,
         })
         .collect();
     tracing::debug!(
@@ -125,18 +165,30 @@ pub fn run(
         .collect();
     // 3. The fine fit from each hypothesis: the coarse poses, and where a view's coarse
     //    judges disagreed, the same with its alternative pose in. The frames decide.
-    let mut hypotheses: Vec<Vec<Isometry<World, Camera>>> =
-        vec![usable.iter().map(|(_, c)| c.pose).collect()];
+    let mut hypotheses: Vec<Vec<Option<Isometry<World, Camera>>>> =
+        vec![usable.iter().map(|(_, c)| Some(c.pose)).collect()];
     if usable.iter().any(|(_, c)| c.alternative.is_some()) {
         hypotheses.push(
             usable
                 .iter()
-                .map(|(_, c)| c.alternative.unwrap_or(c.pose))
+                .map(|(_, c)| Some(c.alternative.unwrap_or(c.pose)))
                 .collect(),
         );
     }
-    let fine_from =
-        |poses: &Vec<Isometry<World, Camera>>| fine_fit(input, &layout, &nominals, &frames, poses);
+    if !by_eye.is_empty() {
+        hypotheses.extend(
+            by_eye
+                .iter()
+                .map(|h| usable.iter().map(|(i, _)| h[*i].map(|c| c.pose)).collect()),
+        );
+        let cameras: Vec<_> = nominals.iter().map(|n| n.camera).collect();
+        for poses in &mut hypotheses {
+            leave_out_disagreeing(&layout, &cameras, poses);
+        }
+    }
+    let fine_from = |poses: &Vec<Option<Isometry<World, Camera>>>| {
+        fine_fit(input, &layout, &nominals, &frames, poses)
+    };
     let fits = if hypotheses.len() == 1 {
         vec![fine_from(&hypotheses[0])]
     } else {
@@ -175,11 +227,11 @@ pub fn run(
         .iter()
         .map(|(i, c)| {
             if !c.from_alignment {
-                return Some(c.pose);
+                return Some(Some(c.pose));
             }
             coarse_with(&nominal_only, *i, &input.views[*i], debug)
                 .ok()
-                .map(|r| r.pose)
+                .map(|r| Some(r.pose))
         })
         .collect();
     let Some(poses) = rescue else {
@@ -267,6 +319,12 @@ fn finish(
         let i = layout.placement_index();
         [sigma_at(i), sigma_at(i + 1)]
     });
+    let heading = layout
+        .fits_heading()
+        .then(|| layout.heading(&fit.theta).to_degrees());
+    let heading_sigma = layout
+        .fits_heading()
+        .then(|| sigma_at(layout.heading_index()).to_degrees());
     let body = layout.body.then(|| {
         let [roll, pitch] = layout.body(&fit.theta);
         let i = layout.body_index();
@@ -305,6 +363,23 @@ fn finish(
         weights: &fit.weights,
         translation_free: layout.translation,
         model_samples: refined.samples,
+        sigma_if_known: layout.fits_heading().then(|| {
+            let p = layout.placement_index();
+            let known = |indices: &[usize]| {
+                self::sigma(&layout, &fit.theta, &conditional(&fit.covariance, indices))
+            };
+            let pitches: Vec<f64> = nominals
+                .iter()
+                .map(|n| EulerZyx::of(&n.camera.inner.rotation).pitch.to_degrees())
+                .collect();
+            let span = pitches.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b))
+                - pitches.iter().fold(f64::INFINITY, |a, b| a.min(*b));
+            PlacementKnown {
+                heading: known(&[layout.heading_index()]),
+                placement: known(&[p, p + 1, p + 2]),
+                camera_pitch_span_deg: span,
+            }
+        }),
     };
     if let Err(reason) = check(&input.field, &gate_input, &input.gate) {
         return Err(CalibrationError::Gate {
@@ -317,6 +392,8 @@ fn finish(
         sigma,
         placement_mm: placement,
         placement_sigma_mm: placement_sigma,
+        placement_heading_deg: heading,
+        placement_heading_sigma_deg: heading_sigma,
         body,
         quality,
         views: reports,
@@ -330,21 +407,34 @@ fn fine_fit(
     layout: &Layout,
     nominals: &[Nominal],
     frames: &[FrameSampler],
-    poses: &[Isometry<World, Camera>],
+    poses: &[Option<Isometry<World, Camera>>],
 ) -> Result<Refined, String> {
-    // Start: the mean of the offsets the views imply, moved to where the poses draw the model.
-    let offsets: Vec<_> = poses
+    // Start: the mean of the offsets the views with a coarse pose imply (under the heading
+    // that makes them agree best), moved to where the poses draw the model.
+    let (nominals_posed, posed): (Vec<Nominal>, Vec<Isometry<World, Camera>>) = nominals
         .iter()
-        .zip(nominals)
-        .map(|(pose, n)| n.camera.inverse() * *pose)
+        .zip(poses)
+        .filter_map(|(n, p)| p.map(|p| (*n, p)))
+        .unzip();
+    if posed.is_empty() {
+        return Err("no view kept a coarse pose".to_string());
+    }
+    let cameras: Vec<_> = nominals_posed.iter().map(|n| n.camera).collect();
+    let heading = coarse_heading(layout, &cameras, &posed);
+    let offsets: Vec<_> = posed
+        .iter()
+        .zip(&nominals_posed)
+        .zip(implied_offsets(&cameras, &posed, heading))
+        .map(|((pose, n), rotation)| {
+            let t = (n.camera.inverse() * *pose).inner.translation.vector;
+            Isometry::from_parts(t, rotation)
+        })
         .collect();
-    let start = carry_over(
-        input,
-        layout,
-        nominals,
-        poses,
-        &mean_offset(layout, &offsets),
-    );
+    let mut start = mean_offset(layout, &offsets);
+    if layout.fits_heading() {
+        start[layout.heading_index()] = heading;
+    }
+    let start = carry_over(input, layout, nominals, poses, &start);
     let refined = refine(
         frames,
         &input.intrinsics,
@@ -460,15 +550,16 @@ fn carry_over(
     input: &CalibrationInput,
     layout: &Layout,
     nominals: &[Nominal],
-    coarse: &[Isometry<World, Camera>],
+    coarse: &[Option<Isometry<World, Camera>>],
     start: &DVector<f64>,
 ) -> DVector<f64> {
     let params = MeasureParams::default();
     let observations: Vec<_> = coarse
         .iter()
         .enumerate()
+        .filter_map(|(v, pose)| pose.map(|p| (v, p)))
         .flat_map(|(v, pose)| {
-            let view = CameraView::new(input.intrinsics, *pose);
+            let view = CameraView::new(input.intrinsics, pose);
             crate::pipeline::measure::model_points(&input.field, &view, &params)
                 .into_iter()
                 .map(move |point| super::fit::Observation { view: v, point })
@@ -518,31 +609,194 @@ fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {
 /// How far a view's coarse offset may turn from the views' medoid (deg).
 const MAX_VIEW_DISAGREEMENT_DEG: f64 = 1.5;
 
+/// Most placement hypotheses tried (one per distinct confident view).
+const MAX_PLACEMENT_GUESSES: usize = 3;
+
+/// Placement by eye: per distinct guess of the robot's placement from a confident view, every
+/// view's coarse result (indexed as the input's views), the others' coarse stages run again
+/// from the poses the guess predicts. When no view was confident from its nominal pose,
+/// views start turned by a heading first. Guesses near the nominal placement are left out:
+/// the first coarse stages started there.
+fn placement_hypotheses(
+    input: &CalibrationInput,
+    first: &[Result<CoarseView, String>],
+    pivot: [f64; 2],
+    coarse_at: &(dyn Fn(usize, Isometry<World, Camera>) -> Result<CoarseView, String> + Sync),
+) -> Vec<Vec<Option<CoarseView>>> {
+    let n = input.views.len();
+    let nominal = |i: usize| input.views[i].nominal;
+    let run = |starts: Vec<(usize, Isometry<World, Camera>)>| -> Vec<(usize, Result<CoarseView, String>)> {
+        let results = crate::pipeline::parallel::map(starts.len(), |k| coarse_at(starts[k].0, starts[k].1));
+        starts.iter().map(|(i, _)| *i).zip(results).collect()
+    };
+    let confident_of =
+        |results: Vec<(usize, Result<CoarseView, String>)>| -> Vec<(usize, CoarseView)> {
+            results
+                .into_iter()
+                .filter_map(|(i, r)| r.ok().filter(|c| c.confident()).map(|c| (i, c)))
+                .collect()
+        };
+    let mut confident = confident_of(first.iter().cloned().enumerate().collect());
+    for turn in super::placement::TURNED_STARTS_DEG {
+        if !confident.is_empty() {
+            break;
+        }
+        let turned = super::placement::correction(turn.to_radians(), [0.0, 0.0], pivot);
+        info!(
+            turn_deg = turn,
+            "no view matched confidently; trying the robot turned"
+        );
+        confident = confident_of(run((0..n).map(|i| (i, turned * nominal(i))).collect()));
+    }
+    confident.sort_by(|a, b| {
+        (b.1.lines, -b.1.matched_px)
+            .partial_cmp(&(a.1.lines, -a.1.matched_px))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let at_nominal = PlacementGuess {
+        heading: 0.0,
+        shift: [0.0, 0.0],
+        offset: UnitQuaternion::identity(),
+    };
+    let mut guesses: Vec<(usize, CoarseView, PlacementGuess)> = Vec::new();
+    for (i, c) in confident {
+        let guess = PlacementGuess::of(&nominal(i), &c.pose, pivot);
+        if guesses.len() < MAX_PLACEMENT_GUESSES
+            && !guess.same_as(&at_nominal)
+            && !guesses.iter().any(|(_, _, g)| guess.same_as(g))
+        {
+            info!(
+                view = %input.views[i].name,
+                heading_deg = guess.heading.to_degrees(),
+                dx_mm = guess.shift[0],
+                dy_mm = guess.shift[1],
+                "a placement guess"
+            );
+            guesses.push((i, c, guess));
+        }
+    }
+    guesses
+        .iter()
+        .map(|(reference, c, guess)| {
+            let mut views = vec![None; n];
+            views[*reference] = Some(*c);
+            let starts = (0..n)
+                .filter(|j| j != reference)
+                .map(|j| (j, guess.predict(&nominal(j), pivot)))
+                .collect();
+            for (j, result) in run(starts) {
+                views[j] = result.ok();
+            }
+            views
+        })
+        .collect()
+}
+
+/// Leaves out of a hypothesis' start the views whose coarse offset is far from the medoid
+/// of its views' offsets, compared under the heading that makes them agree best (with three
+/// or more views).
+fn leave_out_disagreeing(
+    layout: &Layout,
+    nominals: &[Isometry<World, Camera>],
+    poses: &mut [Option<Isometry<World, Camera>>],
+) {
+    let (cameras, posed): (Vec<_>, Vec<_>) = nominals
+        .iter()
+        .zip(poses.iter())
+        .filter_map(|(n, p)| p.map(|p| (*n, p)))
+        .unzip();
+    if posed.len() < 3 {
+        return;
+    }
+    let heading = coarse_heading(layout, &cameras, &posed);
+    let offsets = implied_offsets(&cameras, &posed, heading);
+    let (centre, _) = medoid(&offsets);
+    for (pose, offset) in poses.iter_mut().filter(|p| p.is_some()).zip(&offsets) {
+        if angle_deg(&centre, offset) > MAX_VIEW_DISAGREEMENT_DEG {
+            *pose = None;
+        }
+    }
+}
+
+/// Angle between two rotations (deg).
+fn angle_deg(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    (a.inverse() * b).angle().to_degrees()
+}
+
+/// The offset rotation each view's coarse pose implies, had the robot been turned by
+/// `heading` (rad) about the world vertical: `N⁻¹ · Rz(−heading) · pose`.
+fn implied_offsets(
+    nominals: &[Isometry<World, Camera>],
+    poses: &[Isometry<World, Camera>],
+    heading: f64,
+) -> Vec<UnitQuaternion<f64>> {
+    let unturn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -heading);
+    nominals
+        .iter()
+        .zip(poses)
+        .map(|(n, p)| n.inner.rotation.inverse() * unturn * p.inner.rotation)
+        .collect()
+}
+
+/// The medoid of rotations and the sum of the angles from it to all (deg).
+fn medoid(rotations: &[UnitQuaternion<f64>]) -> (UnitQuaternion<f64>, f64) {
+    rotations
+        .iter()
+        .map(|a| (*a, rotations.iter().map(|o| angle_deg(a, o)).sum::<f64>()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((UnitQuaternion::identity(), 0.0))
+}
+
+/// Largest heading error the coarse poses are searched for (deg), and the search step.
+const MAX_HEADING_DEG: f64 = 25.0;
+const HEADING_STEP_DEG: f64 = 0.25;
+
+/// The robot heading correction (rad) under which the views' coarse poses imply the most
+/// alike offsets: the offset is one camera's, so a heading error shows as views that
+/// disagree once their head pitches differ. Zero with placement fixed; the smallest turn
+/// among equals when the views cannot tell (one head pitch).
+fn coarse_heading(
+    layout: &Layout,
+    nominals: &[Isometry<World, Camera>],
+    poses: &[Isometry<World, Camera>],
+) -> f64 {
+    if !layout.fits_heading() || poses.len() < 2 {
+        return 0.0;
+    }
+    let steps = (MAX_HEADING_DEG / HEADING_STEP_DEG).round() as i32;
+    let mut best = (0.0, medoid(&implied_offsets(nominals, poses, 0.0)).1);
+    // Outward from zero, so a flat spread keeps the smallest turn.
+    for k in (1..=steps).flat_map(|k| [k, -k]) {
+        let heading = (k as f64 * HEADING_STEP_DEG).to_radians();
+        let spread = medoid(&implied_offsets(nominals, poses, heading)).1;
+        if spread < best.1 - 1e-3 * poses.len() as f64 {
+            best = (heading, spread);
+        }
+    }
+    best.0
+}
+
 /// Leaves out views whose coarse offset is far from the medoid of all views' offsets (with
-/// three or more views; with two, neither can be told wrong).
+/// three or more views; with two, neither can be told wrong). With placement free, the
+/// offsets are compared under the heading that makes them agree best.
 fn drop_disagreeing_views(
     input: &CalibrationInput,
+    layout: &Layout,
     usable: &mut Vec<(usize, super::view::CoarseView)>,
     reports: &mut [ViewReport],
 ) {
     if usable.len() < 3 {
         return;
     }
-    let offsets: Vec<_> = usable
+    let nominal: Vec<_> = usable
         .iter()
-        .map(|(i, c)| (input.views[*i].nominal.inverse() * c.pose).inner.rotation)
+        .map(|(i, _)| input.views[*i].nominal)
         .collect();
-    let angle =
-        |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| (a.inverse() * b).angle().to_degrees();
-    let medoid = offsets
-        .iter()
-        .min_by(|a, b| {
-            let sa: f64 = offsets.iter().map(|o| angle(a, o)).sum();
-            let sb: f64 = offsets.iter().map(|o| angle(b, o)).sum();
-            sa.total_cmp(&sb)
-        })
-        .copied()
-        .expect("three or more views");
+    let poses: Vec<_> = usable.iter().map(|(_, c)| c.pose).collect();
+    let heading = coarse_heading(layout, &nominal, &poses);
+    let offsets = implied_offsets(&nominal, &poses, heading);
+    let angle = angle_deg;
+    let (medoid, _) = medoid(&offsets);
     let mut k = 0;
     usable.retain(|(i, _)| {
         let off = angle(&medoid, &offsets[k]);
@@ -571,6 +825,18 @@ fn mean_offset(layout: &Layout, offsets: &[Isometry<Camera, Camera>]) -> DVector
     let n = offsets.len() as f64;
     let rotation = first * UnitQuaternion::from_scaled_axis(w / n);
     layout.from_offset(&Isometry::from_parts(t / n, rotation))
+}
+
+/// The covariance of the other parameters had those at `known` been known: the Schur
+/// complement C − C₍·k₎ C₍kk₎⁻¹ C₍k·₎. NaN throughout when C₍kk₎ cannot be inverted.
+fn conditional(cov: &DMatrix<f64>, known: &[usize]) -> DMatrix<f64> {
+    let n = cov.nrows();
+    let cross = DMatrix::from_fn(n, known.len(), |r, c| cov[(r, known[c])]);
+    let block = DMatrix::from_fn(known.len(), known.len(), |r, c| cov[(known[r], known[c])]);
+    match block.try_inverse() {
+        Some(inv) => cov - &cross * inv * cross.transpose(),
+        None => DMatrix::from_element(n, n, f64::NAN),
+    }
 }
 
 /// 1σ of yaw, pitch, roll (through the Jacobian of the Euler angles) and translation.
@@ -623,6 +889,7 @@ mod tests {
     const ROTATION_ONLY: Layout = Layout {
         translation: false,
         placement: false,
+        heading: false,
         body: false,
     };
 

@@ -351,11 +351,13 @@ impl Default for TriggerConfig {
     }
 }
 
-/// Whether the body (torso) roll and pitch correction is fitted.
+/// Whether a correction that only head motion reveals is fitted: the body (torso) roll and
+/// pitch (revealed by head yaw), the robot's heading (revealed by head pitch).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum BodyFit {
-    /// Fitted when the views span at least `body_min_yaw_span_deg` of head yaw.
+    /// Fitted when the views span enough head motion (`body_min_yaw_span_deg` of head yaw,
+    /// `heading_min_pitch_span_deg` of head pitch).
     #[default]
     Auto,
     /// Never fitted.
@@ -389,6 +391,12 @@ pub struct CalibrationConfig {
     pub body: BodyFit,
     /// Head-yaw span from which `body = "auto"` fits the body correction (deg).
     pub body_min_yaw_span_deg: f64,
+    /// The robot's heading, with placement free: `"auto"`, `"fixed"` or `"free"`. A robot
+    /// set down by eye faces a few degrees off; at one head pitch that looks exactly like a
+    /// camera yaw, so it is fitted only from views at different head pitches.
+    pub heading: BodyFit,
+    /// Head-pitch span from which `heading = "auto"` fits the heading (deg).
+    pub heading_min_pitch_span_deg: f64,
 }
 
 impl Default for CalibrationConfig {
@@ -404,6 +412,8 @@ impl Default for CalibrationConfig {
             placement: Freedom::Free,
             body: BodyFit::Auto,
             body_min_yaw_span_deg: 40.0,
+            heading: BodyFit::Auto,
+            heading_min_pitch_span_deg: 8.0,
         }
     }
 }

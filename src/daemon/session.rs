@@ -214,39 +214,36 @@ impl ViewCollector {
         Offer::Taken(self.views.len())
     }
 
+    /// Head-pitch span of the views (deg).
+    pub fn pitch_span_deg(&self) -> f64 {
+        span(self.views.iter().map(|v| v.body.head_pitch_deg))
+    }
+
     /// Head-yaw span of the views (deg).
     pub fn yaw_span_deg(&self) -> f64 {
-        let yaws = self.views.iter().map(|v| v.body.head_yaw_deg);
-        let (lo, hi) = yaws.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
-            (lo.min(y), hi.max(y))
-        });
-        if self.views.is_empty() {
-            0.0
-        } else {
-            hi - lo
-        }
+        span(self.views.iter().map(|v| v.body.head_yaw_deg))
     }
 
     /// What the fit may change, and, when the body correction is left out for want of head
     /// yaw, why (for the log).
     pub fn fit_options(&self) -> (FitOptions, Option<String>) {
-        let span = self.yaw_span_deg();
-        let min_span = self.config.body_min_yaw_span_deg;
-        let (body, note) = match self.config.body {
-            BodyFit::Fixed => (Freedom::Fixed, None),
-            BodyFit::Free => (Freedom::Free, None),
-            BodyFit::Auto if span >= min_span => (Freedom::Free, None),
-            BodyFit::Auto => (
-                Freedom::Fixed,
-                Some(format!(
-                    "head yaw spans {span:.0}° (< {min_span:.0}°): torso tilt and camera pitch cannot be told apart, fitting the camera only"
-                )),
-            ),
-        };
+        let (span, min_span) = (self.yaw_span_deg(), self.config.body_min_yaw_span_deg);
+        let (body, note) = auto_fit(self.config.body, span, min_span, || {
+            format!(
+                "head yaw spans {span:.0}° (< {min_span:.0}°): torso tilt and camera pitch cannot be told apart, fitting the camera only"
+            )
+        });
+        let placement = self.config.placement;
+        let (heading, heading_note) = heading_fit(&self.config, self.pitch_span_deg());
         let fit = FitOptions {
             translation: self.config.translation,
-            placement: self.config.placement,
+            placement,
+            heading,
             body,
+        };
+        let note = match (note, heading_note) {
+            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+            (a, b) => a.or(b),
         };
         (fit, note)
     }
@@ -291,6 +288,49 @@ impl ViewCollector {
 const LEFT_LEG: [usize; 6] = [7, 8, 9, 10, 11, 12];
 const RIGHT_LEG: [usize; 6] = [7, 13, 14, 15, 16, 17];
 
+/// Largest minus smallest value; 0 for none.
+fn span(values: impl Iterator<Item = f64>) -> f64 {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    if lo <= hi {
+        hi - lo
+    } else {
+        0.0
+    }
+}
+
+/// Whether the robot's heading is fitted, and, when `auto` leaves it out for want of head
+/// pitch, why (for the log): at one head pitch a heading error turns the views exactly as
+/// a camera yaw does.
+fn heading_fit(config: &CalibrationConfig, pitch_span_deg: f64) -> (Freedom, Option<String>) {
+    if config.placement != Freedom::Free {
+        return (Freedom::Fixed, None);
+    }
+    let min_pitch = config.heading_min_pitch_span_deg;
+    auto_fit(config.heading, pitch_span_deg, min_pitch, || {
+        format!(
+            "head pitch spans {pitch_span_deg:.0}° (< {min_pitch:.0}°): the robot's heading and the camera's yaw cannot be told apart, taking the heading as placed (a heading error shows in the yaw offset)"
+        )
+    })
+}
+
+/// A correction's freedom under its mode: `auto` fits it when the views' head motion spans
+/// `min_span` (deg), else leaves it out with `why`.
+fn auto_fit(
+    mode: BodyFit,
+    span: f64,
+    min_span: f64,
+    why: impl FnOnce() -> String,
+) -> (Freedom, Option<String>) {
+    match mode {
+        BodyFit::Fixed => (Freedom::Fixed, None),
+        BodyFit::Free => (Freedom::Free, None),
+        BodyFit::Auto if span >= min_span => (Freedom::Free, None),
+        BodyFit::Auto => (Freedom::Fixed, Some(why())),
+    }
+}
+
 /// The body state of a joint sample: head joints, hip height and torso tilt from the legs,
 /// the torso tilt from the IMU where the backend has it.
 pub fn body_state(joints: &JointSample) -> BodyState {
@@ -322,5 +362,30 @@ pub fn body_state(joints: &JointSample) -> BodyState {
         head_yaw_deg: joints.head_yaw_deg(),
         head_pitch_deg: joints.head_pitch_deg(),
         hip_height_mm: posture.hip_height_mm,
+    }
+}
+
+#[cfg(test)]
+mod heading_tests {
+    use super::*;
+
+    #[test]
+    fn auto_fits_the_heading_only_from_views_at_several_head_pitches() {
+        let config = CalibrationConfig::default();
+        assert_eq!(config.heading, BodyFit::Auto);
+        assert_eq!(heading_fit(&config, 14.0), (Freedom::Free, None));
+        let (heading, note) = heading_fit(&config, 3.0);
+        assert_eq!(heading, Freedom::Fixed);
+        assert!(note.unwrap().contains("head pitch spans 3°"));
+        let fixed_placement = CalibrationConfig {
+            placement: Freedom::Fixed,
+            ..config.clone()
+        };
+        assert_eq!(heading_fit(&fixed_placement, 14.0), (Freedom::Fixed, None));
+        let always = CalibrationConfig {
+            heading: BodyFit::Free,
+            ..config
+        };
+        assert_eq!(heading_fit(&always, 0.0), (Freedom::Free, None));
     }
 }

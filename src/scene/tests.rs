@@ -206,3 +206,20 @@ fn a_lab_field_too_short_for_the_preset_boxes_names_both_numbers() {
         "dir/scene.toml: missing key `field`"
     );
 }
+
+#[test]
+fn a_fitted_heading_needs_a_fitted_placement() {
+    let base = format!("{CAMERA}[field]\npreset = \"spl2020\"\n[fit]\nFIT\n{POSE_VIEW}");
+    let both = parse(&base.replace("FIT", "placement = \"free\"\nheading = \"free\"")).unwrap();
+    assert_eq!(
+        (both.fit.placement, both.fit.heading),
+        (Freedom::Free, Freedom::Free)
+    );
+    let shift_only = parse(&base.replace("FIT", "placement = \"free\"")).unwrap();
+    assert_eq!(shift_only.fit.heading, Freedom::Fixed);
+    let m = message(&base.replace("FIT", "heading = \"free\""));
+    assert!(
+        m.contains("[fit] heading = \"free\": expected \"fixed\", or placement = \"free\" too"),
+        "{m}"
+    );
+}

@@ -4,7 +4,7 @@
 use super::images::one_line;
 use super::raw::{RawCamera, RawGate, RawScene};
 use super::{Scene, SceneError, SceneProblem};
-use crate::calibration::{FitOptions, GateOptions};
+use crate::calibration::{FitOptions, Freedom, GateOptions};
 use crate::field::FieldDimensions;
 use crate::geometry::Intrinsics;
 use std::collections::BTreeMap;
@@ -25,9 +25,20 @@ pub(super) fn scene(text: &str, file: &Path) -> Result<Scene, SceneError> {
         .map(|f| FitOptions {
             translation: f.translation.unwrap_or_default(),
             placement: f.placement.unwrap_or_default(),
+            heading: f.heading.unwrap_or_default(),
             body: f.body.unwrap_or_default(),
         })
         .unwrap_or_default();
+    if fit.heading == Freedom::Free && fit.placement != Freedom::Free {
+        return Err(ctx.error(
+            None,
+            SceneProblem::Invalid {
+                key: "[fit] heading".to_string(),
+                value: "\"free\"".to_string(),
+                expected: "\"fixed\", or placement = \"free\" too (the heading turns the robot's placement)".to_string(),
+            },
+        ));
+    }
     let gate = match &raw.gate {
         Some(g) => ctx.gate(g)?,
         None => GateOptions::default(),

@@ -268,6 +268,19 @@ fn calibration(c: &DaemonConfig) -> Checked {
             format!("expected \"auto\" or \"fixed\" with max_views = {} (\"free\" needs two head poses or more), found \"free\"", k.max_views),
         ));
     }
+    if k.heading == BodyFit::Free && k.placement != crate::calibration::Freedom::Free {
+        return Err(problem(
+            T,
+            "heading",
+            "expected \"auto\" or \"fixed\" with placement = \"fixed\" (the heading turns the placement), found \"free\"".to_string(),
+        ));
+    }
+    not_negative(
+        T,
+        "heading_min_pitch_span_deg",
+        k.heading_min_pitch_span_deg,
+        "an angle >= 0 deg",
+    )?;
     positive(T, "collect_s", k.collect_s, "a time > 0 s")?;
     positive(
         T,
