@@ -262,8 +262,10 @@ fn apart_deg(a: &Isometry<World, Camera>, b: &Isometry<World, Camera>) -> f64 {
 const NOMINAL_PASS: &str = "1nominal";
 const WIDE_ALIGNED_PASS: &str = "1wide";
 
-/// Search half-width of pass 1's matching after the alignment (deg).
-const ALIGNED_RANGE_DEG: f64 = 2.0;
+/// Search half-width of pass 1's matching after the alignment (deg): the alignment lands
+/// within a few tenths of a degree where it is right; 1.5° (not 2°) left every suite result as
+/// it was or better and halved the grid.
+const ALIGNED_RANGE_DEG: f64 = 1.5;
 
 /// Pitch tilts of the nominal pose tried for pass 1 when the aligned start does not match
 /// confidently, in order (deg).

@@ -288,6 +288,21 @@ fn erode(mask: &GrayImage, r: u32) -> GrayImage {
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let r = r as usize;
     let src = mask.as_raw();
+    // A whole frame (the alignment's) erodes to its inner rectangle: no passes needed.
+    if src.iter().all(|&v| v > 0) {
+        return GrayImage::from_fn(w as u32, h as u32, |x, y| {
+            let (x, y) = (x as usize, y as usize);
+            let inside = x >= r && y >= r && x + r < w && y + r < h;
+            image::Luma([if inside { 255 } else { 0 }])
+        });
+    }
+    erode_by_passes(mask, r)
+}
+
+/// [`erode`] by a pass along rows, then one along columns.
+fn erode_by_passes(mask: &GrayImage, r: usize) -> GrayImage {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let src = mask.as_raw();
     // Along rows: a run of 2r + 1 nonzero pixels ending at x keeps its centre x - r.
     let mut rows = vec![0u8; w * h];
     for y in 0..h {

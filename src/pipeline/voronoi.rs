@@ -138,26 +138,26 @@ pub fn line_to_line_px(from: &[Point2<f64>; 2], to: &[Point2<f64>; 2], step_px: 
     sum / n
 }
 
-/// Whether [`line_to_line_px`] is below `limit`, stopping as soon as the distances summed
-/// so far settle it: the filters ask this of every pair of lines.
-pub fn line_to_line_below(
+/// [`line_to_line_px`] where it is at most `cap`, else infinity: the filters only compare it
+/// with a limit, and summing stops as soon as the sum settles that (distances are never
+/// negative, so once the sum passes cap·n the mean cannot come back under it).
+pub fn line_to_line_upto_px(
     from: &[Point2<f64>; 2],
     to: &[Point2<f64>; 2],
     step_px: f64,
-    limit: f64,
-) -> bool {
+    cap: f64,
+) -> f64 {
     let [a, b] = *from;
     let n = ((b - a).norm() / step_px).ceil().max(1.0) as usize + 1;
-    // Distances are never negative: once their sum reaches limit·n, the mean cannot drop.
-    let budget = limit * n as f64;
+    let budget = cap * n as f64;
     let mut sum = 0.0;
     for p in samples(from, step_px) {
         sum += distance_to_segment(&p, to);
-        if sum >= budget {
-            return false;
+        if sum > budget {
+            return f64::INFINITY;
         }
     }
-    true
+    sum / n as f64
 }
 
 impl EdgeField {

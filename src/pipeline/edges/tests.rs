@@ -133,3 +133,16 @@ fn erosion_matches_opencv() {
         assert_eq!(ours, crate::cv::gray_from_mat(&out).unwrap(), "radius {r}");
     }
 }
+
+/// The whole-frame shortcut of `erode` gives what the two passes give.
+#[test]
+fn a_whole_frame_erodes_as_the_passes_would() {
+    let (w, h, r) = (40, 30, 3);
+    let full = GrayImage::from_pixel(w, h, Luma([255]));
+    let fast = erode(&full, r);
+    assert_eq!(fast, erode_by_passes(&full, r as usize));
+    assert_eq!(fast.get_pixel(r, r).0[0], 255);
+    assert_eq!(fast.get_pixel(r - 1, 10).0[0], 0);
+    assert_eq!(fast.get_pixel(w - 1 - r, h - 1 - r).0[0], 255);
+    assert_eq!(fast.get_pixel(w - r, 10).0[0], 0);
+}

@@ -6,7 +6,7 @@
 
 use super::{Candidate, FilterParams};
 use crate::pipeline::detected::{distance_to_segment, DetectedLine};
-use crate::pipeline::voronoi::line_to_line_below;
+use crate::pipeline::voronoi::line_to_line_upto_px;
 
 /// Which candidates are shadows.
 pub(crate) fn run(c: &[Candidate], params: &FilterParams) -> Vec<bool> {
@@ -20,7 +20,7 @@ pub(crate) fn run(c: &[Candidate], params: &FilterParams) -> Vec<bool> {
                     && l2.edge_distance_px > l1.edge_distance_px
                     // The closest approach bounds the mean from below: skip far pairs cheaply.
                     && closest_approach(l2, l1) < limit
-                    && line_to_line_below(&l2.segment, &l1.segment, params.sample_step_px, limit)
+                    && line_to_line_upto_px(&l2.segment, &l1.segment, params.sample_step_px, limit) < limit
             })
         })
         .collect()

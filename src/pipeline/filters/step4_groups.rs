@@ -11,7 +11,7 @@
 
 use super::{Candidate, FilterParams, LineRejection};
 use crate::pipeline::detected::{DetectedLine, PolarLine};
-use crate::pipeline::voronoi::{line_to_line_px, EdgeField};
+use crate::pipeline::voronoi::{line_to_line_upto_px, EdgeField};
 use nalgebra::Vector2;
 
 /// Half-width of the band of edge pixels a group's line is fitted to (px).
@@ -107,8 +107,12 @@ fn together(a: &Candidate, b: &Candidate, share: f64, params: &FilterParams) -> 
         && dominant(a, share).is_some()
         && dominant(a, share) == dominant(b, share)
         // Measured from the shorter segment: the longer one's overhang says nothing.
-        && line_to_line_px(&short.segment, &long.segment, params.sample_step_px)
-            <= params.group_distance_px
+        && line_to_line_upto_px(
+            &short.segment,
+            &long.segment,
+            params.sample_step_px,
+            params.group_distance_px,
+        ) <= params.group_distance_px
 }
 
 /// The piece nearest to most of the line, if it has one at all.
