@@ -2,8 +2,8 @@
 //! tools, and a short summary for a person at the field.
 //!
 //! Keys and their meaning are a contract: `offsets`, `sigma`, `quality`, `views` always;
-//! `placement_mm` and `placement_sigma_mm` (with `placement_heading_deg` and
-//! `placement_heading_sigma_deg`, the robot's heading correction) only with placement free,
+//! `placement_mm` and `placement_sigma_mm` only with placement free (`placement_heading_deg`
+//! and `placement_heading_sigma_deg`, the robot's heading correction, only with heading free),
 //! `body_deg` and
 //! `body_sigma_deg` (`roll_deg`, `pitch_deg` of the torso correction) only with body free;
 //! `{"error": ...}` on
@@ -126,7 +126,7 @@ pub struct CalibrationJson {
     /// Its 1σ (mm).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placement_sigma_mm: Option<[f64; 2]>,
-    /// Heading correction of the robot (deg, positive turns it left), with placement free.
+    /// Heading correction of the robot (deg, positive turns it left), with heading free.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placement_heading_deg: Option<f64>,
     /// Its 1σ (deg).

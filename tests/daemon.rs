@@ -3,7 +3,6 @@
 //! memory and its frames from the frame socket, calibrates, and writes the offsets, backup
 //! and history. The offsets must match the robot's hidden truth.
 
-use nao_camcal::calibration::Freedom;
 use nao_camcal::daemon::config::DaemonConfig;
 use nao_camcal::daemon::notify::Notifier;
 use nao_camcal::daemon::service::{serve, Context, Outcome, RunLimits};
@@ -96,8 +95,8 @@ fn gesture_views_offsets_backup_and_history() {
         "{:?}",
         calibration.quality
     );
-    // The robot's heading is fitted too (placement free): the two head pitches 14° apart
-    // tell it from the camera's yaw, at a yaw σ of about 0.06°.
+    // The robot's heading is fitted too (heading = "auto": the two head pitches 14° apart
+    // tell it from the camera's yaw), at a yaw σ of about 0.06°.
     let s = calibration.sigma;
     let sigma = (s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2)).sqrt();
     assert!(
@@ -106,7 +105,7 @@ fn gesture_views_offsets_backup_and_history() {
     );
     let heading = calibration
         .placement_heading_deg
-        .expect("the heading is fitted with the placement");
+        .expect("the views span 14° of head pitch: the heading is fitted");
     assert!(heading.abs() < 0.5, "heading {heading:.2}° on the plate");
     let body = calibration
         .body
@@ -163,13 +162,9 @@ fn a_camera_missing_at_the_trigger_is_waited_for_and_used_when_it_appears() {
     let mut config = config(dir.path(), "latecamera");
     config.trigger.gesture = false;
     config.calibration.max_views = 1;
-    // One view cannot tell the robot's heading from the camera's yaw: the robot stands
-    // exactly on its plate here, and the placement is not fitted.
-    config.calibration.placement = Freedom::Fixed;
     let script = HeadScript::still_at(0.0, 18.0);
     let truth = SimTruth {
         body_error_deg: [0.0; 2],
-        placement_error_mm: [0.0; 2],
         ..SimTruth::draw(5)
     };
     let robot = SimRobot::start(

@@ -41,12 +41,10 @@ fn a_thousand_triggers_without_errors_or_memory_growth() {
     config.output.path = dir.path().join("offsets.toml");
     config.calibration.max_views = 1;
     config.calibration.collect_s = 5.0;
-    // From one head pose neither a torso tilt error nor the robot's heading can be told from
-    // the camera's rotation: a level torso, the robot exactly on its plate, placement fixed.
-    config.calibration.placement = nao_camcal::calibration::Freedom::Fixed;
+    // No torso tilt error: from one head pose it cannot be told from the camera's pitch and
+    // would be measured as part of the camera offset.
     let truth = SimTruth {
         body_error_deg: [0.0; 2],
-        placement_error_mm: [0.0; 2],
         ..SimTruth::draw(3)
     };
     let script = HeadScript::still_at(0.0, 18.0);

@@ -639,9 +639,6 @@ fn loopback_step(out: &Path, results: &mut Results) {
     // the five-pose flow of tests/daemon.rs would take many minutes (docs/v4l2-vm.md).
     config.calibration.max_views = 1;
     config.calibration.collect_s = 60.0;
-    // One head pose cannot tell the robot's heading from the camera's yaw: the simulated
-    // robot stands exactly on its plate (--on-plate) and the placement is not fitted.
-    config.calibration.placement = nao_camcal::calibration::Freedom::Fixed;
     let sim_config = out.join("sim.toml");
     std::fs::write(
         &sim_config,
@@ -661,7 +658,6 @@ fn loopback_step(out: &Path, results: &mut Results) {
             "--pose",
             "0,18",
             "--level-torso",
-            "--on-plate",
             "--seed",
         ])
         .arg(SEED.to_string())

@@ -189,7 +189,7 @@ pub struct Calibration {
     /// 1σ of the placement correction (mm).
     pub placement_sigma_mm: Option<[f64; 2]>,
     /// Heading correction of the robot (deg, positive turns it left about the vertical
-    /// through its nominal ground position), with `placement = "free"`.
+    /// through its nominal ground position), with `heading = "free"`.
     pub placement_heading_deg: Option<f64>,
     /// 1σ of the heading correction (deg).
     pub placement_heading_sigma_deg: Option<f64>,

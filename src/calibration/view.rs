@@ -7,7 +7,9 @@
 
 use crate::debug::DebugSink;
 use crate::field::{FieldModel, ModelEdge};
-use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, World};
+use crate::geometry::{
+    rotation_angle_between, Camera, CameraView, EulerZyx, Intrinsics, Isometry, World,
+};
 use crate::pipeline::align::{align, AlignParams};
 use crate::pipeline::corners::{correspondences, draw_correspondences, CornerParams};
 use crate::pipeline::expected::expected_edges;
@@ -252,9 +254,7 @@ const MOVED_FROM_ALIGNMENT_DEG: f64 = 0.5;
 
 /// Rotation between two poses (deg).
 fn apart_deg(a: &Isometry<World, Camera>, b: &Isometry<World, Camera>) -> f64 {
-    (a.inner.rotation.inverse() * b.inner.rotation)
-        .angle()
-        .to_degrees()
+    rotation_angle_between(&a.inner.rotation, &b.inner.rotation).to_degrees()
 }
 
 /// Labels (and debug picture names) of the first passes from the nominal pose and of the
@@ -432,9 +432,7 @@ const PNP_MAX_ROTATION_DEG: f64 = 2.0;
 const PNP_MAX_SHIFT_MM: f64 = 150.0;
 
 fn pnp_agrees(pnp: &Isometry<World, Camera>, matching: &Isometry<World, Camera>) -> bool {
-    let rot = (pnp.inner.rotation.inverse() * matching.inner.rotation)
-        .angle()
-        .to_degrees();
+    let rot = apart_deg(pnp, matching);
     let shift = (pnp.inner.translation.vector - matching.inner.translation.vector).norm();
     rot <= PNP_MAX_ROTATION_DEG && shift <= PNP_MAX_SHIFT_MM
 }

@@ -328,11 +328,6 @@ pub struct SimArgs {
     /// camera pitch, so a single-pose calibration needs a level torso.
     #[arg(long)]
     pub level_torso: bool,
-    /// No hidden placement error (the robot stands exactly on its plate): views at one head
-    /// pitch cannot tell the robot's heading from the camera's yaw, so a single-pose
-    /// calibration needs the robot placed exactly and `placement = "fixed"`.
-    #[arg(long)]
-    pub on_plate: bool,
 }
 
 /// `"-40,18"` → `[-40.0, 18.0]`.
@@ -357,9 +352,6 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
     let mut truth = SimTruth::draw(args.seed);
     if args.level_torso {
         truth.body_error_deg = [0.0; 2];
-    }
-    if args.on_plate {
-        truth.placement_error_mm = [0.0; 2];
     }
     let poses: Vec<[f64; 2]> = match args.poses.iter().map(|p| parse_pose(p)).collect() {
         Ok(p) => p,

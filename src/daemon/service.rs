@@ -481,14 +481,19 @@ fn log_result(c: &Calibration, files: &WrittenFiles, fit_ms: f64) {
             b.sigma_pitch_deg
         );
     }
-    if let Some([dx, dy]) = c.placement_mm {
-        let heading = c.placement_heading_deg.unwrap_or(0.0);
-        info!(
+    match (c.placement_mm, c.placement_heading_deg) {
+        (Some([dx, dy]), Some(heading)) => info!(
             placement_dx_mm = dx,
             placement_dy_mm = dy,
             placement_heading_deg = heading,
             "robot stands {dx:+.0} mm, {dy:+.0} mm off its plate, turned {heading:+.2}°"
-        );
+        ),
+        (Some([dx, dy]), None) => info!(
+            placement_dx_mm = dx,
+            placement_dy_mm = dy,
+            "robot stands {dx:+.0} mm, {dy:+.0} mm off its plate (heading as placed)"
+        ),
+        _ => {}
     }
     info!(file = %files.offsets.display(), "offsets written to {}", files.offsets.display());
 }

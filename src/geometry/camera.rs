@@ -117,19 +117,15 @@ impl Intrinsics {
         Some(Pixel::new(self.fx * d.x + self.cx, self.fy * d.y + self.cy))
     }
 
-    /// Normalised radius beyond which the distortion polynomial is not trusted:
+    /// Square of the normalised radius beyond which the distortion polynomial is not trusted:
     /// [`LENS_RANGE`] times the radius of the image corner farthest from the principal point.
-    pub fn lens_range(&self) -> f64 {
-        self.lens_range_squared().sqrt()
-    }
-
     fn lens_range_squared(&self) -> f64 {
         let rx = self.cx.max(self.width as f64 - self.cx) / self.fx;
         let ry = self.cy.max(self.height as f64 - self.cy) / self.fy;
         LENS_RANGE * LENS_RANGE * (rx * rx + ry * ry)
     }
 
-    /// [`Self::distort`] inside [`Self::lens_range`]; beyond it the distortion at the range
+    /// [`Self::distort`] inside the lens range ([`LENS_RANGE`]); beyond it the distortion at the range
     /// is carried outward along the same ray. The polynomial, fitted to the image, folds back
     /// far outside it: a point 70° off the axis would land inside the frame (a field-corner
     /// view put the centre circle, far to the camera's side, on the carpet in front of it).

@@ -124,31 +124,27 @@ pub const MIN_REFIT_PX: usize = 10;
 /// Points every `step_px` from `a` to `b`, both ends included.
 pub fn samples(seg: &[Point2<f64>; 2], step_px: f64) -> impl Iterator<Item = Point2<f64>> {
     let [a, b] = *seg;
-    let n = ((b - a).norm() / step_px).ceil().max(1.0) as usize;
+    let n = sample_count(seg, step_px) - 1;
     (0..=n).map(move |i| a + (b - a) * (i as f64 / n as f64))
 }
 
-/// Mean over samples of `from` of the distance to the segment `to` (px).
-pub fn line_to_line_px(from: &[Point2<f64>; 2], to: &[Point2<f64>; 2], step_px: f64) -> f64 {
-    let (mut sum, mut n) = (0.0, 0.0);
-    for p in samples(from, step_px) {
-        sum += distance_to_segment(&p, to);
-        n += 1.0;
-    }
-    sum / n
+/// How many points [`samples`] gives.
+fn sample_count(seg: &[Point2<f64>; 2], step_px: f64) -> usize {
+    let [a, b] = *seg;
+    ((b - a).norm() / step_px).ceil().max(1.0) as usize + 1
 }
 
-/// [`line_to_line_px`] where it is at most `cap`, else infinity: the filters only compare it
-/// with a limit, and summing stops as soon as the sum settles that (distances are never
-/// negative, so once the sum passes cap·n the mean cannot come back under it).
+/// Mean over samples of `from` (every `step_px`) of the distance to the segment `to` (px),
+/// where it is at most `cap`, else infinity: the filters only compare it with a limit, and
+/// summing stops as soon as the sum settles that (distances are never negative, so once the
+/// sum passes cap·n the mean cannot come back under it).
 pub fn line_to_line_upto_px(
     from: &[Point2<f64>; 2],
     to: &[Point2<f64>; 2],
     step_px: f64,
     cap: f64,
 ) -> f64 {
-    let [a, b] = *from;
-    let n = ((b - a).norm() / step_px).ceil().max(1.0) as usize + 1;
+    let n = sample_count(from, step_px);
     let budget = cap * n as f64;
     let mut sum = 0.0;
     for p in samples(from, step_px) {

@@ -4,7 +4,7 @@
 use crate::pipeline::expected::ExpectedEdge;
 use crate::pipeline::filters::{FilterOutcome, FilterParams, LineRejection};
 use crate::pipeline::hough::HoughParams;
-use crate::pipeline::voronoi::line_to_line_px;
+use crate::pipeline::voronoi::line_to_line_upto_px;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 /// How the final check judges and relaxes.
@@ -129,10 +129,10 @@ pub(crate) fn relax(
     hough.min_edge_mm *= f;
     let short = |theta: f64| counts[class(theta, counts[0].theta)].shortfall() > 0;
     let duplicate = |l: &crate::pipeline::detected::DetectedLine| {
-        outcome
-            .kept
-            .iter()
-            .any(|k| line_to_line_px(&l.segment, &k.segment, 2.0) <= params.duplicate_px)
+        outcome.kept.iter().any(|k| {
+            line_to_line_upto_px(&l.segment, &k.segment, 2.0, params.duplicate_px)
+                <= params.duplicate_px
+        })
     };
     let culprit = outcome
         .rejected

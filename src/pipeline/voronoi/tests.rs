@@ -95,3 +95,20 @@ fn pixel_rounding_matches_round() {
     }
     assert_eq!(round_index(f64::NAN, 10), None);
 }
+
+/// The capped line-to-line distance is the plain mean wherever it is at most the cap, and
+/// infinite beyond it, so comparisons with the cap come out as with the full mean.
+#[test]
+fn the_capped_line_distance_is_the_mean_up_to_the_cap() {
+    use nalgebra::Point2;
+    // From a segment at a 2 px offset rising to 6 px: distances 2..6, mean 4.
+    let from = [Point2::new(0.0, 2.0), Point2::new(40.0, 6.0)];
+    let to = [Point2::new(-10.0, 0.0), Point2::new(50.0, 0.0)];
+    let mean = super::line_to_line_upto_px(&from, &to, 1.0, 100.0);
+    assert!((mean - 4.0).abs() < 0.01, "{mean}");
+    assert_eq!(super::line_to_line_upto_px(&from, &to, 1.0, mean), mean);
+    assert_eq!(
+        super::line_to_line_upto_px(&from, &to, 1.0, 3.9),
+        f64::INFINITY
+    );
+}
