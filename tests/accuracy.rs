@@ -319,6 +319,21 @@ fn a_line_match_sliding_off_a_right_alignment_leaves_the_alignment_as_a_hypothes
     );
 }
 
+/// A single 6-DoF view of a corner whose goal line is hidden beside a post: the turn would
+/// be known to 0.05° but for the shift it trades off with, and the refusal says that and
+/// names the two fixes, instead of blaming the lines in view.
+#[test]
+fn a_single_view_whose_turn_trades_off_with_its_shift_is_refused_naming_the_fixes() {
+    let outcome = run_suite_scene("6dof-spl2019-1280-s1561");
+    let reason = outcome.result.expect_err("one view leaves the yaw open");
+    assert!(
+        reason.contains("cannot tell the camera's turn from its shift")
+            && reason.contains("add views at other head yaws")
+            && reason.contains("translation = \"fixed\""),
+        "{reason}"
+    );
+}
+
 /// A robot set down by eye, one view, placement free: its heading and the camera's yaw look
 /// alike, so the result is refused with the reason and the fix, never accepted wrongly.
 #[test]

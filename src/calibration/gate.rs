@@ -30,6 +30,10 @@ pub struct GateInput<'a> {
     /// whole placement (position and heading) been known. When these pass where [`Self::sigma`]
     /// does not, the placement is what the views leave open, and the refusal says so.
     pub sigma_if_known: Option<PlacementKnown>,
+    /// With the translation fitted: the offset's 1σ had the camera's shift been known. When
+    /// this passes where [`Self::sigma`] does not, the turn is open only because the views
+    /// cannot tell it from a shift (pitfalls §1), and the refusal says so.
+    pub sigma_if_shift_known: Option<OffsetSigma>,
 }
 
 /// The offset's 1σ under a placement taken as known (the conditional covariance).
@@ -42,6 +46,30 @@ pub struct PlacementKnown {
     /// How far the views' nominal camera pitches spread (deg): a heading error and a camera
     /// yaw look alike from views at one pitch, and make the fit singular (σ not a number).
     pub camera_pitch_span_deg: f64,
+}
+
+/// Why the offset's rotation is open when a known shift would close it: from one view, or
+/// from views at nearby head poses, a small turn and a centimetre of shift look alike.
+fn shift_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> {
+    let known = input.sigma_if_shift_known?;
+    let bound = gate.max_sigma_rotation_deg;
+    let s = input.sigma;
+    let (name, worst) = [
+        ("yaw", s.yaw_deg),
+        ("pitch", s.pitch_deg),
+        ("roll", s.roll_deg),
+    ]
+    .into_iter()
+    .find(|(_, v)| !within(*v, bound))?;
+    if !angles_within(&known, bound) {
+        return None;
+    }
+    let given = [known.yaw_deg, known.pitch_deg, known.roll_deg]
+        .iter()
+        .fold(0.0f64, |a, b| a.max(*b));
+    Some(format!(
+        "offset {name} uncertainty {worst:.3}° exceeds {bound:.3}° because these views cannot tell the camera's turn from its shift ({given:.3}° had the shift been known): add views at other head yaws, or fit rotation only (translation = \"fixed\")"
+    ))
 }
 
 /// Views whose camera pitches spread less than this (deg) are at one head pitch.
@@ -156,6 +184,9 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
     }
     // Before the offset's size: a heading taken up by the yaw makes the yaw large, too.
     if let Some(reason) = placement_left_open(input, gate) {
+        return Err(reason);
+    }
+    if let Some(reason) = shift_left_open(input, gate) {
         return Err(reason);
     }
     let o = input.offset;

@@ -380,6 +380,13 @@ fn finish(
                 camera_pitch_span_deg: span,
             }
         }),
+        sigma_if_shift_known: layout.translation.then(|| {
+            self::sigma(
+                &layout,
+                &fit.theta,
+                &conditional(&fit.covariance, &[3, 4, 5]),
+            )
+        }),
     };
     if let Err(reason) = check(&input.field, &gate_input, &input.gate) {
         return Err(CalibrationError::Gate {
