@@ -8,7 +8,7 @@
 use nao_camcal::calibration::{calibrate, check_frame};
 use nao_camcal::calibration::{CalibrationError, Freedom};
 use nao_camcal::debug::NoDebug;
-use nao_camcal::sim::{accuracy_suite, render_scenario, ScenarioParams};
+use nao_camcal::sim::{accuracy_suite, render_scenario, EffectLevel, ScenarioParams};
 use std::sync::Mutex;
 
 /// One scene's outcome.
@@ -52,9 +52,10 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
 /// folding far points back into the frame (0.094°).
 const ROTATION_P95_FLOOR_DEG: f64 = 0.1;
 /// Where the harsh scenes stand today: rotation median and p95 (deg), success.
-const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.08;
+const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.07;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
-const HARSH_SUCCESS_FLOOR: f64 = 0.875;
+/// 39 of 40 since the alignment scores the centre circle and passes on its runner-up.
+const HARSH_SUCCESS_FLOOR: f64 = 0.95;
 /// Where the placement-by-eye scenes stand today: 9 of 10.
 const EYE_SUCCESS_FLOOR: f64 = 0.85;
 
@@ -283,6 +284,18 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     );
 }
 
+/// Asserts that a suite scene calibrates within `max_deg` of its truth and within 3σ.
+fn calibrates_near_the_truth(name: &str, max_deg: f64) {
+    let (rotation_deg, _, sigma_deg, _) = run_suite_scene(name)
+        .result
+        .unwrap_or_else(|e| panic!("{name} refused: {e}"));
+    assert!(rotation_deg < max_deg, "off by {rotation_deg:.3}°");
+    assert!(
+        rotation_deg < 3.0 * sigma_deg,
+        "{rotation_deg:.3}° beyond 3σ ({sigma_deg:.3}°)"
+    );
+}
+
 /// Calibrates one scene of the suite by name.
 fn run_suite_scene(wanted: &str) -> Outcome {
     let (name, seed, params) = accuracy_suite()
@@ -292,14 +305,27 @@ fn run_suite_scene(wanted: &str) -> Outcome {
     run_scene(&name, seed, &params)
 }
 
-/// A harsh hall where the first pass from the edge alignment is sure of lines that are shadow
-/// edges (that fit is refused for its RMS, 2.2 px): the line passes from the nominal pose,
-/// tried as the second chance, find the field, and the scene calibrates near the truth.
+/// A harsh hall (`render --harsh --people 2 --seed 20064`) where the fit after a confident
+/// pass from the edge alignment is refused: the line passes from the nominal pose, tried as
+/// the second chance, give the hypothesis that calibrates near the truth.
 #[test]
-fn a_shadow_lock_in_after_the_alignment_gets_a_second_chance() {
-    let outcome = run_suite_scene("harsh-spl2020-1280-s2768");
-    let (rotation_deg, ..) = outcome.result.expect("the second chance calibrates it");
+fn a_refused_fit_after_the_alignment_gets_a_second_chance() {
+    let params = ScenarioParams {
+        effects: EffectLevel::Harsh,
+        clutter: true,
+        robots: 1,
+        balls: 1,
+        people: 2,
+        ..ScenarioParams::default()
+    };
+    let (rotation_deg, _, sigma_deg, _) = run_scene("second-chance", 20064, &params)
+        .result
+        .expect("the second chance calibrates it");
     assert!(rotation_deg < 0.2, "off by {rotation_deg:.3}°");
+    assert!(
+        rotation_deg < 3.0 * sigma_deg,
+        "{rotation_deg:.3}° beyond 3σ"
+    );
 }
 
 /// A harsh hall where the edge alignment lays the model right, but the line match from the
@@ -308,15 +334,7 @@ fn a_shadow_lock_in_after_the_alignment_gets_a_second_chance() {
 /// supports, and the scene calibrates near the truth.
 #[test]
 fn a_line_match_sliding_off_a_right_alignment_leaves_the_alignment_as_a_hypothesis() {
-    let outcome = run_suite_scene("harsh-spl2019-640-s2751");
-    let (rotation_deg, _, sigma_deg, _) = outcome
-        .result
-        .expect("the alignment's hypothesis calibrates it");
-    assert!(rotation_deg < 0.3, "off by {rotation_deg:.3}°");
-    assert!(
-        rotation_deg < 3.0 * sigma_deg,
-        "{rotation_deg:.3}° beyond 3σ ({sigma_deg:.3}°)"
-    );
+    calibrates_near_the_truth("harsh-spl2019-640-s2751", 0.3);
 }
 
 /// A single 6-DoF view of a corner whose goal line is hidden beside a post: the turn would
@@ -332,6 +350,24 @@ fn a_single_view_whose_turn_trades_off_with_its_shift_is_refused_naming_the_fixe
             && reason.contains("translation = \"fixed\""),
         "{reason}"
     );
+}
+
+/// A harsh hall, the camera before the centre circle with the halfway line and the far
+/// touch line in view, both running one way: the lines leave the camera's turn along them
+/// open, the circle's rims in the edge alignment fix it (without them the fit ends 4° off
+/// and is refused for its RMS).
+#[test]
+fn a_view_of_the_centre_circle_and_lines_of_one_direction_is_aligned_by_the_circle() {
+    calibrates_near_the_truth("harsh-spl2019-1280-s2309", 0.2);
+}
+
+/// A harsh hall where the edge alignment's best candidate beats the right one by 1 % (sun
+/// and shadow edges) and the line passes are unsure: the runner-up, 2° away, goes to the
+/// fine stage as one more hypothesis, and the frame supports it (the best one's fit shows
+/// only 39 % of the model).
+#[test]
+fn the_edge_alignments_runner_up_is_a_hypothesis_when_the_line_passes_are_unsure() {
+    calibrates_near_the_truth("harsh-spl2019-640-s2479", 0.2);
 }
 
 /// A robot set down by eye, one view, placement free: its heading and the camera's yaw look

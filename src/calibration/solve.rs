@@ -164,16 +164,19 @@ pub fn run(
         .map(|(i, _)| FrameSampler::new(&input.views[*i].frame))
         .collect();
     // 3. The fine fit from each hypothesis: the coarse poses, and where a view's coarse
-    //    judges disagreed, the same with its alternative pose in. The frames decide.
+    //    judges disagreed, the same with its alternative pose in, and with the edge
+    //    alignment's runner-up in where the alignment alone gave the pose. The frames decide.
     let mut hypotheses: Vec<Vec<Option<Isometry<World, Camera>>>> =
         vec![usable.iter().map(|(_, c)| Some(c.pose)).collect()];
-    if usable.iter().any(|(_, c)| c.alternative.is_some()) {
-        hypotheses.push(
-            usable
-                .iter()
-                .map(|(_, c)| Some(c.alternative.unwrap_or(c.pose)))
-                .collect(),
-        );
+    for other in [|c: &CoarseView| c.alternative, |c: &CoarseView| c.runner_up] {
+        if usable.iter().any(|(_, c)| other(c).is_some()) {
+            hypotheses.push(
+                usable
+                    .iter()
+                    .map(|(_, c)| Some(other(c).unwrap_or(c.pose)))
+                    .collect(),
+            );
+        }
     }
     if !by_eye.is_empty() {
         hypotheses.extend(

@@ -57,6 +57,9 @@ pub struct CoarseView {
     /// the camera when they disagree: when the line passes were unsure, or sure only from
     /// the nominal pose. The fine stage tries both and keeps the one the frame supports best.
     pub alternative: Option<Isometry<World, Camera>>,
+    /// When the coarse pose is the edge alignment's (the line passes unsure): its runner-up
+    /// candidate, nearly as good and elsewhere, one more hypothesis for the fine stage.
+    pub runner_up: Option<Isometry<World, Camera>>,
     /// Whether a confident first pass from the alignment gave it, so that the passes from
     /// the nominal pose were never tried.
     pub from_alignment: bool,
@@ -217,6 +220,7 @@ pub fn coarse_pose(
                 score_px: a.score_px,
                 matched_px: a.score_px,
                 alternative: loose.map(|(b, _)| b.pose),
+                runner_up: a.runner_up,
                 from_alignment: false,
             });
         }
@@ -422,6 +426,7 @@ fn one_pass(
         matched_px: matching.matches.iter().map(|m| m.distance_px).sum::<f64>()
             / matching.matches.len().max(1) as f64,
         alternative: None,
+        runner_up: None,
         from_alignment: false,
     })
 }

@@ -9,9 +9,12 @@
 //!    four bins by gradient orientation, and one distance transform per bin (oriented
 //!    chamfer matching: an edge only supports model edges running the same way).
 //! 2. Model edge points (about [`AlignParams::sample_spacing_px`] apart in the frame) that
-//!    the nominal pose sees, with the orientation bin of their image normal.
+//!    the nominal pose sees, with the orientation bin of their image normal: the straight
+//!    edges and the centre circle's rims, which alone fix the turn along lines of one
+//!    direction.
 //! 3. A grid over yaw, pitch and roll around the nominal pose, scored by the root mean
-//!    capped squared distance; then the best few refined by a pattern search.
+//!    capped squared distance; then the best few refined by a pattern search. A refined
+//!    candidate nearly as good as the best and elsewhere is reported as the runner-up.
 
 use super::edges::{detect_edges, EdgeParams};
 use crate::field::FieldModel;
@@ -64,7 +67,15 @@ pub struct Alignment {
     pub score_px: f64,
     /// Model points scored.
     pub points: usize,
+    /// Another refined candidate that scores nearly as well and lies elsewhere: shadow
+    /// and sun edges can make a wrong pose score best by a hair.
+    pub runner_up: Option<Isometry<World, Camera>>,
 }
+
+/// A runner-up scores at most this multiple of the best score.
+const RUNNER_UP_SCORE_RATIO: f64 = 1.1;
+/// A runner-up lies at least this far from the best (deg, any angle).
+const RUNNER_UP_APART_DEG: f64 = 1.0;
 
 /// Orientation bins of edges and model normals.
 const BINS: usize = 4;
@@ -157,6 +168,7 @@ fn samples(model: &FieldModel, view: &CameraView, params: &AlignParams) -> Vec<S
     let mut out = Vec::new();
     let spacing_px = params.sample_spacing_px * view.intrinsics.width as f64 / 640.0;
     let project = |g: &Point2<f64>| view.project(&Point::new(g.x, g.y, 0.0));
+    rim_samples(model, view, params, spacing_px, &mut out);
     for edge in model.straight_edges() {
         for &(s0, s1) in &edge.visible {
             let mut s = s0;
@@ -182,6 +194,47 @@ fn samples(model: &FieldModel, view: &CameraView, params: &AlignParams) -> Vec<S
         }
     }
     out
+}
+
+/// The centre circle's two rims, where green lies beyond them, about `spacing_px` apart.
+fn rim_samples(
+    model: &FieldModel,
+    view: &CameraView,
+    params: &AlignParams,
+    spacing_px: f64,
+    out: &mut Vec<Sample>,
+) {
+    let Some(c) = model.circle else {
+        return;
+    };
+    let project = |g: &Point2<f64>| view.project(&Point::new(g.x, g.y, 0.0));
+    for side in [-1.0, 1.0] {
+        let r = c.radius_mm + side * c.width_mm / 2.0;
+        let mut a = 0.0;
+        while a < std::f64::consts::TAU {
+            let radial = Vector2::new(a.cos(), a.sin());
+            let tangent = Vector2::new(-radial.y, radial.x);
+            let g = c.centre + radial * r;
+            let (Some(p), Some(q)) = (project(&g), project(&(g + tangent * 20.0))) else {
+                a += 200.0 / r;
+                continue;
+            };
+            let t = q - p;
+            a += (spacing_px / (t.norm() / 20.0).max(1e-3)).clamp(20.0, 500.0) / r;
+            let depth = view.to_cv(&Point::new(g.x, g.y, 0.0)).z;
+            // Green beyond the rim, or it is no edge.
+            if depth > params.max_depth_mm
+                || !view.intrinsics.contains(&p, 0.0)
+                || model.is_painted(&(g + radial * side * 10.0))
+            {
+                continue;
+            }
+            out.push(Sample {
+                ground: g,
+                bin: bin_of(&Vector2::new(-t.y, t.x)),
+            });
+        }
+    }
 }
 
 fn score(d: &OrientedDistances, view: &CameraView, samples: &[Sample], cap: f64) -> f64 {
@@ -348,15 +401,26 @@ pub fn align(
             "alignment candidate"
         );
     }
-    for (fx, x) in searched {
+    for &(fx, x) in &searched {
         if best.is_none_or(|b| fx < b.0) {
             best = Some((fx, x));
         }
     }
-    Ok(best.map(|(score_px, e)| Alignment {
-        pose: pose_at(e),
-        score_px,
-        points: samples.len(),
+    Ok(best.map(|(score_px, e)| {
+        let runner_up = searched
+            .iter()
+            .filter(|(fx, x)| {
+                *fx <= score_px * RUNNER_UP_SCORE_RATIO
+                    && (0..3).any(|k| (x[k] - e[k]).abs() >= RUNNER_UP_APART_DEG)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, x)| pose_at(*x));
+        Alignment {
+            pose: pose_at(e),
+            score_px,
+            points: samples.len(),
+            runner_up,
+        }
     }))
 }
 
