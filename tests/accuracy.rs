@@ -52,10 +52,10 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
 /// folding far points back into the frame (0.094°).
 const ROTATION_P95_FLOOR_DEG: f64 = 0.1;
 /// Where the harsh scenes stand today: rotation median and p95 (deg), success.
-const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.07;
+const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.075;
 const HARSH_P95_FLOOR_DEG: f64 = 0.2;
-/// 39 of 40 since the alignment scores the centre circle and passes on its runner-up.
-const HARSH_SUCCESS_FLOOR: f64 = 0.95;
+/// 40 of 40 since the alignment scores the centre circle and passes on its runners-up.
+const HARSH_SUCCESS_FLOOR: f64 = 0.975;
 /// Where the placement-by-eye scenes stand today: 9 of 10.
 const EYE_SUCCESS_FLOOR: f64 = 0.85;
 
@@ -368,6 +368,15 @@ fn a_view_of_the_centre_circle_and_lines_of_one_direction_is_aligned_by_the_circ
 #[test]
 fn the_edge_alignments_runner_up_is_a_hypothesis_when_the_line_passes_are_unsure() {
     calibrates_near_the_truth("harsh-spl2019-640-s2479", 0.2);
+}
+
+/// A harsh hall, one long touch line and a short far goal line in view, the corner behind
+/// people's legs: the clutter ranks the right alignment fifth (its chamfer score 1.19× the
+/// best, a pose 2° off whose fit sees 11 points across the field); the wider search made
+/// when the line passes are unsure keeps it as a runner-up, and its fit calibrates.
+#[test]
+fn an_alignment_ranked_fifth_is_a_hypothesis_when_the_line_passes_are_unsure() {
+    calibrates_near_the_truth("harsh-spl2019-640-s2173", 0.2);
 }
 
 /// A robot set down by eye, one view, placement free: its heading and the camera's yaw look

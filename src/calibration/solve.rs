@@ -5,7 +5,7 @@ use super::fit::{FitParams, Layout, Nominal};
 use super::gate::{check, GateInput, PlacementKnown};
 use super::placement::PlacementGuess;
 use super::refine::{draw_fit, refine, Refined};
-use super::view::{coarse_pose, CoarseParams, CoarseView};
+use super::view::{coarse_pose, CoarseParams, CoarseView, RUNNERS_UP};
 use super::*;
 use crate::geometry::{CameraView, EulerZyx};
 use crate::pipeline::measure::{FrameSampler, MeasureParams};
@@ -168,7 +168,9 @@ pub fn run(
     //    alignment's runner-up in where the alignment alone gave the pose. The frames decide.
     let mut hypotheses: Vec<Vec<Option<Isometry<World, Camera>>>> =
         vec![usable.iter().map(|(_, c)| Some(c.pose)).collect()];
-    for other in [|c: &CoarseView| c.alternative, |c: &CoarseView| c.runner_up] {
+    let others = |c: &CoarseView| std::iter::once(c.alternative).chain(c.runners_up);
+    for k in 0..1 + RUNNERS_UP {
+        let other = |c: &CoarseView| others(c).nth(k).flatten();
         if usable.iter().any(|(_, c)| other(c).is_some()) {
             hypotheses.push(
                 usable

@@ -10,7 +10,7 @@ use crate::field::{FieldModel, ModelEdge};
 use crate::geometry::{
     rotation_angle_between, Camera, CameraView, EulerZyx, Intrinsics, Isometry, World,
 };
-use crate::pipeline::align::{align, AlignParams};
+use crate::pipeline::align::{align, AlignParams, Alignment};
 use crate::pipeline::corners::{correspondences, draw_correspondences, CornerParams};
 use crate::pipeline::expected::expected_edges;
 use crate::pipeline::lines::{find_lines, LineParams};
@@ -58,8 +58,8 @@ pub struct CoarseView {
     /// the nominal pose. The fine stage tries both and keeps the one the frame supports best.
     pub alternative: Option<Isometry<World, Camera>>,
     /// When the coarse pose is the edge alignment's (the line passes unsure): its runner-up
-    /// candidate, nearly as good and elsewhere, one more hypothesis for the fine stage.
-    pub runner_up: Option<Isometry<World, Camera>>,
+    /// candidates, nearly as good and elsewhere, more hypotheses for the fine stage.
+    pub runners_up: [Option<Isometry<World, Camera>>; RUNNERS_UP],
     /// Whether a confident first pass from the alignment gave it, so that the passes from
     /// the nominal pose were never tried.
     pub from_alignment: bool,
@@ -207,6 +207,16 @@ pub fn coarse_pose(
         // alignment, with the loose line match as the alternative; the fine stage and the
         // gate judge the result.
         (loose, Some(a)) => {
+            // A wider search for its runners-up, only here, where no line match is sure.
+            let wide = AlignParams {
+                candidates: UNSURE_ALIGNMENT_CANDIDATES,
+                ..params.align
+            };
+            let ranked = match align(frame, model, &nominal_view, &wide) {
+                Ok(Some(w)) => w.ranked,
+                _ => a.ranked,
+            };
+            let runners_up = runners_up(&a, &ranked);
             info!(
                 view = index,
                 score_px = a.score_px,
@@ -220,7 +230,7 @@ pub fn coarse_pose(
                 score_px: a.score_px,
                 matched_px: a.score_px,
                 alternative: loose.map(|(b, _)| b.pose),
-                runner_up: a.runner_up,
+                runners_up,
                 from_alignment: false,
             });
         }
@@ -251,6 +261,44 @@ pub fn coarse_pose(
 /// passes are not sure. Its score does not decide: shadows and boards spoil the score of a
 /// right alignment as much as of a wrong one; the fine fit and the gate tell them apart.
 const ALIGNMENT_ACCEPT_POINTS: usize = 50;
+
+/// Refined alignment candidates searched when the line passes are unsure, for runners-up: in
+/// a harsh hall the right pose can rank fifth (suite: harsh-spl2019-640-s2173).
+const UNSURE_ALIGNMENT_CANDIDATES: usize = 6;
+
+/// Runners-up of an alignment passed on at most.
+pub const RUNNERS_UP: usize = 3;
+/// A runner-up scores at most this multiple of the alignment's score.
+const RUNNER_UP_SCORE_RATIO: f64 = 1.25;
+/// A runner-up lies at least this far from the alignment and the other runners-up (deg):
+/// fine fits from starts half a degree apart can end in different places.
+const RUNNER_UP_APART_DEG: f64 = 0.25;
+
+/// The candidates of `ranked` (best first) that score nearly as well as `best` and lie
+/// elsewhere: each one more hypothesis for the fine stage.
+fn runners_up(
+    best: &Alignment,
+    ranked: &[Option<(f64, Isometry<World, Camera>)>],
+) -> [Option<Isometry<World, Camera>>; RUNNERS_UP] {
+    let mut kept = vec![best.pose];
+    for (score, pose) in ranked.iter().flatten() {
+        if kept.len() > RUNNERS_UP {
+            break;
+        }
+        if *score <= best.score_px * RUNNER_UP_SCORE_RATIO
+            && kept
+                .iter()
+                .all(|k| apart_deg(k, pose) >= RUNNER_UP_APART_DEG)
+        {
+            kept.push(*pose);
+        }
+    }
+    let mut out = [None; RUNNERS_UP];
+    for (slot, pose) in out.iter_mut().zip(&kept[1..]) {
+        *slot = Some(*pose);
+    }
+    out
+}
 
 /// A line match from the aligned pose that ends farther than this from it (deg) keeps the
 /// alignment as the alternative hypothesis.
@@ -426,7 +474,7 @@ fn one_pass(
         matched_px: matching.matches.iter().map(|m| m.distance_px).sum::<f64>()
             / matching.matches.len().max(1) as f64,
         alternative: None,
-        runner_up: None,
+        runners_up: [None; RUNNERS_UP],
         from_alignment: false,
     })
 }

@@ -67,15 +67,13 @@ pub struct Alignment {
     pub score_px: f64,
     /// Model points scored.
     pub points: usize,
-    /// Another refined candidate that scores nearly as well and lies elsewhere: shadow
-    /// and sun edges can make a wrong pose score best by a hair.
-    pub runner_up: Option<Isometry<World, Camera>>,
+    /// Every refined candidate with its score, best first (the first is `pose`): shadow and
+    /// sun edges, people's legs and boards can make a wrong pose score best.
+    pub ranked: [Option<(f64, Isometry<World, Camera>)>; MAX_CANDIDATES],
 }
 
-/// A runner-up scores at most this multiple of the best score.
-const RUNNER_UP_SCORE_RATIO: f64 = 1.1;
-/// A runner-up lies at least this far from the best (deg, any angle).
-const RUNNER_UP_APART_DEG: f64 = 1.0;
+/// Most refined candidates an alignment keeps.
+pub const MAX_CANDIDATES: usize = 8;
 
 /// Orientation bins of edges and model normals.
 const BINS: usize = 4;
@@ -407,19 +405,17 @@ pub fn align(
         }
     }
     Ok(best.map(|(score_px, e)| {
-        let runner_up = searched
-            .iter()
-            .filter(|(fx, x)| {
-                *fx <= score_px * RUNNER_UP_SCORE_RATIO
-                    && (0..3).any(|k| (x[k] - e[k]).abs() >= RUNNER_UP_APART_DEG)
-            })
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .map(|(_, x)| pose_at(*x));
+        let mut sorted = searched.clone();
+        sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut ranked = [None; MAX_CANDIDATES];
+        for (slot, (fx, x)) in ranked.iter_mut().zip(sorted) {
+            *slot = Some((fx, pose_at(x)));
+        }
         Alignment {
             pose: pose_at(e),
             score_px,
             points: samples.len(),
-            runner_up,
+            ranked,
         }
     }))
 }
