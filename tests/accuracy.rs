@@ -337,15 +337,15 @@ fn a_line_match_sliding_off_a_right_alignment_leaves_the_alignment_as_a_hypothes
     calibrates_near_the_truth("harsh-spl2019-640-s2751", 0.3);
 }
 
-/// A single 6-DoF view of a corner whose goal line is hidden beside a post: the turn would
-/// be known to 0.05° but for the shift it trades off with, and the refusal says that and
-/// names the two fixes, instead of blaming the lines in view.
+/// A single 6-DoF view of a corner whose goal line is hidden beside a post: the rotation
+/// would be known to 0.05° but for the translation it trades off with, and the refusal says
+/// that and names the two fixes, instead of blaming the lines in view.
 #[test]
-fn a_single_view_whose_turn_trades_off_with_its_shift_is_refused_naming_the_fixes() {
+fn a_single_view_whose_rotation_trades_off_with_its_translation_is_refused_naming_the_fixes() {
     let outcome = run_suite_scene("6dof-spl2019-1280-s1561");
     let reason = outcome.result.expect_err("one view leaves the yaw open");
     assert!(
-        reason.contains("cannot tell the camera's turn from its shift")
+        reason.contains("cannot tell the camera's rotation from its translation")
             && reason.contains("add views at other head yaws")
             && reason.contains("translation = \"fixed\""),
         "{reason}"

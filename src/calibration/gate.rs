@@ -30,10 +30,10 @@ pub struct GateInput<'a> {
     /// whole placement (position and heading) been known. When these pass where [`Self::sigma`]
     /// does not, the placement is what the views leave open, and the refusal says so.
     pub sigma_if_known: Option<PlacementKnown>,
-    /// With the translation fitted: the offset's 1σ had the camera's shift been known. When
-    /// this passes where [`Self::sigma`] does not, the turn is open only because the views
-    /// cannot tell it from a shift (pitfalls §1), and the refusal says so.
-    pub sigma_if_shift_known: Option<OffsetSigma>,
+    /// With the translation fitted: the offset's 1σ had its translation been known. When
+    /// this passes where [`Self::sigma`] does not, the rotation is open only because the
+    /// views cannot tell it from a translation (pitfalls §1), and the refusal says so.
+    pub sigma_if_translation_known: Option<OffsetSigma>,
 }
 
 /// The offset's 1σ under a placement taken as known (the conditional covariance).
@@ -48,27 +48,31 @@ pub struct PlacementKnown {
     pub camera_pitch_span_deg: f64,
 }
 
-/// Why the offset's rotation is open when a known shift would close it: from one view, or
-/// from views at nearby head poses, a small turn and a centimetre of shift look alike.
-fn shift_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> {
-    let known = input.sigma_if_shift_known?;
+/// Why the offset's rotation is open when a known translation would close it: from one view,
+/// or from views at nearby head poses, a small turn and a centimetre of camera shift look
+/// alike (pitfalls §1).
+fn translation_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> {
+    let known = input.sigma_if_translation_known?;
     let bound = gate.max_sigma_rotation_deg;
-    let s = input.sigma;
-    let (name, worst) = [
-        ("yaw", s.yaw_deg),
-        ("pitch", s.pitch_deg),
-        ("roll", s.roll_deg),
+    let (s, k) = (input.sigma, known);
+    let (name, open, closed) = [
+        ("yaw", s.yaw_deg, k.yaw_deg),
+        ("pitch", s.pitch_deg, k.pitch_deg),
+        ("roll", s.roll_deg, k.roll_deg),
     ]
     .into_iter()
-    .find(|(_, v)| !within(*v, bound))?;
+    .find(|(_, v, _)| !within(*v, bound))?;
     if !angles_within(&known, bound) {
         return None;
     }
-    let given = [known.yaw_deg, known.pitch_deg, known.roll_deg]
-        .iter()
-        .fold(0.0f64, |a, b| a.max(*b));
+    // NaN when the fit is singular: said so, not shown as a number.
+    let open = if open.is_nan() {
+        "not determined".to_string()
+    } else {
+        format!("{open:.3}°")
+    };
     Some(format!(
-        "offset {name} uncertainty {worst:.3}° exceeds {bound:.3}° because these views cannot tell the camera's turn from its shift ({given:.3}° had the shift been known): add views at other head yaws, or fit rotation only (translation = \"fixed\")"
+        "offset {name} uncertainty {open} exceeds {bound:.3}° because these views cannot tell the camera's rotation from its translation (translation_mm; {closed:.3}° had the translation been known): add views at other head yaws, or fit rotation only (translation = \"fixed\")"
     ))
 }
 
@@ -186,7 +190,8 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
     if let Some(reason) = placement_left_open(input, gate) {
         return Err(reason);
     }
-    if let Some(reason) = shift_left_open(input, gate) {
+    // Before the offset's size too: a rotation traded for a translation can be large.
+    if let Some(reason) = translation_left_open(input, gate) {
         return Err(reason);
     }
     let o = input.offset;

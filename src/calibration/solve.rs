@@ -164,8 +164,8 @@ pub fn run(
         .map(|(i, _)| FrameSampler::new(&input.views[*i].frame))
         .collect();
     // 3. The fine fit from each hypothesis: the coarse poses, and where a view's coarse
-    //    judges disagreed, the same with its alternative pose in, and with the edge
-    //    alignment's runner-up in where the alignment alone gave the pose. The frames decide.
+    //    judges disagreed, the same with its alternative pose in, and with each of the edge
+    //    alignment's runners-up in where the alignment alone gave the pose. The frames decide.
     let mut hypotheses: Vec<Vec<Option<Isometry<World, Camera>>>> =
         vec![usable.iter().map(|(_, c)| Some(c.pose)).collect()];
     let others = |c: &CoarseView| std::iter::once(c.alternative).chain(c.runners_up);
@@ -385,7 +385,7 @@ fn finish(
                 camera_pitch_span_deg: span,
             }
         }),
-        sigma_if_shift_known: layout.translation.then(|| {
+        sigma_if_translation_known: layout.translation.then(|| {
             self::sigma(
                 &layout,
                 &fit.theta,

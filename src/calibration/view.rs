@@ -10,7 +10,7 @@ use crate::field::{FieldModel, ModelEdge};
 use crate::geometry::{
     rotation_angle_between, Camera, CameraView, EulerZyx, Intrinsics, Isometry, World,
 };
-use crate::pipeline::align::{align, AlignParams, Alignment};
+use crate::pipeline::align::{AlignParams, AlignSearch, Alignment};
 use crate::pipeline::corners::{correspondences, draw_correspondences, CornerParams};
 use crate::pipeline::expected::expected_edges;
 use crate::pipeline::lines::{find_lines, LineParams};
@@ -92,13 +92,19 @@ pub fn coarse_pose(
     let _busy = crate::pipeline::parallel::Busy::enter();
     // Stage 0: lay the whole model onto the frame's edges around the nominal pose.
     let nominal_view = CameraView::new(*intrinsics, *nominal);
-    let aligned = if params.nominal_only {
-        Ok(None)
+    let search = if params.nominal_only {
+        None
     } else {
-        align(frame, model, &nominal_view, &params.align)
+        AlignSearch::new(frame, model, &nominal_view, &params.align)
+            .map_err(|e| format!("edge alignment failed in OpenCV: {e}"))?
     };
-    let alignment = match aligned {
-        Ok(Some(a)) => {
+    // The first candidates refined now; more only if the line passes turn out unsure.
+    let first_refined = search
+        .as_ref()
+        .map(|s| s.refine(0..params.align.candidates))
+        .unwrap_or_default();
+    let alignment = match search.as_ref().and_then(|s| s.alignment(&first_refined)) {
+        Some(a) => {
             debug!(
                 view = index,
                 score_px = a.score_px,
@@ -107,8 +113,7 @@ pub fn coarse_pose(
             );
             Some(a)
         }
-        Ok(None) => None,
-        Err(e) => return Err(format!("edge alignment failed in OpenCV: {e}")),
+        None => None,
     };
     if debug.enabled() {
         let img = crate::pipeline::align::draw_alignment(
@@ -207,14 +212,14 @@ pub fn coarse_pose(
         // alignment, with the loose line match as the alternative; the fine stage and the
         // gate judge the result.
         (loose, Some(a)) => {
-            // A wider search for its runners-up, only here, where no line match is sure.
-            let wide = AlignParams {
-                candidates: UNSURE_ALIGNMENT_CANDIDATES,
-                ..params.align
-            };
-            let ranked = match align(frame, model, &nominal_view, &wide) {
-                Ok(Some(w)) => w.ranked,
-                _ => a.ranked,
+            // More candidates refined for runners-up, only here, where no line match is sure.
+            let ranked = match &search {
+                Some(s) => {
+                    let mut all = first_refined.clone();
+                    all.extend(s.refine(params.align.candidates..UNSURE_ALIGNMENT_CANDIDATES));
+                    s.alignment(&all).map_or(a.ranked, |w| w.ranked)
+                }
+                None => a.ranked,
             };
             let runners_up = runners_up(&a, &ranked);
             info!(
@@ -488,4 +493,65 @@ fn pnp_agrees(pnp: &Isometry<World, Camera>, matching: &Isometry<World, Camera>)
     let rot = apart_deg(pnp, matching);
     let shift = (pnp.inner.translation.vector - matching.inner.translation.vector).norm();
     rot <= PNP_MAX_ROTATION_DEG && shift <= PNP_MAX_SHIFT_MM
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn turned(base: &Isometry<World, Camera>, yaw: f64, pitch: f64) -> Isometry<World, Camera> {
+        *base * Isometry::rotation(EulerZyx::from_degrees(yaw, pitch, 0.0).rotation())
+    }
+
+    /// Runners-up score within the ratio of the alignment, lie apart from it and from each
+    /// other, best first, and are at most three.
+    #[test]
+    fn runners_up_are_near_in_score_apart_in_pose_and_few() {
+        let base = Isometry::rotation(EulerZyx::from_degrees(10.0, 20.0, 0.0).rotation());
+        let candidates = [
+            (1.0, base),
+            (1.05, turned(&base, 1.1, 0.0)),
+            (1.1, turned(&base, 0.1, 0.0)),
+            (1.2, turned(&base, 1.0, 0.0)),
+            (1.22, turned(&base, -1.0, 0.0)),
+            (1.24, turned(&base, 0.0, 1.0)),
+            (1.245, turned(&base, 0.0, -1.0)),
+            (1.3, turned(&base, 3.0, 0.0)),
+        ];
+        let mut ranked = [None; crate::pipeline::align::MAX_CANDIDATES];
+        for (slot, c) in ranked.iter_mut().zip(candidates) {
+            *slot = Some(c);
+        }
+        let best = Alignment {
+            pose: base,
+            score_px: 1.0,
+            points: 100,
+            ranked,
+        };
+        let got = runners_up(&best, &ranked);
+        let want = [
+            turned(&base, 1.1, 0.0),
+            turned(&base, -1.0, 0.0),
+            turned(&base, 0.0, 1.0),
+        ];
+        for (g, w) in got.iter().zip(want) {
+            let g = g.expect("three runners-up");
+            assert!(apart_deg(&g, &w) < 1e-9, "got {g:?}, want {w:?}");
+        }
+        // Over the score ratio: none.
+        let lone = Alignment {
+            ranked: [
+                Some((1.0, base)),
+                Some((1.3, turned(&base, 2.0, 0.0))),
+                None,
+                None,
+                None,
+                None,
+                None,
+                None,
+            ],
+            ..best
+        };
+        assert_eq!(runners_up(&lone, &lone.ranked), [None; RUNNERS_UP]);
+    }
 }

@@ -13,8 +13,8 @@
 //!    edges and the centre circle's rims, which alone fix the turn along lines of one
 //!    direction.
 //! 3. A grid over yaw, pitch and roll around the nominal pose, scored by the root mean
-//!    capped squared distance; then the best few refined by a pattern search. A refined
-//!    candidate nearly as good as the best and elsewhere is reported as the runner-up.
+//!    capped squared distance; then the best few refined by a pattern search, all of them
+//!    ranked in the result ([`AlignSearch`] refines more later, without redoing 1-3).
 
 use super::edges::{detect_edges, EdgeParams};
 use crate::field::FieldModel;
@@ -33,7 +33,7 @@ pub struct AlignParams {
     pub coarse_step_deg: [f64; 3],
     /// Smallest steps of the pattern search around the best coarse candidates (deg).
     pub fine_step_deg: [f64; 3],
-    /// Coarse candidates refined.
+    /// Coarse candidates refined (at most [`MAX_CANDIDATES`]).
     pub candidates: usize,
     /// Distances beyond this count as this (px at 640 px width).
     pub cap_px: f64,
@@ -67,8 +67,9 @@ pub struct Alignment {
     pub score_px: f64,
     /// Model points scored.
     pub points: usize,
-    /// Every refined candidate with its score, best first (the first is `pose`): shadow and
-    /// sun edges, people's legs and boards can make a wrong pose score best.
+    /// The refined candidates with their scores, best first (the first is `pose`; at most
+    /// [`MAX_CANDIDATES`]): shadow and sun edges, people's legs and boards can make a wrong
+    /// pose score best.
     pub ranked: [Option<(f64, Isometry<World, Camera>)>; MAX_CANDIDATES],
 }
 
@@ -293,131 +294,184 @@ fn halve(frame: &GrayImage) -> GrayImage {
     GrayImage::from_raw(w as u32, h as u32, out).expect("w·h bytes")
 }
 
-/// Lays the model onto the frame around `nominal`; `None` when the nominal pose sees too
-/// little of the model to judge.
+/// Lays the model onto the frame around `nominal`, refining `params.candidates` candidates;
+/// `None` when the nominal pose sees too little of the model to judge.
 pub fn align(
     frame: &GrayImage,
     model: &FieldModel,
     view: &CameraView,
     params: &AlignParams,
 ) -> opencv::Result<Option<Alignment>> {
-    // Frames wider than 640 px are binned to 640 first: a rough alignment gains nothing from
-    // more pixels, and the edge thresholds and blur were chosen at that scale.
-    if view.intrinsics.width > ALIGN_WIDTH_PX {
-        let (w, h) = (
-            ALIGN_WIDTH_PX,
-            view.intrinsics.height * ALIGN_WIDTH_PX / view.intrinsics.width,
-        );
-        let small = if frame.width() == 2 * w && frame.height() == 2 * h {
-            halve(frame)
-        } else {
-            image::imageops::resize(frame, w, h, image::imageops::FilterType::Triangle)
+    Ok(AlignSearch::new(frame, model, view, params)?
+        .and_then(|search| search.alignment(&search.refine(0..params.candidates))))
+}
+
+/// A prepared alignment: the frame's oriented distances, the model points and the coarse
+/// grid's distinct candidates, best first. Refining more of them later costs only their
+/// pattern searches (a wider search where the line passes are unsure).
+pub struct AlignSearch {
+    distances: OrientedDistances,
+    samples: Vec<Sample>,
+    /// The view at the alignment's resolution (frames wider than 640 px are binned).
+    view: CameraView,
+    cap_px: f64,
+    coarse_step_deg: [f64; 3],
+    fine_step_deg: [f64; 3],
+    /// Distinct coarse candidates, best first, at most [`MAX_CANDIDATES`].
+    coarse: Vec<[f64; 3]>,
+}
+
+/// A refined candidate: its score (px) and its angles from the nominal pose (deg).
+pub type Candidate = (f64, [f64; 3]);
+
+impl AlignSearch {
+    /// Detects the edges, samples the model and scores the coarse grid; `None` when the
+    /// nominal pose sees too little of the model.
+    pub fn new(
+        frame: &GrayImage,
+        model: &FieldModel,
+        view: &CameraView,
+        params: &AlignParams,
+    ) -> opencv::Result<Option<Self>> {
+        // Frames wider than 640 px are binned to 640 first: a rough alignment gains nothing
+        // from more pixels, and the edge thresholds and blur were chosen at that scale.
+        if view.intrinsics.width > ALIGN_WIDTH_PX {
+            let (w, h) = (
+                ALIGN_WIDTH_PX,
+                view.intrinsics.height * ALIGN_WIDTH_PX / view.intrinsics.width,
+            );
+            let small = if frame.width() == 2 * w && frame.height() == 2 * h {
+                halve(frame)
+            } else {
+                image::imageops::resize(frame, w, h, image::imageops::FilterType::Triangle)
+            };
+            let small_view = CameraView::new(view.intrinsics.scaled(w, h), view.world_from_camera);
+            return Self::new(&small, model, &small_view, params);
+        }
+        let distances = oriented_distances(frame)?;
+        let samples = samples(model, view, params);
+        if samples.len() < MIN_SAMPLES {
+            return Ok(None);
+        }
+        let scale = view.intrinsics.width as f64 / 640.0;
+        let mut search = Self {
+            distances,
+            samples,
+            view: *view,
+            cap_px: params.cap_px * scale,
+            coarse_step_deg: params.coarse_step_deg,
+            fine_step_deg: params.fine_step_deg,
+            coarse: Vec::new(),
         };
-        let small_view = CameraView::new(view.intrinsics.scaled(w, h), view.world_from_camera);
-        return align(&small, model, &small_view, params);
+        // 1. Coarse grid on every COARSE_SUBSAMPLE-th point with a wide cap, so that a
+        //    hypothesis a grid step off still scores near its true worth.
+        let coarse_samples: Vec<Sample> = search
+            .samples
+            .iter()
+            .step_by(COARSE_SUBSAMPLE)
+            .copied()
+            .collect();
+        let coarse_cap = COARSE_CAP_FACTOR * search.cap_px;
+        let [sy, sp, sr] = params.coarse_step_deg;
+        let n = |s: f64| (params.range_deg / s).round() as i32;
+        let (ny, np, nr) = (n(sy), n(sp), n(sr));
+        let mut grid: Vec<Candidate> = super::parallel::map((2 * ny + 1) as usize, |i| {
+            let i = i as i32 - ny;
+            let mut row = Vec::new();
+            for j in -np..=np {
+                for k in -nr..=nr {
+                    let e = [i as f64 * sy, j as f64 * sp, k as f64 * sr];
+                    row.push((search.score_at(e, &coarse_samples, coarse_cap), e));
+                }
+            }
+            row
+        })
+        .concat();
+        grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Distinct: more than a grid step apart in some angle.
+        for (_, e) in grid {
+            if search.coarse.len() >= MAX_CANDIDATES {
+                break;
+            }
+            let near = |t: &[f64; 3]| {
+                (0..3).all(|k| (t[k] - e[k]).abs() <= params.coarse_step_deg[k] * 1.01)
+            };
+            if !search.coarse.iter().any(near) {
+                search.coarse.push(e);
+            }
+        }
+        Ok(Some(search))
     }
-    let distances = oriented_distances(frame)?;
-    let samples = samples(model, view, params);
-    if samples.len() < MIN_SAMPLES {
-        return Ok(None);
+
+    /// The camera pose at angles `e` (deg) from the nominal pose.
+    fn pose_at(&self, e: [f64; 3]) -> Isometry<World, Camera> {
+        self.view.world_from_camera
+            * Isometry::rotation(EulerZyx::from_degrees(e[0], e[1], e[2]).rotation())
     }
-    let scale = view.intrinsics.width as f64 / 640.0;
-    let base = view.world_from_camera;
-    let pose_at = |e: [f64; 3]| {
-        base * Isometry::rotation(EulerZyx::from_degrees(e[0], e[1], e[2]).rotation())
-    };
-    let score_at = |e: [f64; 3], samples: &[Sample], cap: f64| {
+
+    fn score_at(&self, e: [f64; 3], samples: &[Sample], cap: f64) -> f64 {
         score(
-            &distances,
-            &CameraView::new(view.intrinsics, pose_at(e)),
+            &self.distances,
+            &CameraView::new(self.view.intrinsics, self.pose_at(e)),
             samples,
             cap,
         )
-    };
-    // 1. Coarse grid on every COARSE_SUBSAMPLE-th point with a wide cap, so that a
-    //    hypothesis a grid step off still scores near its true worth.
-    let coarse_samples: Vec<Sample> = samples.iter().step_by(COARSE_SUBSAMPLE).copied().collect();
-    let coarse_cap = COARSE_CAP_FACTOR * params.cap_px * scale;
-    let [sy, sp, sr] = params.coarse_step_deg;
-    let n = |s: f64| (params.range_deg / s).round() as i32;
-    let (ny, np, nr) = (n(sy), n(sp), n(sr));
-    let mut coarse: Vec<(f64, [f64; 3])> = super::parallel::map((2 * ny + 1) as usize, |i| {
-        let i = i as i32 - ny;
-        let mut row = Vec::new();
-        for j in -np..=np {
-            for k in -nr..=nr {
-                let e = [i as f64 * sy, j as f64 * sp, k as f64 * sr];
-                row.push((score_at(e, &coarse_samples, coarse_cap), e));
-            }
-        }
-        row
-    })
-    .concat();
-    coarse.sort_by(|a, b| a.0.total_cmp(&b.0));
-    // 2. Pattern search from the best few distinct candidates, on all points.
-    let cap = params.cap_px * scale;
-    let mut taken: Vec<[f64; 3]> = Vec::new();
-    for (_, e) in coarse {
-        if taken.len() >= params.candidates {
-            break;
-        }
-        let near =
-            |t: &[f64; 3]| (0..3).all(|k| (t[k] - e[k]).abs() <= params.coarse_step_deg[k] * 1.01);
-        if !taken.iter().any(near) {
-            taken.push(e);
-        }
     }
-    let searched = super::parallel::map(taken.len(), |c| {
-        let e = taken[c];
-        let (mut x, mut fx) = (e, score_at(e, &samples, cap));
-        let mut step = params.coarse_step_deg.map(|s| s / 2.0);
-        while step[0] >= params.fine_step_deg[0] {
-            let mut moved = false;
-            for k in 0..3 {
-                for sign in [-1.0, 1.0] {
-                    let mut y = x;
-                    y[k] += sign * step[k];
-                    let fy = score_at(y, &samples, cap);
-                    if fy < fx {
-                        (x, fx, moved) = (y, fy, true);
+
+    /// 2. Pattern search on all points from the coarse candidates `range` (best first).
+    pub fn refine(&self, range: std::ops::Range<usize>) -> Vec<Candidate> {
+        let taken =
+            &self.coarse[range.start.min(self.coarse.len())..range.end.min(self.coarse.len())];
+        let searched = super::parallel::map(taken.len(), |c| {
+            let e = taken[c];
+            let (mut x, mut fx) = (e, self.score_at(e, &self.samples, self.cap_px));
+            let mut step = self.coarse_step_deg.map(|s| s / 2.0);
+            while step[0] >= self.fine_step_deg[0] {
+                let mut moved = false;
+                for k in 0..3 {
+                    for sign in [-1.0, 1.0] {
+                        let mut y = x;
+                        y[k] += sign * step[k];
+                        let fy = self.score_at(y, &self.samples, self.cap_px);
+                        if fy < fx {
+                            (x, fx, moved) = (y, fy, true);
+                        }
                     }
                 }
+                if !moved {
+                    step = step.map(|s| s / 2.0);
+                }
             }
-            if !moved {
-                step = step.map(|s| s / 2.0);
-            }
+            (fx, x)
+        });
+        for &(fx, x) in &searched {
+            tracing::debug!(
+                score_px = fx,
+                yaw = x[0],
+                pitch = x[1],
+                roll = x[2],
+                "alignment candidate"
+            );
         }
-        (fx, x)
-    });
-    let mut best: Option<(f64, [f64; 3])> = None;
-    for &(fx, x) in &searched {
-        tracing::debug!(
-            score_px = fx,
-            yaw = x[0],
-            pitch = x[1],
-            roll = x[2],
-            "alignment candidate"
-        );
+        searched
     }
-    for &(fx, x) in &searched {
-        if best.is_none_or(|b| fx < b.0) {
-            best = Some((fx, x));
-        }
-    }
-    Ok(best.map(|(score_px, e)| {
-        let mut sorted = searched.clone();
+
+    /// The alignment the refined candidates give: the best, with all of them ranked.
+    pub fn alignment(&self, refined: &[Candidate]) -> Option<Alignment> {
+        let mut sorted = refined.to_vec();
         sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let &(score_px, e) = sorted.first()?;
         let mut ranked = [None; MAX_CANDIDATES];
         for (slot, (fx, x)) in ranked.iter_mut().zip(sorted) {
-            *slot = Some((fx, pose_at(x)));
+            *slot = Some((fx, self.pose_at(x)));
         }
-        Alignment {
-            pose: pose_at(e),
+        Some(Alignment {
+            pose: self.pose_at(e),
             score_px,
-            points: samples.len(),
+            points: self.samples.len(),
             ranked,
-        }
-    }))
+        })
+    }
 }
 
 /// The frame with the model's edge samples where the nominal pose (red) and the alignment
@@ -463,6 +517,44 @@ const MIN_SAMPLES: usize = 20;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::field::FieldDimensions;
+    use crate::geometry::{Intrinsics, PoseRecord};
+
+    /// Both rims of the centre circle are sampled in view, on the rims, and never where the
+    /// halfway line's paint lies beyond a rim (no edge there).
+    #[test]
+    fn circle_rims_are_sampled_where_green_lies_beyond_them() {
+        let model = FieldModel::new(FieldDimensions::preset("spl2020").unwrap());
+        let c = model.circle.unwrap();
+        let pose = PoseRecord {
+            x_mm: -2200.0,
+            y_mm: 0.0,
+            z_mm: 500.0,
+            yaw_deg: 0.0,
+            pitch_deg: 18.0,
+            roll_deg: 0.0,
+        };
+        let view = CameraView::new(Intrinsics::nao_v6_upper(640, 480), pose.to_isometry());
+        let mut out = Vec::new();
+        rim_samples(&model, &view, &AlignParams::default(), 8.0, &mut out);
+        let radius = |s: &Sample| (s.ground - c.centre).norm();
+        let inner = out.iter().filter(|s| radius(s) < c.radius_mm).count();
+        let outer = out.len() - inner;
+        assert!(inner > 20 && outer > 20, "inner {inner}, outer {outer}");
+        let halfway = model.dimensions.line_width_mm / 2.0;
+        for s in &out {
+            assert!(
+                (radius(s) - c.radius_mm).abs() - c.width_mm / 2.0 < 1e-6,
+                "off the rims: {:?}",
+                s.ground
+            );
+            assert!(
+                s.ground.x.abs() > halfway,
+                "on the halfway line: {:?}",
+                s.ground
+            );
+        }
+    }
 
     /// The fast halving is the triangle resampling of the image crate, to a grey level.
     #[test]
