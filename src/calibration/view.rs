@@ -539,17 +539,11 @@ mod tests {
             assert!(apart_deg(&g, &w) < 1e-9, "got {g:?}, want {w:?}");
         }
         // Over the score ratio: none.
+        let mut far = [None; crate::pipeline::align::MAX_CANDIDATES];
+        far[0] = Some((1.0, base));
+        far[1] = Some((1.3, turned(&base, 2.0, 0.0)));
         let lone = Alignment {
-            ranked: [
-                Some((1.0, base)),
-                Some((1.3, turned(&base, 2.0, 0.0))),
-                None,
-                None,
-                None,
-                None,
-                None,
-                None,
-            ],
+            ranked: far,
             ..best
         };
         assert_eq!(runners_up(&lone, &lone.ranked), [None; RUNNERS_UP]);
