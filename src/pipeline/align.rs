@@ -166,69 +166,70 @@ struct Sample {
 fn samples(model: &FieldModel, view: &CameraView, params: &AlignParams) -> Vec<Sample> {
     let mut out = Vec::new();
     let spacing_px = params.sample_spacing_px * view.intrinsics.width as f64 / 640.0;
-    let project = |g: &Point2<f64>| view.project(&Point::new(g.x, g.y, 0.0));
-    rim_samples(model, view, params, spacing_px, &mut out);
+    let mut walk = Walk {
+        view,
+        params,
+        spacing_px,
+        out: &mut out,
+    };
     for edge in model.straight_edges() {
         for &(s0, s1) in &edge.visible {
-            let mut s = s0;
-            while s <= s1 {
-                let g = edge.at(s);
-                let depth = view.to_cv(&Point::new(g.x, g.y, 0.0)).z;
-                let (Some(p), Some(q)) = (project(&g), project(&(g + edge.direction * 20.0)))
-                else {
-                    s += 200.0;
-                    continue;
-                };
-                let t = q - p;
-                // Step so that samples lie about `spacing_px` apart in the frame.
-                s += (spacing_px / (t.norm() / 20.0).max(1e-3)).clamp(20.0, 500.0);
-                if depth > params.max_depth_mm || !view.intrinsics.contains(&p, 0.0) {
-                    continue;
-                }
-                out.push(Sample {
-                    ground: g,
-                    bin: bin_of(&Vector2::new(-t.y, t.x)),
-                });
-            }
+            walk.along(s0, s1, |s| (edge.at(s), edge.direction), |_| true);
+        }
+    }
+    // The centre circle's two rims, where green lies beyond them (else it is no edge).
+    if let Some(c) = model.circle {
+        for side in [-1.0, 1.0] {
+            let r = c.radius_mm + side * c.width_mm / 2.0;
+            let at = |s: f64| {
+                let radial = Vector2::new((s / r).cos(), (s / r).sin());
+                (c.centre + radial * r, Vector2::new(-radial.y, radial.x))
+            };
+            let beyond_is_green = |g: &Point2<f64>| {
+                let outward = (g - c.centre).normalize() * side;
+                !model.is_painted(&(g + outward * 10.0))
+            };
+            walk.along(0.0, std::f64::consts::TAU * r, at, beyond_is_green);
         }
     }
     out
 }
 
-/// The centre circle's two rims, where green lies beyond them, about `spacing_px` apart.
-fn rim_samples(
-    model: &FieldModel,
-    view: &CameraView,
-    params: &AlignParams,
+/// Model edge points taken along a ground curve about `spacing_px` apart in the frame.
+struct Walk<'a> {
+    view: &'a CameraView,
+    params: &'a AlignParams,
     spacing_px: f64,
-    out: &mut Vec<Sample>,
-) {
-    let Some(c) = model.circle else {
-        return;
-    };
-    let project = |g: &Point2<f64>| view.project(&Point::new(g.x, g.y, 0.0));
-    for side in [-1.0, 1.0] {
-        let r = c.radius_mm + side * c.width_mm / 2.0;
-        let mut a = 0.0;
-        while a < std::f64::consts::TAU {
-            let radial = Vector2::new(a.cos(), a.sin());
-            let tangent = Vector2::new(-radial.y, radial.x);
-            let g = c.centre + radial * r;
-            let (Some(p), Some(q)) = (project(&g), project(&(g + tangent * 20.0))) else {
-                a += 200.0 / r;
+    out: &'a mut Vec<Sample>,
+}
+
+impl Walk<'_> {
+    /// Samples the curve `at(s)` (ground point, unit direction) for arc length s in
+    /// [from, to], keeping points in view, within reach and passing `keep`.
+    fn along(
+        &mut self,
+        from: f64,
+        to: f64,
+        at: impl Fn(f64) -> (Point2<f64>, Vector2<f64>),
+        keep: impl Fn(&Point2<f64>) -> bool,
+    ) {
+        let view = self.view;
+        let project = |g: &Point2<f64>| view.project(&Point::new(g.x, g.y, 0.0));
+        let mut s = from;
+        while s <= to {
+            let (g, direction) = at(s);
+            let (Some(p), Some(q)) = (project(&g), project(&(g + direction * 20.0))) else {
+                s += 200.0;
                 continue;
             };
             let t = q - p;
-            a += (spacing_px / (t.norm() / 20.0).max(1e-3)).clamp(20.0, 500.0) / r;
+            // Step so that samples lie about `spacing_px` apart in the frame.
+            s += (self.spacing_px / (t.norm() / 20.0).max(1e-3)).clamp(20.0, 500.0);
             let depth = view.to_cv(&Point::new(g.x, g.y, 0.0)).z;
-            // Green beyond the rim, or it is no edge.
-            if depth > params.max_depth_mm
-                || !view.intrinsics.contains(&p, 0.0)
-                || model.is_painted(&(g + radial * side * 10.0))
-            {
+            if depth > self.params.max_depth_mm || !view.intrinsics.contains(&p, 0.0) || !keep(&g) {
                 continue;
             }
-            out.push(Sample {
+            self.out.push(Sample {
                 ground: g,
                 bin: bin_of(&Vector2::new(-t.y, t.x)),
             });
@@ -535,9 +536,14 @@ mod tests {
             roll_deg: 0.0,
         };
         let view = CameraView::new(Intrinsics::nao_v6_upper(640, 480), pose.to_isometry());
-        let mut out = Vec::new();
-        rim_samples(&model, &view, &AlignParams::default(), 8.0, &mut out);
         let radius = |s: &Sample| (s.ground - c.centre).norm();
+        // The rims' samples: those off every straight line's edges.
+        let out: Vec<Sample> = samples(&model, &view, &AlignParams::default())
+            .into_iter()
+            .filter(|s| {
+                ((s.ground - c.centre).norm() - c.radius_mm).abs() <= c.width_mm / 2.0 + 1e-6
+            })
+            .collect();
         let inner = out.iter().filter(|s| radius(s) < c.radius_mm).count();
         let outer = out.len() - inner;
         assert!(inner > 20 && outer > 20, "inner {inner}, outer {outer}");
