@@ -305,26 +305,48 @@ fn run_suite_scene(wanted: &str) -> Outcome {
     run_scene(&name, seed, &params)
 }
 
-/// A harsh hall (`render --harsh --people 2 --seed 20064`) where the fit after a confident
-/// pass from the edge alignment is refused: the line passes from the nominal pose, tried as
-/// the second chance, give the hypothesis that calibrates near the truth.
-#[test]
-fn a_refused_fit_after_the_alignment_gets_a_second_chance() {
-    let params = ScenarioParams {
+/// What `render --harsh --people 2` draws: harsh light, clutter, a robot, a ball and two
+/// people's legs.
+fn harsh_hall_with_people() -> ScenarioParams {
+    ScenarioParams {
         effects: EffectLevel::Harsh,
         clutter: true,
         robots: 1,
         balls: 1,
         people: 2,
         ..ScenarioParams::default()
-    };
-    let (rotation_deg, _, sigma_deg, _) = run_scene("second-chance", 20064, &params)
-        .result
-        .expect("the second chance calibrates it");
+    }
+}
+
+/// A harsh hall (`render --harsh --people 2 --seed 20064`) where the fit after a confident
+/// pass from the edge alignment is refused: the line passes from the nominal pose, tried as
+/// the second chance, give the hypothesis that calibrates near the truth.
+#[test]
+fn a_refused_fit_after_the_alignment_gets_a_second_chance() {
+    let (rotation_deg, _, sigma_deg, _) =
+        run_scene("second-chance", 20064, &harsh_hall_with_people())
+            .result
+            .expect("the second chance calibrates it");
     assert!(rotation_deg < 0.2, "off by {rotation_deg:.3}°");
     assert!(
         rotation_deg < 3.0 * sigma_deg,
         "{rotation_deg:.3}° beyond 3σ"
+    );
+}
+
+/// A dark harsh hall (`render --harsh --people 2 --seed 20009`) where a shadow band's edge
+/// runs beside the only line across the field: every hypothesis follows the edge or the
+/// carpet's noise on one of the two lines, finds a "stripe" at 97 % of the samples, and
+/// fits 3.3° off at 0.89 px and σ 0.09°. At the fitted pose the frame shows no stripe
+/// brighter than the carpet there, and the result is refused saying so.
+#[test]
+fn a_fit_that_follows_a_shadow_edge_in_a_dark_hall_is_refused_as_not_on_the_lines() {
+    let reason = run_scene("shadow-edge", 20009, &harsh_hall_with_people())
+        .result
+        .expect_err("no hypothesis lies on both lines");
+    assert!(
+        reason.contains("brighter than the carpet beside it") && reason.contains("halfway line"),
+        "{reason}"
     );
 }
 

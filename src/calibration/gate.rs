@@ -5,6 +5,7 @@ use super::fit::Observation;
 use super::{GateOptions, OffsetSigma};
 use crate::field::FieldModel;
 use crate::geometry::Offset;
+use crate::pipeline::contrast::StripeContrast;
 use crate::pipeline::measure::Feature;
 
 /// What the gate looks at.
@@ -34,6 +35,11 @@ pub struct GateInput<'a> {
     /// this passes where [`Self::sigma`] does not, the rotation is open only because the
     /// views cannot tell it from a translation (pitfalls §1), and the refusal says so.
     pub sigma_if_translation_known: Option<OffsetSigma>,
+    /// How bright each fitted feature's stripe is against the carpet beside it at the fitted
+    /// pose, by view (the fit's numbering, as in the observations).
+    pub contrast: &'a [(usize, StripeContrast)],
+    /// The scene's index of each of the fit's views, for messages.
+    pub scene_views: &'a [usize],
 }
 
 /// The offset's 1σ under a placement taken as known (the conditional covariance).
@@ -126,9 +132,47 @@ pub fn points_per_direction(
     observations: &[Observation],
     weights: &[f64],
 ) -> [f64; 2] {
+    count_per_direction(model, observations, weights, |_| true)
+}
+
+/// A feature's stripe counts as seen when, at the fitted pose, it is brighter than the
+/// carpet on one side at least by this much (grey levels; as the image line-edge stage asks
+/// of a stripe)...
+pub const MIN_STRIPE_CONTRAST: f64 = 8.0;
+/// ... beyond this many standard errors.
+pub const STRIPE_SIGMAS: f64 = 3.0;
+
+/// Whether the frame shows the feature as a painted stripe where the fit draws it.
+pub fn is_seen(contrast: &StripeContrast) -> bool {
+    contrast.brighter_side(STRIPE_SIGMAS) >= MIN_STRIPE_CONTRAST
+}
+
+/// [`points_per_direction`] on the features seen as painted stripes at the fitted pose
+/// (`contrast`, by view): a fit that followed a shadow's edge or the carpet's noise finds
+/// its lines no brighter there than the carpet beside them.
+pub fn seen_points_per_direction(
+    model: &FieldModel,
+    observations: &[Observation],
+    weights: &[f64],
+    contrast: &[(usize, StripeContrast)],
+) -> [f64; 2] {
+    count_per_direction(model, observations, weights, |o| {
+        contrast
+            .iter()
+            .any(|(v, c)| *v == o.view && c.feature == o.point.feature && is_seen(c))
+    })
+}
+
+/// Accepted points per direction among the observations `keep` keeps.
+fn count_per_direction(
+    model: &FieldModel,
+    observations: &[Observation],
+    weights: &[f64],
+    keep: impl Fn(&Observation) -> bool,
+) -> [f64; 2] {
     let mut counts = [0.0, 0.0];
     for (o, &w) in observations.iter().zip(weights) {
-        if w == 0.0 {
+        if w == 0.0 || !keep(o) {
             continue;
         }
         let straight = match o.point.feature {
@@ -144,6 +188,38 @@ pub fn points_per_direction(
         counts[if d.x.abs() >= d.y.abs() { 0 } else { 1 }] += 1.0;
     }
     counts
+}
+
+/// The fitted features not seen as stripes, most points first, with their contrast on each
+/// side: "view 2 halfway line −4.0 / +2.2 grey levels".
+fn unseen_features(model: &FieldModel, input: &GateInput) -> String {
+    let mut unseen: Vec<&(usize, StripeContrast)> =
+        input.contrast.iter().filter(|(_, c)| !is_seen(c)).collect();
+    unseen.sort_by_key(|(_, c)| std::cmp::Reverse(c.samples));
+    let named: Vec<String> = unseen
+        .iter()
+        .take(2)
+        .map(|(v, c)| {
+            let name = match c.feature {
+                Feature::Line(i) => model.lines[i].name.clone(),
+                Feature::Mark(_) => "penalty mark".to_string(),
+                Feature::Circle => "centre circle".to_string(),
+            };
+            let view = match input.scene_views {
+                [_] => String::new(),
+                views => format!("view {} ", views.get(*v).map_or(*v, |i| *i) + 1),
+            };
+            format!(
+                "{view}{name} {:+.1} / {:+.1} grey levels",
+                c.mean[0], c.mean[1]
+            )
+        })
+        .collect();
+    if named.is_empty() {
+        "no stripe measured".to_string()
+    } else {
+        named.join(", ")
+    }
 }
 
 /// Share of the model's sample positions (`samples`) where the fit accepted a measured
@@ -172,6 +248,14 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
     if nx < need || ny < need {
         return Err(format!(
             "only {nx:.0} points on lines along the field and {ny:.0} across it, {need:.0} needed in each: point the camera where lines of both directions are in view"
+        ));
+    }
+    let [sx, sy] =
+        seen_points_per_direction(model, input.observations, input.weights, input.contrast);
+    if sx < need || sy < need {
+        return Err(format!(
+            "only {sx:.0} points on lines along the field and {sy:.0} across it lie where the frame shows a stripe brighter than the carpet beside it, {need:.0} needed in each ({}): the fit followed a shadow's edge or the frame's noise; calibrate with more light on the field, or where more lines are in view",
+            unseen_features(model, input)
         ));
     }
     // The weights past the observations belong to the fit's priors, not to the frames.

@@ -4,6 +4,7 @@
 use super::fit::{fit, FitParams, FitResult, Layout, Nominal, Observation};
 use crate::field::FieldModel;
 use crate::geometry::{CameraView, Intrinsics};
+use crate::pipeline::contrast::{stripe_contrast, ContrastParams, StripeContrast};
 use crate::pipeline::measure::{measure_stripes, model_points, FrameSampler, MeasureParams};
 use nalgebra::DVector;
 
@@ -29,6 +30,9 @@ pub struct Refined {
     /// Model sample positions the last round looked at, in all views: with the
     /// observations, how much of the model in view the frames support.
     pub samples: usize,
+    /// How bright each fitted feature's stripe is against the carpet beside it, at the
+    /// last fit's pose, by view: whether the model lies on painted lines at all.
+    pub contrast: Vec<(usize, StripeContrast)>,
 }
 
 /// Runs the measure-and-fit rounds from `start`.
@@ -96,6 +100,7 @@ pub fn refine(
             fit: result,
             observations,
             samples: 0,
+            contrast: Vec::new(),
         });
     }
     // Once, at the pose the last fit ended at (`theta`): where the model lies in view.
@@ -104,13 +109,33 @@ pub fn refine(
             spacing_px: measure.spacing_px * scale,
             ..*measure
         };
-        let samples = (0..frames.len())
-            .map(|v| {
-                let view = CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v]));
-                model_points(model, &view, &spacing).len()
-            })
+        let views: Vec<CameraView> = (0..frames.len())
+            .map(|v| CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v])))
+            .collect();
+        let samples = views
+            .iter()
+            .map(|view| model_points(model, view, &spacing).len())
             .sum();
-        Refined { samples, ..refined }
+        let contrast = views
+            .iter()
+            .enumerate()
+            .flat_map(|(v, view)| {
+                let fitted = refined
+                    .observations
+                    .iter()
+                    .zip(&refined.fit.weights)
+                    .filter(move |(o, w)| o.view == v && **w > 0.0)
+                    .map(|(o, _)| &o.point);
+                stripe_contrast(&frames[v], model, view, fitted, &ContrastParams::default())
+                    .into_iter()
+                    .map(move |c| (v, c))
+            })
+            .collect();
+        Refined {
+            samples,
+            contrast,
+            ..refined
+        }
     })
 }
 

@@ -267,15 +267,16 @@ fn finish(
 ) -> Result<Calibration, CalibrationError> {
     let layout = *layout;
     let rms_bound_px = input.gate.max_rms_px * input.intrinsics.width as f64 / 640.0;
-    let refined = choose(&layout, fits, &input.gate, rms_bound_px).map_err(|e| match e {
-        Choice::Failed(reason) => CalibrationError::NoUsableView {
-            reasons: vec![reason],
-        },
-        Choice::Ambiguous(reason) => CalibrationError::Gate {
-            reason,
-            views: reports.clone(),
-        },
-    })?;
+    let refined =
+        choose(&input.field, &layout, fits, &input.gate, rms_bound_px).map_err(|e| match e {
+            Choice::Failed(reason) => CalibrationError::NoUsableView {
+                reasons: vec![reason],
+            },
+            Choice::Ambiguous(reason) => CalibrationError::Gate {
+                reason,
+                views: reports.clone(),
+            },
+        })?;
     let fit = &refined.fit;
     if debug.enabled() {
         for (k, (i, _)) in usable.iter().enumerate() {
@@ -359,6 +360,7 @@ fn finish(
         "fine fit"
     );
     // 6. The gate.
+    let scene_views: Vec<usize> = usable.iter().map(|(i, _)| *i).collect();
     let gate_input = GateInput {
         offset: &offset,
         sigma: &sigma,
@@ -385,6 +387,8 @@ fn finish(
                 camera_pitch_span_deg: span,
             }
         }),
+        contrast: &refined.contrast,
+        scene_views: &scene_views,
         sigma_if_translation_known: layout.translation.then(|| {
             self::sigma(
                 &layout,
@@ -500,6 +504,7 @@ const SUPPORT_MARGIN: f64 = 0.1;
 /// The fit the frames support best; refused as ambiguous when another, different answer is
 /// supported nearly as well and well enough to pass the gate.
 fn choose(
+    model: &FieldModel,
     layout: &Layout,
     fits: Vec<Result<Refined, String>>,
     gate: &GateOptions,
@@ -511,10 +516,19 @@ fn choose(
         .flatten()
         .map(|r| (support(&r), r))
         .collect();
-    // Within the gate's support and RMS bounds, or not: only a fit within them can be an
-    // answer, or a rival to one.
+    // Within the gate's support, RMS and seen-stripe bounds, or not: only a fit within them
+    // can be an answer, or a rival to one.
+    let need = gate.min_points_per_direction as f64;
     let passable = |(support, r): &(f64, Refined)| {
-        *support >= gate.min_model_support && r.fit.rms_px <= rms_bound_px
+        let seen = super::gate::seen_points_per_direction(
+            model,
+            &r.observations,
+            &r.fit.weights,
+            &r.contrast,
+        );
+        *support >= gate.min_model_support
+            && r.fit.rms_px <= rms_bound_px
+            && seen[0].min(seen[1]) >= need
     };
     // A passable fit beats one that is not; then clearly better support wins, and about
     // equal support, the lower RMS.
@@ -895,6 +909,7 @@ mod tests {
     use super::super::fit::{FitResult, Observation};
     use super::*;
     use crate::geometry::Pixel;
+    use crate::pipeline::contrast::StripeContrast;
     use crate::pipeline::measure::{Feature, StripePoint};
     use nalgebra::{Point2, Vector2};
 
@@ -905,19 +920,38 @@ mod tests {
         body: false,
     };
 
-    /// A fine fit that supports `share` of 20 model sample positions, with its RMS and a yaw.
+    /// A fine fit that supports `share` of 100 model sample positions, with its RMS and a
+    /// yaw; its points lie on a touch line and a goal line, both seen as bright stripes.
     fn fit(share: f64, rms_px: f64, yaw_deg: f64) -> Result<Refined, String> {
-        let point = StripePoint {
-            feature: Feature::Line(0),
+        fit_seeing(share, rms_px, yaw_deg, 40.0)
+    }
+
+    /// [`fit`] whose goal line is `goal_line_contrast` grey levels brighter than the carpet
+    /// on both sides where it is fitted.
+    fn fit_seeing(
+        share: f64,
+        rms_px: f64,
+        yaw_deg: f64,
+        goal_line_contrast: f64,
+    ) -> Result<Refined, String> {
+        // Lines 0 and 2 of the spl2020 model: the left touch line and the own goal line.
+        let point = |feature| StripePoint {
+            feature,
             ground: Point2::origin(),
             direction: Vector2::x(),
             half_width_mm: 25.0,
             pixel: Pixel::new(0.0, 0.0),
             gradient: 50.0,
         };
-        let samples = 20;
+        let samples = 100;
         let supported = (share * samples as f64).round() as usize;
         let offset = Isometry::rotation(EulerZyx::from_degrees(yaw_deg, 0.0, 0.0).rotation());
+        let contrast = |feature, mean| StripeContrast {
+            feature,
+            samples: samples / 2,
+            mean: [mean; 2],
+            standard_error: [1.0; 2],
+        };
         Ok(Refined {
             fit: FitResult {
                 theta: ROTATION_ONLY.from_offset(&offset),
@@ -929,13 +963,23 @@ mod tests {
                 rms_px,
                 design_effect: 1.0,
             },
-            observations: vec![Observation { view: 0, point }; samples],
+            observations: (0..samples)
+                .map(|k| Observation {
+                    view: 0,
+                    point: point(Feature::Line(2 * (k % 2))),
+                })
+                .collect(),
             samples,
+            contrast: vec![
+                (0, contrast(Feature::Line(0), 40.0)),
+                (0, contrast(Feature::Line(2), goal_line_contrast)),
+            ],
         })
     }
 
     fn chosen_yaw(fits: Vec<Result<Refined, String>>) -> Result<f64, String> {
-        match choose(&ROTATION_ONLY, fits, &GateOptions::default(), 0.9) {
+        let model = FieldModel::new(crate::field::FieldDimensions::preset("spl2020").unwrap());
+        match choose(&model, &ROTATION_ONLY, fits, &GateOptions::default(), 0.9) {
             Ok(r) => Ok(
                 EulerZyx::of(&ROTATION_ONLY.offset(&r.fit.theta).inner.rotation)
                     .yaw
@@ -979,6 +1023,20 @@ mod tests {
         // A well-supported fit 2° away with an RMS beyond the bound (0.9 px): no ambiguity.
         let yaw = chosen_yaw(vec![fit(0.8, 0.3, 0.0), fit(0.85, 2.0, 2.0)]).unwrap();
         assert!(yaw.abs() < 1e-9, "kept yaw {yaw}");
+    }
+
+    /// A fit one of whose two line directions the frame does not show as a bright stripe
+    /// (a shadow's edge followed in a dark frame) loses to one whose lines it shows, even
+    /// with better support, and is no rival.
+    #[test]
+    fn a_fit_on_lines_the_frame_does_not_show_neither_wins_nor_rivals() {
+        let yaw = chosen_yaw(vec![fit_seeing(0.95, 0.3, 3.0, 2.0), fit(0.7, 0.3, 0.0)]).unwrap();
+        assert!(yaw.abs() < 1e-9, "kept yaw {yaw}");
+        // Seen, but only just: 8 grey levels, less three standard errors of 1, is too faint.
+        let yaw = chosen_yaw(vec![fit_seeing(0.95, 0.3, 3.0, 10.0), fit(0.7, 0.3, 0.0)]).unwrap();
+        assert!(yaw.abs() < 1e-9, "kept yaw {yaw}");
+        let yaw = chosen_yaw(vec![fit_seeing(0.95, 0.3, 3.0, 12.0), fit(0.7, 0.3, 0.0)]).unwrap();
+        assert!((yaw - 3.0).abs() < 1e-9, "kept yaw {yaw}");
     }
 
     /// A hypothesis whose fine fit failed leaves the other; with none left, the first reason

@@ -98,7 +98,7 @@ impl FrameSampler {
     }
 
     /// Bilinear brightness at a pixel position; the caller keeps it inside.
-    fn at(&self, x: f64, y: f64) -> f64 {
+    pub(crate) fn at(&self, x: f64, y: f64) -> f64 {
         let x = x.clamp(0.0, (self.width - 2) as f64);
         let y = y.clamp(0.0, (self.height - 2) as f64);
         let (x0, y0) = (x.floor() as usize, y.floor() as usize);
@@ -331,20 +331,21 @@ fn sample_stretch(
 }
 
 /// The projected stripe around one sample.
-struct Local {
-    pixel: Pixel,
+pub(crate) struct Local {
+    /// The projected centre-line point (px).
+    pub pixel: Pixel,
     /// Unit image normal of the projected centre line.
-    normal: Vector2<f64>,
+    pub normal: Vector2<f64>,
     /// Expected stripe width across the normal (px).
-    width_px: f64,
+    pub width_px: f64,
     /// Image length per ground mm along the line.
-    px_per_mm: f64,
+    pub px_per_mm: f64,
 }
 
 /// Tangent offset used to find the image direction of a projected line (mm).
 const TANGENT_MM: f64 = 10.0;
 
-fn local_geometry(
+pub(crate) fn local_geometry(
     view: &CameraView,
     g: Point2<f64>,
     dir: Vector2<f64>,
@@ -372,7 +373,7 @@ fn local_geometry(
 }
 
 /// Image distance along the normal to the nearest other painted line running alongside (px).
-fn neighbour_spacing_px(
+pub(crate) fn neighbour_spacing_px(
     model: &FieldModel,
     view: &CameraView,
     own: Feature,

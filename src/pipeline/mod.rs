@@ -15,6 +15,7 @@ pub mod line_edges;
 pub mod lines;
 pub mod voronoi;
 
+pub mod contrast;
 pub mod corners;
 pub mod detected;
 pub mod matching;
