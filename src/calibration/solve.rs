@@ -519,17 +519,27 @@ fn choose(
     // Within the gate's support, RMS and seen-stripe bounds, or not: only a fit within them
     // can be an answer, or a rival to one.
     let need = gate.min_points_per_direction as f64;
+    let seen = |r: &Refined| {
+        super::gate::seen_points_per_direction(model, &r.observations, &r.fit.weights, &r.contrast)
+    };
     let passable = |(support, r): &(f64, Refined)| {
-        let seen = super::gate::seen_points_per_direction(
-            model,
-            &r.observations,
-            &r.fit.weights,
-            &r.contrast,
-        );
+        let [along, across] = seen(r);
         *support >= gate.min_model_support
             && r.fit.rms_px <= rms_bound_px
-            && seen[0].min(seen[1]) >= need
+            && along.min(across) >= need
     };
+    for (k, fit) in ok.iter().enumerate() {
+        let [along, across] = seen(&fit.1);
+        info!(
+            hypothesis = k,
+            support = fit.0,
+            rms_px = fit.1.fit.rms_px,
+            seen_along = along,
+            seen_across = across,
+            passable = passable(fit),
+            "fine fit of a hypothesis"
+        );
+    }
     // A passable fit beats one that is not; then clearly better support wins, and about
     // equal support, the lower RMS.
     let beats = |a: &(f64, Refined), b: &(f64, Refined)| match (passable(a), passable(b)) {
