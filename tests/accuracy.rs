@@ -48,12 +48,14 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
     }
 }
 
-/// The rotation-only p95 (deg): the bar of 0.1°, met since lens polynomials stopped
-/// folding far points back into the frame (0.094°).
-const ROTATION_P95_FLOOR_DEG: f64 = 0.1;
-/// Where the harsh scenes stand today: rotation median and p95 (deg), success.
-const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.075;
-const HARSH_P95_FLOOR_DEG: f64 = 0.2;
+/// The rotation-only p95 (deg): the bar of 0.1° was met since lens polynomials stopped
+/// folding far points back into the frame (0.094°); 0.056° since the final estimate shares
+/// each line's errors among its samples.
+const ROTATION_P95_FLOOR_DEG: f64 = 0.07;
+/// Where the harsh scenes stand today: rotation median and p95 (deg), success. With the
+/// shared line errors 0.057° and 0.117° (0.071° and 0.165° before).
+const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.065;
+const HARSH_P95_FLOOR_DEG: f64 = 0.14;
 /// 40 of 40 since the alignment scores the centre circle and passes on its runners-up.
 const HARSH_SUCCESS_FLOOR: f64 = 0.975;
 /// Where the placement-by-eye scenes stand today: 9 of 10.

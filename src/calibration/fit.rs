@@ -234,7 +234,8 @@ pub struct FitResult {
     pub theta: DVector<f64>,
     /// Their covariance (rad², mm²), inflated for correlated samples.
     pub covariance: DMatrix<f64>,
-    /// Final residual per observation (px).
+    /// Final residual per observation (px), of the robust fit (also when `theta` is then
+    /// re-estimated with shared line errors, see `shared_lines`).
     pub residuals: Vec<f64>,
     /// Final robust weight per observation (0 = rejected).
     pub weights: Vec<f64>,
@@ -308,29 +309,54 @@ pub(crate) fn residual(view: &CameraView, p: &StripePoint) -> f64 {
     (p.pixel.coords - pa).dot(&normal)
 }
 
-/// All residuals under parameters.
-/// All residuals under parameters: one per observation, then one prior row per free
-/// translation component (see [`FitParams::translation_prior_mm`]).
-fn residuals(
-    intrinsics: &Intrinsics,
-    nominals: &[Nominal],
-    observations: &[Observation],
-    layout: &Layout,
-    theta: &DVector<f64>,
-    params: &FitParams,
-) -> DVector<f64> {
-    let views: Vec<CameraView> = nominals
-        .iter()
-        .map(|n| CameraView::new(*intrinsics, layout.pose(theta, n)))
-        .collect();
-    let priors = if layout.translation { 3 } else { 0 };
-    DVector::from_iterator(
-        observations.len() + priors,
-        observations
+/// One fit's inputs: the views, their observations and what is fitted.
+#[derive(Clone, Copy)]
+pub(super) struct Problem<'a> {
+    pub intrinsics: &'a Intrinsics,
+    pub nominals: &'a [Nominal],
+    pub observations: &'a [Observation],
+    pub layout: &'a Layout,
+    pub params: &'a FitParams,
+}
+
+impl Problem<'_> {
+    /// The views as the parameters place them.
+    pub fn views(&self, theta: &DVector<f64>) -> Vec<CameraView> {
+        self.nominals
             .iter()
-            .map(|o| residual(&views[o.view], &o.point))
-            .chain((0..priors).map(|k| theta[3 + k] / params.translation_prior_mm * PRIOR_ROW_PX)),
-    )
+            .map(|n| CameraView::new(*self.intrinsics, self.layout.pose(theta, n)))
+            .collect()
+    }
+
+    /// All residuals under parameters: one per observation, then one prior row per free
+    /// translation component (see [`FitParams::translation_prior_mm`]).
+    pub fn residuals(&self, theta: &DVector<f64>) -> DVector<f64> {
+        let views = self.views(theta);
+        let priors = if self.layout.translation { 3 } else { 0 };
+        let prior_mm = self.params.translation_prior_mm;
+        DVector::from_iterator(
+            self.observations.len() + priors,
+            self.observations
+                .iter()
+                .map(|o| residual(&views[o.view], &o.point))
+                .chain((0..priors).map(|k| theta[3 + k] / prior_mm * PRIOR_ROW_PX)),
+        )
+    }
+
+    /// The Jacobian of the residuals by forward differences from `at`, the residuals at
+    /// `theta`, which every caller has already: one evaluation per parameter instead of two.
+    /// With steps of a millionth of a radian (a thousandth of a mm) the truncation error is
+    /// far below the measurement noise.
+    pub fn jacobian(&self, theta: &DVector<f64>, at: &DVector<f64>) -> DMatrix<f64> {
+        let steps = self.layout.steps();
+        let mut j = DMatrix::zeros(at.len(), steps.len());
+        for (k, step) in steps.iter().enumerate() {
+            let mut plus = theta.clone();
+            plus[k] += step;
+            j.set_column(k, &((self.residuals(&plus) - at) / *step));
+        }
+        j
+    }
 }
 
 /// What a prior deviation of one σ costs, in residual px: about one measurement's RMS, so the
@@ -363,21 +389,15 @@ pub fn fit(
     params: &FitParams,
 ) -> FitResult {
     let n = layout.len();
-    let steps = layout.steps();
-    let eval =
-        |theta: &DVector<f64>| residuals(intrinsics, nominals, observations, layout, theta, params);
-    // Forward differences from the residuals at `theta`, which every caller has already:
-    // one evaluation per parameter instead of two. With steps of a millionth of a radian
-    // (a thousandth of a mm) the truncation error is far below the measurement noise.
-    let jacobian = |theta: &DVector<f64>, at: &DVector<f64>| {
-        let mut j = DMatrix::zeros(at.len(), n);
-        for k in 0..n {
-            let mut plus = theta.clone();
-            plus[k] += steps[k];
-            j.set_column(k, &((eval(&plus) - at) / steps[k]));
-        }
-        j
+    let problem = Problem {
+        intrinsics,
+        nominals,
+        observations,
+        layout,
+        params,
     };
+    let eval = |theta: &DVector<f64>| problem.residuals(theta);
+    let jacobian = |theta: &DVector<f64>, at: &DVector<f64>| problem.jacobian(theta, at);
     let cost = |r: &DVector<f64>, w: &[f64]| r.iter().zip(w).map(|(x, w)| w * x * x).sum::<f64>();
     let mut theta = start.clone();
     let mut lambda = 1e-3;
@@ -415,12 +435,13 @@ pub fn fit(
     }
     let w = weights(&r, params);
     let j = jacobian(&theta, &r);
-    let (statistical, design_effect) = covariance(&j, &r, &w, observations, n);
-    let views: Vec<CameraView> = nominals
-        .iter()
-        .map(|nominal| CameraView::new(*intrinsics, layout.pose(&theta, nominal)))
-        .collect();
-    let covariance = statistical + field_tolerance(&j, &w, observations, &views, params);
+    let score = Score {
+        rows: &j,
+        scale: &w,
+    };
+    let (statistical, design_effect) = covariance(&j, &score, None, &r, &w, observations);
+    let views = problem.views(&theta);
+    let covariance = statistical + field_tolerance(&j, &score, &w, observations, &views, params);
     let accepted: Vec<f64> = r
         .iter()
         .take(observations.len())
@@ -450,7 +471,7 @@ fn normal_equations(j: &DMatrix<f64>, r: &DVector<f64>, w: &[f64]) -> (DMatrix<f
 }
 
 /// W·J: each row of `j` times its weight.
-fn weighted_rows(j: &DMatrix<f64>, w: &[f64]) -> DMatrix<f64> {
+pub(super) fn weighted_rows(j: &DMatrix<f64>, w: &[f64]) -> DMatrix<f64> {
     let mut wj = j.clone();
     for (i, &wi) in w.iter().enumerate() {
         wj.row_mut(i).scale_mut(wi);
@@ -458,7 +479,26 @@ fn weighted_rows(j: &DMatrix<f64>, w: &[f64]) -> DMatrix<f64> {
     wj
 }
 
-/// One feature's sums for [`field_tolerance`]: its key, Σ Jᵢᵀwᵢsᵢ, and each sample's
+/// The estimator's score rows: the estimate solves Σᵢ rowsᵢ·scaleᵢ·rᵢ = 0. The ordinary fit's
+/// are J's rows with the robust weights; a weighted estimate has its own rows, scale one.
+pub(super) struct Score<'a> {
+    pub rows: &'a DMatrix<f64>,
+    pub scale: &'a [f64],
+}
+
+impl Score<'_> {
+    /// Row i's score for a residual change `x`.
+    fn of(&self, i: usize, x: f64) -> DVector<f64> {
+        self.rows.row(i).transpose() * (self.scale[i] * x)
+    }
+
+    /// Σᵢ rowsᵢ·scaleᵢ·Jᵢᵀ, the matrix the estimate's linearisation inverts.
+    fn bread(&self, j: &DMatrix<f64>) -> DMatrix<f64> {
+        weighted_rows(self.rows, self.scale).tr_mul(j)
+    }
+}
+
+/// One feature's sums for [`field_tolerance`]: its key, Σ Uᵢᵀsᵢ, and each sample's
 /// position along the line with its contribution.
 type ToleranceGroup = (Feature, DVector<f64>, Vec<(f64, DVector<f64>)>);
 
@@ -466,34 +506,28 @@ type ToleranceGroup = (Feature, DVector<f64>, Vec<(f64, DVector<f64>)>);
 /// [`FitParams::line_shift_mm`] off its drawn place and turn by [`FitParams::line_tilt_mm_per_m`],
 /// one error for all its samples. Without this term a view of three long lines reports a
 /// σ of a few thousandths of a degree, which no real field supports.
-fn field_tolerance(
+///
+/// `score` is the estimator's (J and the weights for the ordinary fit).
+pub(super) fn field_tolerance(
     j: &DMatrix<f64>,
+    score: &Score,
     w: &[f64],
     observations: &[Observation],
     views: &[CameraView],
     params: &FitParams,
 ) -> DMatrix<f64> {
     let n = j.ncols();
-    let a = weighted_rows(j, w).tr_mul(j);
-    let Some(a_inv) = a.try_inverse() else {
+    let Some(a_inv) = score.bread(j).try_inverse() else {
         return DMatrix::zeros(n, n);
     };
-    // Per feature: Σ Jᵢᵀ wᵢ sᵢ for a shift, and the same weighted by position for a tilt.
+    // Per feature: Σ Uᵢᵀ sᵢ for a shift, and the same weighted by position for a tilt.
     let mut groups: Vec<ToleranceGroup> = Vec::new();
     for (i, o) in observations.iter().enumerate() {
         if w[i] == 0.0 {
             continue;
         }
         let p = &o.point;
-        // Image displacement of the residual per mm of sideways ground shift of the line.
-        let side = Vector2::new(-p.direction.y, p.direction.x);
-        let shifted = StripePoint {
-            ground: p.ground + side,
-            ..*p
-        };
-        let view = &views[o.view];
-        let s_i = residual(view, p) - residual(view, &shifted);
-        let contribution = j.row(i).transpose() * (w[i] * s_i);
+        let contribution = score.of(i, shift_sensitivity(&views[o.view], p));
         let along = p.ground.coords.dot(&p.direction);
         // One painted line has one placement error, whichever views see it.
         let key = p.feature;
@@ -520,22 +554,43 @@ fn field_tolerance(
     &a_inv * meat * &a_inv
 }
 
-/// s²(JᵀWJ)⁻¹ inflated by the line-clustered sandwich ratio.
-fn covariance(
+/// Image displacement of a sample's residual per mm of sideways ground shift of its line.
+pub(super) fn shift_sensitivity(view: &CameraView, p: &StripePoint) -> f64 {
+    let side = Vector2::new(-p.direction.y, p.direction.x);
+    displacement_sensitivity(view, p, side)
+}
+
+/// Change of a sample's residual per mm of ground displacement of its shape along `d`.
+pub(super) fn displacement_sensitivity(view: &CameraView, p: &StripePoint, d: Vector2<f64>) -> f64 {
+    let moved = StripePoint {
+        ground: p.ground + d,
+        ..*p
+    };
+    residual(view, p) - residual(view, &moved)
+}
+
+/// s²·A⁻¹ with A the score's bread (s²(JᵀWJ)⁻¹ for the ordinary fit), or s²·A⁻¹·M·A⁻¹ when
+/// the score is not the ordinary one (M = UᵀW⁻¹U, `spread`), inflated by the
+/// line-clustered sandwich ratio.
+pub(super) fn covariance(
     j: &DMatrix<f64>,
+    score: &Score,
+    spread: Option<&DMatrix<f64>>,
     r: &DVector<f64>,
     w: &[f64],
     observations: &[Observation],
-    n: usize,
 ) -> (DMatrix<f64>, f64) {
-    let (a, _) = normal_equations(j, r, w);
-    let Some(a_inv) = a.clone().try_inverse() else {
+    let n = j.ncols();
+    let Some(a_inv) = score.bread(j).try_inverse() else {
         return (DMatrix::from_element(n, n, f64::INFINITY), 1.0);
     };
     let used = w.iter().filter(|&&x| x > 0.0).count();
     let dof = used.saturating_sub(n).max(1) as f64;
     let s2 = r.iter().zip(w).map(|(x, w)| w * x * x).sum::<f64>() / dof;
-    let standard = &a_inv * s2;
+    let standard = match spread {
+        Some(m) => &a_inv * m * &a_inv * s2,
+        None => &a_inv * s2,
+    };
     // Clusters: one per (view, feature).
     let mut clusters: Vec<((usize, Feature), DVector<f64>)> = Vec::new();
     for (i, o) in observations.iter().enumerate() {
@@ -543,7 +598,7 @@ fn covariance(
             continue;
         }
         let key = (o.view, o.point.feature);
-        let score = j.row(i).transpose() * (w[i] * r[i]);
+        let score = score.of(i, r[i]);
         match clusters.iter_mut().find(|(k, _)| *k == key) {
             Some((_, s)) => *s += score,
             None => clusters.push((key, score)),

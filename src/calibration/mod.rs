@@ -12,6 +12,7 @@ pub mod fit;
 pub mod gate;
 pub mod placement;
 pub mod refine;
+mod shared_lines;
 mod solve;
 pub mod view;
 

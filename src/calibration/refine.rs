@@ -1,7 +1,8 @@
 //! The fine stage: re-measure the stripes with the current poses, fit, and again with a
 //! smaller window (pitfalls §5), so that a measurement cannot jump to a neighbouring line.
 
-use super::fit::{fit, FitParams, FitResult, Layout, Nominal, Observation};
+use super::fit::{fit, FitParams, FitResult, Layout, Nominal, Observation, Problem};
+use super::shared_lines::shared_line_estimate;
 use crate::field::FieldModel;
 use crate::geometry::{CameraView, Intrinsics};
 use crate::pipeline::contrast::{stripe_contrast, ContrastParams, StripeContrast};
@@ -103,6 +104,36 @@ pub fn refine(
             contrast: Vec::new(),
         });
     }
+    // The last round's estimate with each line's errors shared by its samples (suite: harsh
+    // rotation median 0.071° to 0.057°, p95 0.165° to 0.117°). Only for a rotation: a
+    // translation fitted besides trades against the lines' own shifts, and there it moved
+    // the estimate away (6-DoF median 0.037° to 0.056°, translation 1.7 mm to 5.9 mm).
+    let rotation_only = !(layout.translation || layout.placement || layout.body);
+    let last = last.map(|refined: Refined| {
+        if !rotation_only {
+            return refined;
+        }
+        let Refined {
+            fit: ordinary,
+            observations,
+            ..
+        } = refined;
+        let problem = Problem {
+            intrinsics,
+            nominals,
+            observations: &observations,
+            layout,
+            params: fit_params,
+        };
+        let fit = shared_line_estimate(&problem, ordinary);
+        theta = fit.theta.clone();
+        Refined {
+            fit,
+            observations,
+            samples: 0,
+            contrast: Vec::new(),
+        }
+    });
     // Once, at the pose the last fit ended at (`theta`): where the model lies in view.
     last.map(|refined| {
         let spacing = MeasureParams {
