@@ -388,7 +388,6 @@ pub fn fit(
     start: &DVector<f64>,
     params: &FitParams,
 ) -> FitResult {
-    let n = layout.len();
     let problem = Problem {
         intrinsics,
         nominals,
@@ -406,30 +405,9 @@ pub fn fit(
         let w = weights(&r, params);
         let j = jacobian(&theta, &r);
         let (a, g) = normal_equations(&j, &r, &w);
-        let mut improved = false;
-        for _ in 0..6 {
-            let mut damped = a.clone();
-            for k in 0..n {
-                damped[(k, k)] += lambda * a[(k, k)].max(1e-9);
-            }
-            let Some(delta) = damped.lu().solve(&(-&g)) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let next = &theta + &delta;
-            let rn = eval(&next);
-            let (before, after) = (cost(&r, &w), cost(&rn, &w));
-            if after < before {
-                theta = next;
-                r = rn;
-                lambda = (lambda * 0.3).max(1e-7);
-                // A step that gains less than a millionth of the cost has converged.
-                improved = before - after > 1e-6 * before;
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
+        if !damped_step(&a, &g, &mut lambda, &mut theta, &mut r, eval, |r| {
+            cost(r, &w)
+        }) {
             break;
         }
     }
@@ -468,6 +446,41 @@ pub fn fit(
 fn normal_equations(j: &DMatrix<f64>, r: &DVector<f64>, w: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
     let wj = weighted_rows(j, w);
     (wj.tr_mul(j), wj.tr_mul(r))
+}
+
+/// One Levenberg-Marquardt step on the normal equations `a`·δ = −`g`: the damping `lambda`
+/// grows until a step lowers `cost`, and shrinks after one did. Moves `theta` and its
+/// residuals `r`; false when no step gained more than a millionth of the cost (converged).
+pub(super) fn damped_step(
+    a: &DMatrix<f64>,
+    g: &DVector<f64>,
+    lambda: &mut f64,
+    theta: &mut DVector<f64>,
+    r: &mut DVector<f64>,
+    residuals: impl Fn(&DVector<f64>) -> DVector<f64>,
+    cost: impl Fn(&DVector<f64>) -> f64,
+) -> bool {
+    for _ in 0..6 {
+        let mut damped = a.clone();
+        for k in 0..a.nrows() {
+            damped[(k, k)] += *lambda * a[(k, k)].max(1e-9);
+        }
+        let Some(delta) = damped.lu().solve(&(-g)) else {
+            *lambda *= 10.0;
+            continue;
+        };
+        let next = &*theta + &delta;
+        let rn = residuals(&next);
+        let (before, after) = (cost(r), cost(&rn));
+        if after < before {
+            *theta = next;
+            *r = rn;
+            *lambda = (*lambda * 0.3).max(1e-7);
+            return before - after > 1e-6 * before;
+        }
+        *lambda *= 10.0;
+    }
+    false
 }
 
 /// W·J: each row of `j` times its weight.

@@ -14,8 +14,8 @@
 //! for): this only moves the estimate and its covariance.
 
 use super::fit::{
-    covariance, displacement_sensitivity, field_tolerance, shift_sensitivity, FitParams, FitResult,
-    Observation, Problem, Score,
+    covariance, damped_step, displacement_sensitivity, field_tolerance, shift_sensitivity,
+    FitParams, FitResult, Observation, Problem, Score,
 };
 use crate::geometry::CameraView;
 use crate::pipeline::measure::Feature;
@@ -49,29 +49,10 @@ pub(super) fn shared_line_estimate(problem: &Problem, ordinary: FitResult) -> Fi
         let j = problem.jacobian(&theta, &r);
         let u = shared.rows(&j, w);
         let (a, g) = (u.tr_mul(&j), u.tr_mul(&r));
-        let mut improved = false;
-        for _ in 0..6 {
-            let mut damped = a.clone();
-            for k in 0..n {
-                damped[(k, k)] += lambda * a[(k, k)].max(1e-9);
-            }
-            let Some(delta) = damped.lu().solve(&(-&g)) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let next = &theta + &delta;
-            let rn = problem.residuals(&next);
-            let (before, after) = (shared.cost(&r, w), shared.cost(&rn, w));
-            if after < before {
-                theta = next;
-                r = rn;
-                lambda = (lambda * 0.3).max(1e-7);
-                improved = before - after > 1e-6 * before;
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
+        let residuals = |t: &DVector<f64>| problem.residuals(t);
+        if !damped_step(&a, &g, &mut lambda, &mut theta, &mut r, residuals, |r| {
+            shared.cost(r, w)
+        }) {
             break;
         }
     }
