@@ -109,33 +109,19 @@ pub fn refine(
     // translation fitted besides trades against the lines' own shifts, and there it moved
     // the estimate away (6-DoF median 0.037° to 0.056°, translation 1.7 mm to 5.9 mm).
     let rotation_only = !(layout.translation || layout.placement || layout.body);
-    let last = last.map(|refined: Refined| {
-        if !rotation_only {
-            return refined;
+    // Then once, at the pose the fit ended at: where the model lies in view.
+    last.map(|mut refined| {
+        if rotation_only {
+            let problem = Problem {
+                intrinsics,
+                nominals,
+                observations: &refined.observations,
+                layout,
+                params: fit_params,
+            };
+            refined.fit = shared_line_estimate(&problem, refined.fit.clone());
+            theta = refined.fit.theta.clone();
         }
-        let Refined {
-            fit: ordinary,
-            observations,
-            ..
-        } = refined;
-        let problem = Problem {
-            intrinsics,
-            nominals,
-            observations: &observations,
-            layout,
-            params: fit_params,
-        };
-        let fit = shared_line_estimate(&problem, ordinary);
-        theta = fit.theta.clone();
-        Refined {
-            fit,
-            observations,
-            samples: 0,
-            contrast: Vec::new(),
-        }
-    });
-    // Once, at the pose the last fit ended at (`theta`): where the model lies in view.
-    last.map(|refined| {
         let spacing = MeasureParams {
             spacing_px: measure.spacing_px * scale,
             ..*measure

@@ -1042,7 +1042,7 @@ mod tests {
     fn a_fit_on_lines_the_frame_does_not_show_neither_wins_nor_rivals() {
         let yaw = chosen_yaw(vec![fit_seeing(0.95, 0.3, 3.0, 2.0), fit(0.7, 0.3, 0.0)]).unwrap();
         assert!(yaw.abs() < 1e-9, "kept yaw {yaw}");
-        // Seen, but only just: 8 grey levels, less three standard errors of 1, is too faint.
+        // Nearly seen: 10 grey levels less three standard errors of 1 is under the 8 needed.
         let yaw = chosen_yaw(vec![fit_seeing(0.95, 0.3, 3.0, 10.0), fit(0.7, 0.3, 0.0)]).unwrap();
         assert!(yaw.abs() < 1e-9, "kept yaw {yaw}");
         let yaw = chosen_yaw(vec![fit_seeing(0.95, 0.3, 3.0, 12.0), fit(0.7, 0.3, 0.0)]).unwrap();

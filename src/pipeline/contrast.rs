@@ -169,13 +169,12 @@ mod tests {
         let truth = CameraView::new(intrinsics, pose);
         let frame = render_field(&model, &truth, &Materials::default());
         let sampler = FrameSampler::new(&frame);
-        let measured = measure_stripes(&sampler, &model, &truth, &MeasureParams::default());
-        let at_truth = stripe_contrast(
-            &sampler,
-            &model,
+        let read = |view: &CameraView, points: &[StripePoint]| {
+            stripe_contrast(&sampler, &model, view, points, &ContrastParams::default())
+        };
+        let at_truth = read(
             &truth,
-            &measured,
-            &ContrastParams::default(),
+            &measure_stripes(&sampler, &model, &truth, &MeasureParams::default()),
         );
         let lines = at_truth
             .iter()
@@ -187,13 +186,9 @@ mod tests {
         }
 
         let moved = CameraView::new(intrinsics, Isometry::translation(300.0, 300.0, 0.0) * pose);
-        let beside = model_points(&model, &moved, &MeasureParams::default());
-        let off = stripe_contrast(
-            &sampler,
-            &model,
+        let off = read(
             &moved,
-            &beside,
-            &ContrastParams::default(),
+            &model_points(&model, &moved, &MeasureParams::default()),
         );
         assert!(
             off.iter().filter(|c| c.samples >= 20).count() >= 3,
