@@ -288,7 +288,13 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
 
 /// Asserts that a suite scene calibrates within `max_deg` of its truth and within 3σ.
 fn calibrates_near_the_truth(name: &str, max_deg: f64) {
-    let (rotation_deg, _, sigma_deg, _) = run_suite_scene(name)
+    near_the_truth(run_suite_scene(name), max_deg);
+}
+
+/// Asserts that an outcome calibrated within `max_deg` and 3σ of the truth; its RMS (px).
+fn near_the_truth(outcome: Outcome, max_deg: f64) -> f64 {
+    let name = &outcome.name;
+    let (rotation_deg, _, sigma_deg, rms_px) = outcome
         .result
         .unwrap_or_else(|e| panic!("{name} refused: {e}"));
     assert!(rotation_deg < max_deg, "off by {rotation_deg:.3}°");
@@ -296,6 +302,7 @@ fn calibrates_near_the_truth(name: &str, max_deg: f64) {
         rotation_deg < 3.0 * sigma_deg,
         "{rotation_deg:.3}° beyond 3σ ({sigma_deg:.3}°)"
     );
+    rms_px
 }
 
 /// Calibrates one scene of the suite by name.
@@ -325,14 +332,9 @@ fn harsh_hall_with_people() -> ScenarioParams {
 /// the second chance, give the hypothesis that calibrates near the truth.
 #[test]
 fn a_refused_fit_after_the_alignment_gets_a_second_chance() {
-    let (rotation_deg, _, sigma_deg, _) =
-        run_scene("second-chance", 20064, &harsh_hall_with_people())
-            .result
-            .expect("the second chance calibrates it");
-    assert!(rotation_deg < 0.2, "off by {rotation_deg:.3}°");
-    assert!(
-        rotation_deg < 3.0 * sigma_deg,
-        "{rotation_deg:.3}° beyond 3σ"
+    near_the_truth(
+        run_scene("second-chance", 20064, &harsh_hall_with_people()),
+        0.2,
     );
 }
 
@@ -350,6 +352,20 @@ fn a_fit_that_follows_a_shadow_edge_in_a_dark_hall_is_refused_as_not_on_the_line
         reason.contains("brighter than the carpet beside it") && reason.contains("halfway line"),
         "{reason}"
     );
+}
+
+/// A harsh hall (`render --harsh --people 2 --seed 20046`) whose far lines lie in a sun band's
+/// and a shadow's edges: the fine stage's first window, opened at the coarse pose, put their
+/// samples on the band edges, and the smaller windows kept them there (0.43° off at 60 % of
+/// the model supported, 0.88 px, its pitch 7σ off). Run again from where it ended, the fine
+/// stage finds the paint and the frames support it clearly better.
+#[test]
+fn a_fine_fit_locked_onto_band_edges_is_run_again_from_where_it_ended() {
+    let rms_px = near_the_truth(
+        run_scene("band-edges", 20046, &harsh_hall_with_people()),
+        0.2,
+    );
+    assert!(rms_px < 0.6, "RMS {rms_px:.2} px");
 }
 
 /// A harsh hall where the edge alignment lays the model right, but the line match from the

@@ -156,6 +156,35 @@ pub fn refine(
     })
 }
 
+/// Share of the model's sample positions at `theta` where the first round's window finds a
+/// stripe (0-1, against [`Refined::samples`]): well above the fit's support, the fit's
+/// smaller windows missed paint that lies near where it ended.
+#[allow(clippy::too_many_arguments)] // the views and the model of one fit, as refine takes them
+pub fn first_window_share(
+    frames: &[FrameSampler],
+    intrinsics: &Intrinsics,
+    model: &FieldModel,
+    nominals: &[Nominal],
+    layout: &Layout,
+    theta: &DVector<f64>,
+    measure: &MeasureParams,
+    samples: usize,
+) -> f64 {
+    let scale = intrinsics.width as f64 / 640.0;
+    let params = MeasureParams {
+        window_px: WINDOWS_PX[0] * scale,
+        spacing_px: measure.spacing_px * scale,
+        ..*measure
+    };
+    let found: usize = (0..frames.len())
+        .map(|v| {
+            let view = CameraView::new(*intrinsics, layout.pose(theta, &nominals[v]));
+            measure_stripes(&frames[v], model, &view, &params).len()
+        })
+        .sum();
+    found as f64 / samples.max(1) as f64
+}
+
 /// The frame with the model projected before (nominal, red) and after the fit (green) and
 /// the measured stripe centres (yellow), for review on a laptop.
 pub fn draw_fit(

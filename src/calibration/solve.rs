@@ -4,7 +4,7 @@
 use super::fit::{FitParams, Layout, Nominal};
 use super::gate::{check, GateInput, PlacementKnown};
 use super::placement::PlacementGuess;
-use super::refine::{draw_fit, refine, Refined};
+use super::refine::{draw_fit, first_window_share, refine, Refined};
 use super::view::{coarse_pose, CoarseParams, CoarseView, RUNNERS_UP};
 use super::*;
 use crate::geometry::{CameraView, EulerZyx};
@@ -194,10 +194,13 @@ pub fn run(
     let fine_from = |poses: &Vec<Option<Isometry<World, Camera>>>| {
         fine_fit(input, &layout, &nominals, &frames, poses)
     };
-    let fits = if hypotheses.len() == 1 {
-        vec![fine_from(&hypotheses[0])]
+    let fits: Vec<_> = if hypotheses.len() == 1 {
+        fine_from(&hypotheses[0])
     } else {
         crate::pipeline::parallel::map(hypotheses.len(), |h| fine_from(&hypotheses[h]))
+            .into_iter()
+            .flatten()
+            .collect()
     };
     tracing::debug!(
         elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
@@ -244,7 +247,7 @@ pub fn run(
     };
     info!("the fit after the edge alignment was refused; trying the line passes from the nominal pose");
     let mut fits = fits;
-    fits.push(fine_fit(input, &layout, &nominals, &frames, &poses));
+    fits.extend(fine_fit(input, &layout, &nominals, &frames, &poses));
     match finish(input, &layout, &usable, &nominals, fits, reports, debug) {
         Ok(c) => Ok(c),
         Err(e) => {
@@ -416,15 +419,25 @@ fn finish(
     })
 }
 
+/// Below this share of the model supported, the fine stage runs once more from where it
+/// ended (0-1). A fit the frames support nearly everywhere has no line left to relock.
+const REFIT_BELOW_SUPPORT: f64 = 0.95;
+
 /// The fine stage from one hypothesis of coarse poses: carried over into the fitted
-/// parameters, refined, and checked that it stayed near its start.
+/// parameters, refined, and checked that it stayed near its start; then, where the first
+/// window finds clearly more stripes at where it ended than it kept, once more from there,
+/// handed to [`choose`] beside the first fit when the frames support it clearly better.
+/// The first window, opened at the coarse pose, may put a line's samples on a shadow's
+/// edge or a neighbouring stripe, and the smaller windows after it keep them there; opened
+/// again at the converged pose it finds the paint (random harsh seed 20046: 0.43° off at
+/// 60 % support and 0.88 px, then 0.10° at 81 % and 0.42 px).
 fn fine_fit(
     input: &CalibrationInput,
     layout: &Layout,
     nominals: &[Nominal],
     frames: &[FrameSampler],
     poses: &[Option<Isometry<World, Camera>>],
-) -> Result<Refined, String> {
+) -> Vec<Result<Refined, String>> {
     // Start: the mean of the offsets the views with a coarse pose imply (under the heading
     // that makes them agree best), moved to where the poses draw the model.
     let (nominals_posed, posed): (Vec<Nominal>, Vec<Isometry<World, Camera>>) = nominals
@@ -433,7 +446,7 @@ fn fine_fit(
         .filter_map(|(n, p)| p.map(|p| (*n, p)))
         .unzip();
     if posed.is_empty() {
-        return Err("no view kept a coarse pose".to_string());
+        return vec![Err("no view kept a coarse pose".to_string())];
     }
     let cameras: Vec<_> = nominals_posed.iter().map(|n| n.camera).collect();
     let heading = coarse_heading(layout, &cameras, &posed);
@@ -451,13 +464,60 @@ fn fine_fit(
         start[layout.heading_index()] = heading;
     }
     let start = carry_over(input, layout, nominals, poses, &start);
+    let first = refine_from(input, layout, nominals, frames, &start);
+    // Run again only where the first window, opened at where the fit ended, finds stripes at
+    // clearly more of the model than the fit kept (suite: a fifth of the fits below
+    // REFIT_BELOW_SUPPORT, and every one the second run improved); kept only when the frames
+    // support it clearly better: at about equal support it is the same answer measured
+    // again, and its RMS alone would pick noise.
+    let again = match &first {
+        Ok(r) if support(r) < REFIT_BELOW_SUPPORT => {
+            let wide = first_window_share(
+                frames,
+                &input.intrinsics,
+                &input.field,
+                nominals,
+                layout,
+                &r.fit.theta,
+                &MeasureParams::default(),
+                r.samples,
+            );
+            (wide > support(r) + SUPPORT_MARGIN)
+                .then(|| refine_from(input, layout, nominals, frames, &r.fit.theta).ok())
+                .flatten()
+                .filter(|a| {
+                    tracing::debug!(
+                        support = support(r),
+                        first_window = wide,
+                        again = support(a),
+                        rms_px = r.fit.rms_px,
+                        again_rms_px = a.fit.rms_px,
+                        "fine stage run again from where it ended"
+                    );
+                    support(a) > support(r) + SUPPORT_MARGIN
+                })
+        }
+        _ => None,
+    };
+    std::iter::once(first).chain(again.map(Ok)).collect()
+}
+
+/// The fine stage's rounds from `start`, checked that they measured the lines and stayed
+/// near it.
+fn refine_from(
+    input: &CalibrationInput,
+    layout: &Layout,
+    nominals: &[Nominal],
+    frames: &[FrameSampler],
+    start: &DVector<f64>,
+) -> Result<Refined, String> {
     let refined = refine(
         frames,
         &input.intrinsics,
         &input.field,
         nominals,
         layout,
-        &start,
+        start,
         &MeasureParams::default(),
         &FitParams::default(),
     )
@@ -468,7 +528,7 @@ fn fine_fit(
                 .to_string(),
         );
     }
-    let moved = (layout.offset(&start).inner.rotation.inverse()
+    let moved = (layout.offset(start).inner.rotation.inverse()
         * layout.offset(&refined.fit.theta).inner.rotation)
         .angle()
         .to_degrees();
