@@ -256,6 +256,24 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     if !within(rms_median, 0.8) {
         failures.push(format!("RMS median {rms_median:.3} px > 0.8 px"));
     }
+    // The issue's success bar as it reads, "≥ 98 % of scenes (≥ 90 % for 6-DoF single
+    // views)": the rest pooled. The per-kind rates above hold each kind to it, stricter.
+    let rest: Vec<_> = outcomes
+        .iter()
+        .filter(|o| !o.name.starts_with("6dof-"))
+        .collect();
+    let rest_success =
+        rest.iter().filter(|o| o.result.is_ok()).count() as f64 / rest.len().max(1) as f64;
+    summary.push_str(&format!(
+        "all but single 6-DoF views: scenes {}  success {:.1}% (the issue's bar: 98 %)\n",
+        rest.len(),
+        100.0 * rest_success
+    ));
+    if rest_success < 0.98 {
+        issue_misses.push(format!(
+            "all but single 6-DoF views: success {rest_success:.4} misses the issue's bar of 0.98"
+        ));
+    }
     for o in &outcomes {
         if let Ok((r, _, s, _)) = o.result {
             if r > 0.5 {
