@@ -386,6 +386,26 @@ fn a_fine_fit_locked_onto_band_edges_is_run_again_from_where_it_ended() {
     assert!(rms_px < 0.6, "RMS {rms_px:.2} px");
 }
 
+/// Four views in a harsh hall (`render --harsh --people 2 --views 4 --seed 30016`): three
+/// views' first coarse judges were wrong, the medoid of the four views' offsets was the
+/// fourth, kept alone, and its fit followed a person's leg beside the near line (accepted
+/// 1.24° off at 10σ). Each view left out calibrates alone within 0.05° of the truth, so the
+/// answer is refused, naming one of them.
+#[test]
+fn an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused() {
+    let params = ScenarioParams {
+        views: 4,
+        ..harsh_hall_with_people()
+    };
+    let reason = run_scene("left-out", 30016, &params)
+        .result
+        .expect_err("the kept view's answer is contradicted");
+    assert!(
+        reason.contains("was left out for disagreeing, yet calibrates alone"),
+        "{reason}"
+    );
+}
+
 /// A harsh hall where the edge alignment lays the model right, but the line match from the
 /// aligned pose slides onto shadow edges a degree away (that fit shows only 41 % of the
 /// model): the alignment's pose, kept as the alternative hypothesis, is the fit the frame

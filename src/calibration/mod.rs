@@ -10,6 +10,7 @@ pub use frame_check::{
 
 pub mod fit;
 pub mod gate;
+mod left_out;
 pub mod placement;
 pub mod refine;
 mod shared_lines;

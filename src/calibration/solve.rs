@@ -144,9 +144,11 @@ pub fn run(
     //    offset is one camera's, common to all views. With placement hypotheses the views
     //    stay (another hypothesis may place them right); each hypothesis starts without its
     //    disagreeing ones.
-    if by_eye.is_empty() {
-        drop_disagreeing_views(input, &layout, &mut usable, &mut reports);
-    }
+    let left_out = if by_eye.is_empty() {
+        drop_disagreeing_views(input, &layout, &mut usable, &mut reports)
+    } else {
+        Vec::new()
+    };
     let nominals: Vec<_> = usable
         .iter()
         .map(|(i, _)| Nominal {
@@ -207,15 +209,12 @@ pub fn run(
         hypotheses = fits.len(),
         "fine fit done"
     );
-    let first = finish(
-        input,
-        &layout,
-        &usable,
-        &nominals,
-        fits.clone(),
-        reports.clone(),
-        debug,
-    );
+    let views = Views {
+        usable: &usable,
+        left_out: &left_out,
+        nominals: &nominals,
+    };
+    let first = finish(input, &layout, &views, fits.clone(), reports.clone(), debug);
     // 4. A second chance: where the fit from a confident match after the edge alignment is
     //    refused, the alignment may have locked onto shadow or sun edges; the line passes
     //    from the nominal pose (not tried then) give another hypothesis, chosen among all
@@ -248,7 +247,7 @@ pub fn run(
     info!("the fit after the edge alignment was refused; trying the line passes from the nominal pose");
     let mut fits = fits;
     fits.extend(fine_fit(input, &layout, &nominals, &frames, &poses));
-    match finish(input, &layout, &usable, &nominals, fits, reports, debug) {
+    match finish(input, &layout, &views, fits, reports, debug) {
         Ok(c) => Ok(c),
         Err(e) => {
             info!(reason = %e, "the second chance was refused too");
@@ -257,17 +256,24 @@ pub fn run(
     }
 }
 
+/// The views of the fine fit, with their nominals, and those left out for disagreeing.
+struct Views<'a> {
+    usable: &'a [(usize, CoarseView)],
+    left_out: &'a [(usize, CoarseView)],
+    nominals: &'a [Nominal],
+}
+
 /// From the fine fits of the hypotheses to the answer: the fit chosen, the views' figures,
 /// the offset with its 1σ, and the gate.
 fn finish(
     input: &CalibrationInput,
     layout: &Layout,
-    usable: &[(usize, CoarseView)],
-    nominals: &[Nominal],
+    views: &Views,
     fits: Vec<Result<Refined, String>>,
     mut reports: Vec<ViewReport>,
     debug: &mut dyn DebugSink,
 ) -> Result<Calibration, CalibrationError> {
+    let (usable, nominals) = (views.usable, views.nominals);
     let layout = *layout;
     let rms_bound_px = input.gate.max_rms_px * input.intrinsics.width as f64 / 640.0;
     let refined =
@@ -406,7 +412,18 @@ fn finish(
             views: reports,
         });
     }
-    Ok(Calibration {
+    // 7. No view left out for disagreeing may clearly contradict the answer on its own; those
+    //    that agree with it are taken into the fit from it.
+    let pivot = nominals[0].pivot;
+    let hearing = super::left_out::hear(input, &layout, &fit.theta, &sigma, views.left_out, pivot);
+    if let Some(reason) = hearing.contradiction {
+        return Err(CalibrationError::Gate {
+            reason,
+            views: reports,
+        });
+    }
+    let unheard = reports.clone();
+    let answer = Calibration {
         offset,
         sigma,
         placement_mm: placement,
@@ -416,7 +433,86 @@ fn finish(
         body,
         quality,
         views: reports,
-    })
+    };
+    if hearing.agreeing.is_empty() {
+        return Ok(answer);
+    }
+    // Kept only when the views taken in make the answer more certain: a view whose stripes
+    // its coarse judges could not find may still be poorly measured.
+    let rotation_variance =
+        |s: &OffsetSigma| s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2);
+    match take_in(
+        input,
+        &layout,
+        views,
+        &fit.theta,
+        &hearing.agreeing,
+        unheard,
+        debug,
+    ) {
+        Ok(wider) if rotation_variance(&wider.sigma) <= rotation_variance(&answer.sigma) => {
+            Ok(wider)
+        }
+        Ok(wider) => {
+            info!(
+                sigma_deg = rotation_variance(&wider.sigma).sqrt(),
+                without_deg = rotation_variance(&answer.sigma).sqrt(),
+                "the fit with the left-out views that agree is less certain; keeping the one without them"
+            );
+            Ok(answer)
+        }
+        Err(e) => {
+            info!(reason = %e, "the fit with the left-out views that agree was refused; keeping the one without them");
+            Ok(answer)
+        }
+    }
+}
+
+/// The fine fit again, from the answer `theta`, with the left-out views at `agreeing` (their
+/// own fits agree with it: only their coarse judges missed) taken in; through the gate and
+/// the remaining left-out views as before.
+fn take_in(
+    input: &CalibrationInput,
+    layout: &Layout,
+    views: &Views,
+    theta: &DVector<f64>,
+    agreeing: &[usize],
+    mut reports: Vec<ViewReport>,
+    debug: &mut dyn DebugSink,
+) -> Result<Calibration, CalibrationError> {
+    let pivot = views.nominals[0].pivot;
+    let mut usable = views.usable.to_vec();
+    let mut nominals = views.nominals.to_vec();
+    let mut left_out = Vec::new();
+    for (k, (i, coarse)) in views.left_out.iter().enumerate() {
+        if agreeing.contains(&k) {
+            info!(view = %input.views[*i].name, "left-out view agrees with the answer; taken into the fit");
+            reports[*i].failure = None;
+            usable.push((*i, *coarse));
+            nominals.push(Nominal {
+                camera: input.views[*i].nominal,
+                torso: input.views[*i].torso,
+                pivot,
+            });
+        } else {
+            left_out.push((*i, *coarse));
+        }
+    }
+    let frames: Vec<FrameSampler> = usable
+        .iter()
+        .map(|(i, _)| FrameSampler::new(&input.views[*i].frame))
+        .collect();
+    let poses: Vec<_> = nominals
+        .iter()
+        .map(|n| Some(layout.pose(theta, n)))
+        .collect();
+    let fits = fine_fit(input, layout, &nominals, &frames, &poses);
+    let wider = Views {
+        usable: &usable,
+        left_out: &left_out,
+        nominals: &nominals,
+    };
+    finish(input, layout, &wider, fits, reports, debug)
 }
 
 /// Below this share of the model supported, the fine stage runs once more from where it
@@ -431,7 +527,7 @@ const REFIT_BELOW_SUPPORT: f64 = 0.95;
 /// edge or a neighbouring stripe, and the smaller windows after it keep them there; opened
 /// again at the converged pose it finds the paint (random harsh seed 20046: 0.43° off at
 /// 60 % support and 0.88 px, then 0.10° at 81 % and 0.42 px).
-fn fine_fit(
+pub(super) fn fine_fit(
     input: &CalibrationInput,
     layout: &Layout,
     nominals: &[Nominal],
@@ -541,7 +637,7 @@ fn refine_from(
 }
 
 /// Why no fine fit was chosen.
-enum Choice {
+pub(super) enum Choice {
     /// No hypothesis gave a fit (the first one's reason).
     Failed(String),
     /// Two hypotheses fit about equally well but far apart.
@@ -557,13 +653,28 @@ fn support(refined: &Refined) -> f64 {
 }
 
 /// Fits whose offsets differ by more than this (deg) are different answers.
-const DIFFERENT_ANSWER_DEG: f64 = 0.5;
+pub(super) const DIFFERENT_ANSWER_DEG: f64 = 0.5;
 /// A fit whose support exceeds another's by less than this does not beat it (share 0-1).
 const SUPPORT_MARGIN: f64 = 0.1;
 
+/// Whether a fit is within the gate's support, RMS and seen-stripe bounds: only such a fit
+/// can be an answer, or a rival to one.
+pub(super) fn is_passable(
+    model: &FieldModel,
+    gate: &GateOptions,
+    rms_bound_px: f64,
+    r: &Refined,
+) -> bool {
+    let [along, across] =
+        super::gate::seen_points_per_direction(model, &r.observations, &r.fit.weights, &r.contrast);
+    support(r) >= gate.min_model_support
+        && r.fit.rms_px <= rms_bound_px
+        && along.min(across) >= gate.min_points_per_direction as f64
+}
+
 /// The fit the frames support best; refused as ambiguous when another, different answer is
 /// supported nearly as well and well enough to pass the gate.
-fn choose(
+pub(super) fn choose(
     model: &FieldModel,
     layout: &Layout,
     fits: Vec<Result<Refined, String>>,
@@ -576,18 +687,10 @@ fn choose(
         .flatten()
         .map(|r| (support(&r), r))
         .collect();
-    // Within the gate's support, RMS and seen-stripe bounds, or not: only a fit within them
-    // can be an answer, or a rival to one.
-    let need = gate.min_points_per_direction as f64;
     let seen = |r: &Refined| {
         super::gate::seen_points_per_direction(model, &r.observations, &r.fit.weights, &r.contrast)
     };
-    let passable = |(support, r): &(f64, Refined)| {
-        let [along, across] = seen(r);
-        *support >= gate.min_model_support
-            && r.fit.rms_px <= rms_bound_px
-            && along.min(across) >= need
-    };
+    let passable = |(_, r): &(f64, Refined)| is_passable(model, gate, rms_bound_px, r);
     for (k, fit) in ok.iter().enumerate() {
         let [along, across] = seen(&fit.1);
         info!(
@@ -873,16 +976,16 @@ fn coarse_heading(
 }
 
 /// Leaves out views whose coarse offset is far from the medoid of all views' offsets (with
-/// three or more views; with two, neither can be told wrong). With placement free, the
-/// offsets are compared under the heading that makes them agree best.
+/// three or more views; with two, neither can be told wrong), and returns them. With
+/// placement free, the offsets are compared under the heading that makes them agree best.
 fn drop_disagreeing_views(
     input: &CalibrationInput,
     layout: &Layout,
     usable: &mut Vec<(usize, super::view::CoarseView)>,
     reports: &mut [ViewReport],
-) {
+) -> Vec<(usize, super::view::CoarseView)> {
     if usable.len() < 3 {
-        return;
+        return Vec::new();
     }
     let nominal: Vec<_> = usable
         .iter()
@@ -893,19 +996,21 @@ fn drop_disagreeing_views(
     let offsets = implied_offsets(&nominal, &poses, heading);
     let angle = angle_deg;
     let (medoid, _) = medoid(&offsets);
-    let mut k = 0;
-    usable.retain(|(i, _)| {
-        let off = angle(&medoid, &offsets[k]);
-        k += 1;
-        if off > MAX_VIEW_DISAGREEMENT_DEG {
+    let (kept, left_out): (Vec<_>, Vec<_>) = usable
+        .drain(..)
+        .zip(&offsets)
+        .partition(|(_, offset)| angle(&medoid, offset) <= MAX_VIEW_DISAGREEMENT_DEG);
+    usable.extend(kept.into_iter().map(|(view, _)| view));
+    left_out
+        .into_iter()
+        .map(|((i, coarse), offset)| {
+            let off = angle(&medoid, offset);
             let reason = format!("its line matching disagrees with the other views by {off:.1}°");
-            info!(view = %input.views[*i].name, %reason, "view left out");
-            reports[*i].failure = Some(reason);
-            false
-        } else {
-            true
-        }
-    });
+            info!(view = %input.views[i].name, %reason, "view left out");
+            reports[i].failure = Some(reason);
+            (i, coarse)
+        })
+        .collect()
 }
 
 /// The parameters at the mean of several offsets (rotation by averaging rotation vectors
@@ -936,7 +1041,7 @@ fn conditional(cov: &DMatrix<f64>, known: &[usize]) -> DMatrix<f64> {
 }
 
 /// 1σ of yaw, pitch, roll (through the Jacobian of the Euler angles) and translation.
-fn sigma(layout: &Layout, theta: &DVector<f64>, cov: &DMatrix<f64>) -> OffsetSigma {
+pub(super) fn sigma(layout: &Layout, theta: &DVector<f64>, cov: &DMatrix<f64>) -> OffsetSigma {
     let euler = |w: &Vector3<f64>| {
         let e = EulerZyx::of(&UnitQuaternion::from_scaled_axis(*w));
         Vector3::new(e.yaw, e.pitch, e.roll)

@@ -1,0 +1,108 @@
+//! The views left out for disagreeing, heard once more: the offset is one camera's, so an
+//! answer that a left-out view clearly contradicts on its own is not an answer.
+//!
+//! Views whose coarse poses imply an offset far from the others' medoid are left out before
+//! the fine fit. In a harsh hall each view's first coarse judge can be wrong in its own way,
+//! and the medoid may then be the one wrong view: `render --harsh --people 2 --views 4 --seed
+//! 30016` kept one view, whose fit followed a person's leg beside the near line, and was
+//! accepted 1.24° off at 10σ, while each of the three views left out calibrates alone within
+//! 0.05° of the truth. Here each left-out view gets its own fine fits (from its coarse pose,
+//! the other judge's and the alignment's runners-up, as a one-view scene would), and when
+//! one within the gate's support, RMS and seen-stripe bounds lies further from the answer
+//! than both their uncertainties allow, the calibration is refused, naming the view. The
+//! views whose own fit agrees with the answer were only missed by their coarse judges: they
+//! are named, for the fine fit to take them in from the answer.
+
+use super::fit::{Layout, Nominal};
+use super::solve::{choose, fine_fit, is_passable, sigma, DIFFERENT_ANSWER_DEG};
+use super::view::CoarseView;
+use super::{CalibrationInput, OffsetSigma};
+use crate::pipeline::measure::FrameSampler;
+use nalgebra::DVector;
+use tracing::info;
+
+/// How many of their σ two answers may lie apart beyond [`DIFFERENT_ANSWER_DEG`].
+const SIGMAS_APART: f64 = 3.0;
+
+/// What the views left out say of an answer.
+pub(super) struct Hearing {
+    /// The refusal's reason, from the first view that calibrates alone clearly away from it.
+    pub contradiction: Option<String>,
+    /// Positions in the left-out list of the views whose own fit agrees with it within
+    /// both their σ.
+    pub agreeing: Vec<usize>,
+}
+
+/// Each left-out view calibrated alone against the answer `theta` (fitted with `layout`, of
+/// rotation σ `answer_sigma`).
+pub(super) fn hear(
+    input: &CalibrationInput,
+    layout: &Layout,
+    theta: &DVector<f64>,
+    answer_sigma: &OffsetSigma,
+    left_out: &[(usize, CoarseView)],
+    pivot: [f64; 2],
+) -> Hearing {
+    // One view cannot fit a heading or a body tilt: those stay as placed.
+    let alone = Layout {
+        heading: false,
+        body: false,
+        ..*layout
+    };
+    let answer = layout.offset(theta).inner.rotation;
+    let rms_bound_px = input.gate.max_rms_px * input.intrinsics.width as f64 / 640.0;
+    let mut hearing = Hearing {
+        contradiction: None,
+        agreeing: Vec::new(),
+    };
+    for (k, (i, coarse)) in left_out.iter().enumerate() {
+        let view = &input.views[*i];
+        let nominal = [Nominal {
+            camera: view.nominal,
+            torso: view.torso,
+            pivot,
+        }];
+        let frame = [FrameSampler::new(&view.frame)];
+        let candidates = std::iter::once(coarse.pose)
+            .chain(coarse.alternative)
+            .chain(coarse.runners_up.iter().flatten().copied());
+        let fits = candidates
+            .flat_map(|pose| fine_fit(input, &alone, &nominal, &frame, &[Some(pose)]))
+            .collect();
+        let Ok(own) = choose(&input.field, &alone, fits, &input.gate, rms_bound_px) else {
+            continue;
+        };
+        if !is_passable(&input.field, &input.gate, rms_bound_px, &own) {
+            continue;
+        }
+        let apart = (answer.inverse() * alone.offset(&own.fit.theta).inner.rotation)
+            .angle()
+            .to_degrees();
+        let own_sigma = rotation_sigma(&sigma(&alone, &own.fit.theta, &own.fit.covariance));
+        let within = SIGMAS_APART * own_sigma.hypot(rotation_sigma(answer_sigma));
+        let allowed = DIFFERENT_ANSWER_DEG + within;
+        info!(
+            view = %view.name,
+            apart_deg = apart,
+            allowed_deg = allowed,
+            "a left-out view calibrated alone"
+        );
+        // Agreeing within the two σ: the same answer; beyond them but within a different
+        // answer's distance: neither contradiction nor agreement.
+        if apart <= within {
+            hearing.agreeing.push(k);
+        } else if apart > allowed {
+            hearing.contradiction = Some(format!(
+                "view {} was left out for disagreeing, yet calibrates alone {apart:.1}° away from the other views' answer (at most {allowed:.1}° expected): the views disagree on where the lines are; calibrate with more light on the field, or where more lines are in view",
+                view.name
+            ));
+            break;
+        }
+    }
+    hearing
+}
+
+/// The rotation's 1σ as one angle (deg).
+fn rotation_sigma(s: &OffsetSigma) -> f64 {
+    (s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2)).sqrt()
+}
