@@ -83,8 +83,9 @@ const KINDS: [Kind; 7] = [
         harsh: false,
         ..PLAIN
     },
-    // A placement error at one head pitch: the robot's heading (fitted with the placement)
-    // cannot be told from the camera's yaw, and the gate must refuse every scene.
+    // A plate's placement error (up to 100 mm) fitted as a ground shift, the heading taken
+    // as placed, views at one head pitch: there the heading could not be told from the
+    // camera's yaw, so it is not fitted.
     Kind {
         name: "place4",
         count: 6,
