@@ -37,9 +37,12 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
                 .angle()
                 .to_degrees();
             let trans = (est.inner.translation.vector - truth.inner.translation.vector).norm();
-            let s = c.sigma;
-            let sigma = (s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2)).sqrt();
-            (rot, trans, sigma, c.quality.reprojection_rms_px)
+            (
+                rot,
+                trans,
+                c.sigma.rotation_deg(),
+                c.quality.reprojection_rms_px,
+            )
         })
         .map_err(|e| e.to_string());
     Outcome {

@@ -97,8 +97,7 @@ fn gesture_views_offsets_backup_and_history() {
     );
     // The robot's heading is fitted too (heading = "auto": the two head pitches 14° apart
     // tell it from the camera's yaw), at a yaw σ of about 0.06°.
-    let s = calibration.sigma;
-    let sigma = (s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2)).sqrt();
+    let sigma = calibration.sigma.rotation_deg();
     assert!(
         error < 0.2 && error < 3.0 * sigma,
         "camera offset off by {error:.3}° (σ {sigma:.3}°)"

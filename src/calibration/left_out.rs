@@ -13,7 +13,7 @@
 //! views whose own fit agrees with the answer were only missed by their coarse judges: they
 //! are named, for the fine fit to take them in from the answer.
 
-use super::fit::{Layout, Nominal};
+use super::fit::Layout;
 use super::solve::{choose, fine_fit, is_passable, sigma, DIFFERENT_ANSWER_DEG};
 use super::view::CoarseView;
 use super::{CalibrationInput, OffsetSigma};
@@ -50,23 +50,17 @@ pub(super) fn hear(
         ..*layout
     };
     let answer = layout.offset(theta).inner.rotation;
-    let rms_bound_px = input.gate.max_rms_px * input.intrinsics.width as f64 / 640.0;
+    let rms_bound_px = input.rms_bound_px();
     let mut hearing = Hearing {
         contradiction: None,
         agreeing: Vec::new(),
     };
     for (k, (i, coarse)) in left_out.iter().enumerate() {
         let view = &input.views[*i];
-        let nominal = [Nominal {
-            camera: view.nominal,
-            torso: view.torso,
-            pivot,
-        }];
+        let nominal = [input.nominal(*i, pivot)];
         let frame = [FrameSampler::new(&view.frame)];
-        let candidates = std::iter::once(coarse.pose)
-            .chain(coarse.alternative)
-            .chain(coarse.runners_up.iter().flatten().copied());
-        let fits = candidates
+        let fits = coarse
+            .candidates()
             .flat_map(|pose| fine_fit(input, &alone, &nominal, &frame, &[Some(pose)]))
             .collect();
         let Ok(own) = choose(&input.field, &alone, fits, &input.gate, rms_bound_px) else {
@@ -78,8 +72,8 @@ pub(super) fn hear(
         let apart = (answer.inverse() * alone.offset(&own.fit.theta).inner.rotation)
             .angle()
             .to_degrees();
-        let own_sigma = rotation_sigma(&sigma(&alone, &own.fit.theta, &own.fit.covariance));
-        let within = SIGMAS_APART * own_sigma.hypot(rotation_sigma(answer_sigma));
+        let own_sigma = sigma(&alone, &own.fit.theta, &own.fit.covariance).rotation_deg();
+        let within = SIGMAS_APART * own_sigma.hypot(answer_sigma.rotation_deg());
         let allowed = DIFFERENT_ANSWER_DEG + within;
         info!(
             view = %view.name,
@@ -100,9 +94,4 @@ pub(super) fn hear(
         }
     }
     hearing
-}
-
-/// The rotation's 1σ as one angle (deg).
-fn rotation_sigma(s: &OffsetSigma) -> f64 {
-    (s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2)).sqrt()
 }

@@ -121,6 +121,22 @@ pub struct CalibrationInput {
     pub views: Vec<ViewInput>,
 }
 
+impl CalibrationInput {
+    /// The gate's RMS bound at this camera's width (px; the bound is set at 640 px).
+    pub fn rms_bound_px(&self) -> f64 {
+        self.gate.max_rms_px * self.intrinsics.width as f64 / 640.0
+    }
+
+    /// View `i`'s nominal pose for the fit, turning about the views' common `pivot`.
+    pub(crate) fn nominal(&self, i: usize, pivot: [f64; 2]) -> fit::Nominal {
+        fit::Nominal {
+            camera: self.views[i].nominal,
+            torso: self.views[i].torso,
+            pivot,
+        }
+    }
+}
+
 /// 1σ of each offset value, in the offset's units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OffsetSigma {
@@ -132,6 +148,13 @@ pub struct OffsetSigma {
     pub roll_deg: f64,
     /// σ of each translation component (mm); zero when translation is fixed.
     pub translation_mm: [f64; 3],
+}
+
+impl OffsetSigma {
+    /// The rotation's 1σ as one angle (deg): the three angles' σ in quadrature.
+    pub fn rotation_deg(&self) -> f64 {
+        (self.yaw_deg.powi(2) + self.pitch_deg.powi(2) + self.roll_deg.powi(2)).sqrt()
+    }
 }
 
 /// The fitted roll and pitch correction of the torso: the true torso is the nominal one

@@ -151,11 +151,7 @@ pub fn run(
     };
     let nominals: Vec<_> = usable
         .iter()
-        .map(|(i, _)| Nominal {
-            camera: input.views[*i].nominal,
-            torso: input.views[*i].torso,
-            pivot,
-        })
+        .map(|(i, _)| input.nominal(*i, pivot))
         .collect();
     tracing::debug!(
         elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
@@ -275,7 +271,7 @@ fn finish(
 ) -> Result<Calibration, CalibrationError> {
     let (usable, nominals) = (views.usable, views.nominals);
     let layout = *layout;
-    let rms_bound_px = input.gate.max_rms_px * input.intrinsics.width as f64 / 640.0;
+    let rms_bound_px = input.rms_bound_px();
     let refined =
         choose(&input.field, &layout, fits, &input.gate, rms_bound_px).map_err(|e| match e {
             Choice::Failed(reason) => CalibrationError::NoUsableView {
@@ -439,8 +435,6 @@ fn finish(
     }
     // Kept only when the views taken in make the answer more certain: a view whose stripes
     // its coarse judges could not find may still be poorly measured.
-    let rotation_variance =
-        |s: &OffsetSigma| s.yaw_deg.powi(2) + s.pitch_deg.powi(2) + s.roll_deg.powi(2);
     match take_in(
         input,
         &layout,
@@ -450,13 +444,11 @@ fn finish(
         unheard,
         debug,
     ) {
-        Ok(wider) if rotation_variance(&wider.sigma) <= rotation_variance(&answer.sigma) => {
-            Ok(wider)
-        }
+        Ok(wider) if wider.sigma.rotation_deg() <= answer.sigma.rotation_deg() => Ok(wider),
         Ok(wider) => {
             info!(
-                sigma_deg = rotation_variance(&wider.sigma).sqrt(),
-                without_deg = rotation_variance(&answer.sigma).sqrt(),
+                sigma_deg = wider.sigma.rotation_deg(),
+                without_deg = answer.sigma.rotation_deg(),
                 "the fit with the left-out views that agree is less certain; keeping the one without them"
             );
             Ok(answer)
@@ -489,11 +481,7 @@ fn take_in(
             info!(view = %input.views[*i].name, "left-out view agrees with the answer; taken into the fit");
             reports[*i].failure = None;
             usable.push((*i, *coarse));
-            nominals.push(Nominal {
-                camera: input.views[*i].nominal,
-                torso: input.views[*i].torso,
-                pivot,
-            });
+            nominals.push(input.nominal(*i, pivot));
         } else {
             left_out.push((*i, *coarse));
         }

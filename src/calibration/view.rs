@@ -65,6 +65,16 @@ pub struct CoarseView {
     pub from_alignment: bool,
 }
 
+impl CoarseView {
+    /// Where the coarse stages may have put the camera: the pose, then the other judge's and
+    /// the alignment's runners-up, where there are any.
+    pub fn candidates(&self) -> impl Iterator<Item = Isometry<World, Camera>> + '_ {
+        std::iter::once(self.pose)
+            .chain(self.alternative)
+            .chain(self.runners_up.iter().flatten().copied())
+    }
+}
+
 /// How far beyond the field lines the first pass' bird's-eye view reaches (mm).
 const FIRST_PASS_MARGIN_MM: f64 = 2500.0;
 /// How far from the camera the first pass' bird's-eye view reaches (mm).
