@@ -17,9 +17,22 @@ struct Outcome {
     name: String,
     /// Rotation error (deg), translation error (mm), reported rotation σ (deg), RMS (px).
     result: Result<(f64, f64, f64, f64), String>,
+    /// For the harsh kind: the rotation error (deg) of the same frames calibrated with the
+    /// true pose as the nominal one, or why that was refused.
+    from_truth: Option<Result<f64, String>>,
 }
 
 fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
+    run_scene_also_from_truth(name, seed, params, false)
+}
+
+/// [`run_scene`], and with `from_truth` also from the true poses.
+fn run_scene_also_from_truth(
+    name: &str,
+    seed: u64,
+    params: &ScenarioParams,
+    from_truth: bool,
+) -> Outcome {
     let scenario = render_scenario(seed, params).expect("suite presets exist");
     let input = scenario.calibration_input().expect("suite presets exist");
     // The frame check that the CLI and the daemon run on every frame first.
@@ -27,6 +40,7 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
         return Outcome {
             name: name.to_string(),
             result: Err(problem.to_string()),
+            from_truth: None,
         };
     }
     let result = calibrate(&input, &mut NoDebug)
@@ -45,10 +59,28 @@ fn run_scene(name: &str, seed: u64, params: &ScenarioParams) -> Outcome {
             )
         })
         .map_err(|e| e.to_string());
+    let from_truth = from_truth.then(|| from_the_true_pose(&scenario, input));
     Outcome {
         name: name.to_string(),
         result,
+        from_truth,
     }
+}
+
+/// The rotation error (deg) of `input`'s frames calibrated with each view's true pose as
+/// its nominal one, where the true offset is none: what the fit reaches when the line search
+/// and matching start at the answer, so that only the frames' measurements limit it.
+fn from_the_true_pose(
+    scenario: &nao_camcal::sim::Scenario,
+    mut input: nao_camcal::calibration::CalibrationInput,
+) -> Result<f64, String> {
+    for (view, truth) in input.views.iter_mut().zip(&scenario.views) {
+        view.nominal = truth.true_pose;
+        view.torso = None;
+    }
+    calibrate(&input, &mut NoDebug)
+        .map(|c| c.offset.to_isometry().inner.rotation.angle().to_degrees())
+        .map_err(|e| e.to_string())
 }
 
 /// The rotation-only p95 (deg): the issue's bar of 0.1° was met since lens polynomials stopped
@@ -61,6 +93,11 @@ const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.065;
 const HARSH_P95_FLOOR_DEG: f64 = 0.14;
 /// 40 of 40 since the alignment scores the centre circle and passes on its runners-up.
 const HARSH_SUCCESS_FLOOR: f64 = 0.975;
+/// How far the harsh median may lie past that of the same frames calibrated from their true
+/// poses: the pipeline's own search costs no accuracy (0.0565° against 0.0576° today).
+const FROM_TRUTH_MEDIAN_RATIO: f64 = 1.1;
+/// Where the hall scenes stand today: 38 of 40 (two dark halls refused).
+const HALL_SUCCESS_FLOOR: f64 = 0.925;
 /// Where the placement-by-eye scenes stand today: 9 of 10.
 const EYE_SUCCESS_FLOOR: f64 = 0.85;
 
@@ -138,7 +175,7 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
                 let Some((name, seed, params)) = suite.get(i) else {
                     break;
                 };
-                let o = run_scene(name, *seed, params);
+                let o = run_scene_also_from_truth(name, *seed, params, name.starts_with("harsh-"));
                 outcomes.lock().unwrap().push(o);
             });
         }
@@ -187,6 +224,9 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
             HARSH_SUCCESS_FLOOR,
         )
         .p95(0.1, HARSH_P95_FLOOR_DEG),
+        // The same hall's light and crowd over the plain kinds' cameras and fields (issue 6):
+        // what light and clutter cost where the field's lines are those of the plain kinds.
+        Bars::new("hall", 0.03, 0.03, 0.98, HALL_SUCCESS_FLOOR).p95(0.1, 0.1),
     ];
     let mut issue_misses = Vec::new();
     let mut all_rms = Vec::new();
@@ -275,6 +315,27 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     if rest_success < 0.98 {
         issue_misses.push(format!(
             "all but single 6-DoF views: success {rest_success:.4} misses the issue's bar of 0.98"
+        ));
+    }
+    // The harsh scenes once more from their true poses: where the pipeline's median is that
+    // of its own fit started at the answer, the line search and matching lose nothing, and
+    // the frames' measurements (bent lines, light, blur) set the figure.
+    let harsh: Vec<_> = outcomes
+        .iter()
+        .filter_map(|o| Some((o.result.as_ref().ok()?.0, o.from_truth.clone()?)))
+        .collect();
+    let from_truth: Vec<f64> = harsh.iter().filter_map(|h| h.1.clone().ok()).collect();
+    let pipeline: Vec<f64> = harsh.iter().map(|h| h.0).collect();
+    let (truth_median, pipeline_median) = (quantile(&from_truth, 0.5), quantile(&pipeline, 0.5));
+    summary.push_str(&format!(
+        "harsh from the true poses: calibrated {} of {}  rotation median {truth_median:.4}° p95 {:.4}° (the pipeline: {pipeline_median:.4}°)\n",
+        from_truth.len(),
+        harsh.len(),
+        quantile(&from_truth, 0.95),
+    ));
+    if !within(pipeline_median, FROM_TRUTH_MEDIAN_RATIO * truth_median) {
+        failures.push(format!(
+            "harsh: the pipeline's median {pipeline_median:.4}° is past {FROM_TRUTH_MEDIAN_RATIO}× the {truth_median:.4}° from the true poses"
         ));
     }
     for o in &outcomes {

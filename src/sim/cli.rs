@@ -45,6 +45,10 @@ pub struct RenderArgs {
     /// and motion blur.
     #[arg(long, conflicts_with_all = ["clean", "strong"])]
     pub harsh: bool,
+    /// The harsh hall's light (sun stripes or shadows, at times a dark hall and motion blur)
+    /// over the mild or strong effects, whose lines bend less than the harsh level's.
+    #[arg(long, conflicts_with_all = ["clean", "harsh"])]
+    pub harsh_light: bool,
     /// Give the lens distortion.
     #[arg(long)]
     pub distortion: bool,
@@ -126,6 +130,7 @@ impl RenderArgs {
             robots: if self.clean { 0 } else { self.robots },
             balls: if self.clean { 0 } else { self.balls },
             people: if self.clean { 0 } else { self.people },
+            harsh_light: self.harsh_light,
             ..ScenarioParams::default()
         }
     }

@@ -33,8 +33,14 @@ pub const MAX_HIDDEN_FRACTION: f64 = 0.3;
 /// Attempts at placing occluders before trying with one fewer.
 const OCCLUDER_ATTEMPTS: usize = 25;
 
-/// Render options for a level; blur scales with the resolution (the same optics binned).
-pub fn draw_render_options(level: EffectLevel, width_px: u32, rng: &mut Rng) -> RenderOptions {
+/// Render options for a level, with a hall's harsh light over it where `harsh_light` asks
+/// (the harsh level always has it); blur scales with the resolution (the same optics binned).
+pub fn draw_render_options(
+    level: EffectLevel,
+    harsh_light: bool,
+    width_px: u32,
+    rng: &mut Rng,
+) -> RenderOptions {
     let scale = width_px as f64 / 640.0;
     let materials = Materials {
         carpet: rng.uniform(70.0, 100.0),
@@ -43,7 +49,13 @@ pub fn draw_render_options(level: EffectLevel, width_px: u32, rng: &mut Rng) -> 
     };
     let mut o = RenderOptions::clean(materials);
     let (blur, noise, vignetting, gain, field, bend) = match level {
-        EffectLevel::Clean => return RenderOptions::clean(Materials::default()),
+        EffectLevel::Clean => {
+            let mut o = RenderOptions::clean(Materials::default());
+            if harsh_light {
+                draw_harsh_light(&mut o, scale, rng);
+            }
+            return o;
+        }
         EffectLevel::Mild => (
             (0.4, 0.8),
             (1.0, 3.0),
@@ -70,7 +82,7 @@ pub fn draw_render_options(level: EffectLevel, width_px: u32, rng: &mut Rng) -> 
     o.paint_variation_fraction = 0.1 * field;
     o.line_bend_mm = rng.uniform(bend.0, bend.1);
     o.line_bend_wavelength_mm = rng.uniform(1200.0, 3000.0);
-    if level == EffectLevel::Harsh {
+    if level == EffectLevel::Harsh || harsh_light {
         draw_harsh_light(&mut o, scale, rng);
     }
     o

@@ -306,6 +306,7 @@ fn write_the_suite_for_inspection() {
         clean: false,
         strong: false,
         harsh: false,
+        harsh_light: false,
         distortion: false,
         robots: 1,
         balls: 1,

@@ -209,7 +209,7 @@ impl SimWorld {
             boards: draw_boards(&model, &mut rng),
             ..Props::default()
         };
-        let options = draw_render_options(EffectLevel::Mild, intrinsics.width, &mut rng);
+        let options = draw_render_options(EffectLevel::Mild, false, intrinsics.width, &mut rng);
         Ok(Self {
             model,
             intrinsics,

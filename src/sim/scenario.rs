@@ -76,10 +76,19 @@ pub struct ScenarioParams {
     /// yaw. 0: all views at one pitch.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub head_pitch_span_deg: f64,
+    /// A hall's harsh light over whatever camera and field `effects` draws: sun stripes or
+    /// shadows, at times a dark hall and motion blur ([`EffectLevel::Harsh`] always has it,
+    /// over a strong camera and a worn field).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub harsh_light: bool,
 }
 
 fn is_none(v: &usize) -> bool {
     *v == 0
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -107,6 +116,7 @@ impl Default for ScenarioParams {
             people: 0,
             max_heading_error_deg: 0.0,
             head_pitch_span_deg: 0.0,
+            harsh_light: false,
         }
     }
 }
@@ -272,7 +282,7 @@ pub fn plan_scenario(seed: u64, params: &ScenarioParams) -> Result<ScenarioPlan,
     };
     let (props, visibility) = place_occluders(&model, &cameras, own, base, counts, &mut rng);
     // 4. Effects, each view with its own slight exposure change.
-    let options = draw_render_options(params.effects, width, &mut rng);
+    let options = draw_render_options(params.effects, params.harsh_light, width, &mut rng);
     let options = (0..views)
         .map(|_| {
             let mut o = options;

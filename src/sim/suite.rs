@@ -25,6 +25,9 @@ struct Kind {
     /// A hall at its worst: harsh light, people's legs, robots and balls in every scene,
     /// from anywhere on the field.
     harsh: bool,
+    /// A hall's harsh light, people's legs, robots and balls in every scene, from anywhere on
+    /// the field, over the camera and field effects the other kinds cycle through.
+    harsh_light: bool,
     /// Largest placement error in x and y (mm), with placement free.
     placement_error_mm: f64,
     /// Largest heading error (deg), with placement free.
@@ -41,12 +44,13 @@ const PLAIN: Kind = Kind {
     translation: Freedom::Fixed,
     placement: Freedom::Fixed,
     harsh: false,
+    harsh_light: false,
     placement_error_mm: 100.0,
     heading_error_deg: 0.0,
     pitch_span_deg: 0.0,
 };
 
-const KINDS: [Kind; 7] = [
+const KINDS: [Kind; 8] = [
     Kind {
         name: "rot",
         count: 28,
@@ -105,8 +109,8 @@ const KINDS: [Kind; 7] = [
         ..PLAIN
     },
     // Placement by eye (issue 6): a robot set down by eye, its heading and position unknown;
-    // two head pitches 10° apart tell its heading from the camera's yaw. Last, so that the
-    // kinds before keep their seeds.
+    // two head pitches 10° apart tell its heading from the camera's yaw. After the kinds
+    // before, so that they keep their seeds.
     Kind {
         name: "eye4",
         count: 10,
@@ -114,13 +118,23 @@ const KINDS: [Kind; 7] = [
         translation: Freedom::Fixed,
         placement: Freedom::Free,
         harsh: false,
+        harsh_light: false,
         placement_error_mm: 300.0,
         heading_error_deg: 15.0,
         pitch_span_deg: 10.0,
     },
+    // The hall's light and crowd of `harsh` over the cameras and fields of the plain kinds
+    // (mild, strong, clean): what light and clutter alone cost, where `harsh` also bends
+    // every field's lines by 3-6 mm. Last, so that the kinds before keep their seeds.
+    Kind {
+        name: "hall",
+        count: 40,
+        harsh_light: true,
+        ..PLAIN
+    },
 ];
 
-/// The suite: (readable name, seed, params), 116 scenes.
+/// The suite: (readable name, seed, params), 156 scenes.
 pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
     let mut out = Vec::new();
     let mut index = 0u64;
@@ -141,9 +155,10 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
             } else {
                 effects
             };
-            let clutter = effects != EffectLevel::Clean || i % 8 == 3;
+            let crowd = kind.harsh || kind.harsh_light;
+            let clutter = effects != EffectLevel::Clean || i % 8 == 3 || crowd;
             // The thesis case (2019 field, in front of its penalty area) every fourth scene.
-            let site = if i % 4 == 1 && !kind.harsh {
+            let site = if i % 4 == 1 && !crowd {
                 Some(Site::PenaltyArea)
             } else {
                 None
@@ -166,9 +181,10 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 balls: if clutter { (i + 1) % 2 } else { 0 },
                 site,
                 max_body_error_deg: 0.0,
-                people: if kind.harsh { 1 + i % 2 } else { 0 },
+                people: if crowd { 1 + i % 2 } else { 0 },
                 max_heading_error_deg: kind.heading_error_deg,
                 head_pitch_span_deg: kind.pitch_span_deg,
+                harsh_light: kind.harsh_light,
             };
             out.push((
                 format!("{}-{preset}-{width_px}-s{seed}", kind.name),
