@@ -96,8 +96,9 @@ const HARSH_SUCCESS_FLOOR: f64 = 0.975;
 /// How far the harsh median may lie past that of the same frames calibrated from their true
 /// poses: the pipeline's own search costs no accuracy (0.0565° against 0.0576° today).
 const FROM_TRUTH_MEDIAN_RATIO: f64 = 1.1;
-/// Where the hall scenes stand today: 38 of 40 (two dark halls refused).
-const HALL_SUCCESS_FLOOR: f64 = 0.925;
+/// Where the hall scenes stand today: 40 of 40 since the alignment's edges are thresholded
+/// above the frame's noise (38 before: two dark halls refused).
+const HALL_SUCCESS_FLOOR: f64 = 0.975;
 /// Where the placement-by-eye scenes stand today: 9 of 10.
 const EYE_SUCCESS_FLOOR: f64 = 0.85;
 
@@ -420,18 +421,20 @@ fn a_refused_fit_after_the_alignment_gets_a_second_chance() {
     );
 }
 
-/// A dark harsh hall (`render --harsh --people 2 --seed 20009`) where a shadow band's edge
-/// runs beside the only line across the field: every hypothesis follows the edge or the
-/// carpet's noise on one of the two lines, finds a "stripe" at 97 % of the samples, and
-/// fits 3.3° off at 0.89 px and σ 0.09°. At the fitted pose the frame shows no stripe
-/// brighter than the carpet there, and the result is refused saying so.
+/// A dark harsh hall (`render --harsh --people 2 --seed 20037`) where the line passes are
+/// unsure and every hypothesis, from the edge alignment and its runners-up, follows a shadow
+/// band's edge or the carpet's noise: the best fits 4.7° off at 0.86 px and sees no line
+/// along the field. At the fitted pose the frame shows no stripe brighter than the carpet
+/// there, and the result is refused saying so. (Seed 20009, a shadow's edge beside its only
+/// line across the field, was this test's case until the alignment's edges were thresholded
+/// above the noise; it now calibrates 0.11° off.)
 #[test]
 fn a_fit_that_follows_a_shadow_edge_in_a_dark_hall_is_refused_as_not_on_the_lines() {
-    let reason = run_scene("shadow-edge", 20009, &harsh_hall_with_people())
+    let reason = run_scene("shadow-edge", 20037, &harsh_hall_with_people())
         .result
-        .expect_err("no hypothesis lies on both lines");
+        .expect_err("no hypothesis lies on the lines along the field");
     assert!(
-        reason.contains("brighter than the carpet beside it") && reason.contains("halfway line"),
+        reason.contains("brighter than the carpet beside it") && reason.contains("left touch line"),
         "{reason}"
     );
 }
@@ -450,22 +453,32 @@ fn a_fine_fit_locked_onto_band_edges_is_run_again_from_where_it_ended() {
     assert!(rms_px < 0.6, "RMS {rms_px:.2} px");
 }
 
-/// Four views in a harsh hall (`render --harsh --people 2 --views 4 --seed 30016`): three
-/// views' first coarse judges were wrong, the medoid of the four views' offsets was the
-/// fourth, kept alone, and its fit followed a person's leg beside the near line (accepted
-/// 1.24° off at 10σ). Each view left out calibrates alone within 0.05° of the truth, so the
-/// answer is refused, naming one of them.
+/// Four views of a well-lit field, one of them with its head yaw read 2.5° off (joints read
+/// while the head still turned): the other three agree, the medoid rule leaves that view
+/// out, and fitted alone it calibrates 2.5° away from their answer. Which of them is wrong
+/// the frames cannot say (in a harsh hall, `--seed 30016`, the three that agreed were once
+/// the wrong ones, and the view kept alone had followed a person's leg, 1.24° off at 10σ),
+/// so the answer is refused, naming the view.
 #[test]
 fn an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused() {
     let params = ScenarioParams {
         views: 4,
-        ..harsh_hall_with_people()
+        ..ScenarioParams::default()
     };
-    let reason = run_scene("left-out", 30016, &params)
-        .result
-        .expect_err("the kept view's answer is contradicted");
+    let scenario = render_scenario(31, &params).unwrap();
+    let mut input = scenario.calibration_input().unwrap();
+    let stale = nao_camcal::geometry::Offset {
+        yaw_deg: 2.5,
+        ..nao_camcal::geometry::Offset::ZERO
+    };
+    input.views[2].nominal = stale.apply(&input.views[2].nominal);
+    input.views[2].torso = None;
+    let reason = calibrate(&input, &mut NoDebug)
+        .map(|c| c.offset)
+        .expect_err("the stale view contradicts the others");
+    let reason = reason.to_string();
     assert!(
-        reason.contains("was left out for disagreeing, yet calibrates alone"),
+        reason.contains("view frame-2.png was left out for disagreeing, yet calibrates alone"),
         "{reason}"
     );
 }
@@ -492,6 +505,15 @@ fn a_single_view_whose_rotation_trades_off_with_its_translation_is_refused_namin
             && reason.contains("translation = \"fixed\""),
         "{reason}"
     );
+}
+
+/// A dark hall with a shadow band and a person's leg (`hall-spl2019-640-s2989`): thresholded
+/// at the gradient's mean + 0.3σ, the alignment's edges covered the carpet with noise that
+/// supported every pose alike, and it laid the model a line off (refused for its RMS, 1.09
+/// px); with the high threshold above the frame's noise the lines alone are edges.
+#[test]
+fn a_dark_noisy_hall_is_aligned_on_its_lines_not_its_noise() {
+    calibrates_near_the_truth("hall-spl2019-640-s2989", 0.2);
 }
 
 /// A harsh hall, the camera before the centre circle with the halfway line and the far

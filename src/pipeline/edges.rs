@@ -61,6 +61,11 @@ pub struct EdgeParams {
     /// lines (even far ones, smeared in depth by the warp) are not, and their strong edges
     /// would otherwise set thresholds that faint far lines cannot pass.
     pub tophat_width_mm: f64,
+    /// The high threshold is at least this many σ of the frame's noise in the gradient (0 =
+    /// off), the σ read from the median gradient magnitude, which the flat carpet sets: in a
+    /// dark, noisy hall mean + σ of the gradient lies inside the noise and every carpet
+    /// speck becomes an edge.
+    pub noise_sigmas: f64,
 }
 
 impl Default for EdgeParams {
@@ -77,6 +82,7 @@ impl Default for EdgeParams {
             min_paint_px: 2,
             paint_sigmas: 1.0,
             tophat_width_mm: 0.0,
+            noise_sigmas: 0.0,
         }
     }
 }
@@ -173,11 +179,16 @@ pub fn detect_edges(
     let smooth_px = smooth.data_bytes()?;
     let n = w as usize * h as usize;
     let (mut grad_sums, mut int_sums) = (Sums::default(), Sums::default());
+    let mut magnitudes = Vec::new();
     let inner_px = inner.as_raw();
     for i in (0..n).step_by(STAT_STRIDE) {
         if inner_px[i] > 0 {
-            grad_sums.add(((gx[i] as f32).powi(2) + (gy[i] as f32).powi(2)).sqrt() as f64);
+            let g = ((gx[i] as f32).powi(2) + (gy[i] as f32).powi(2)).sqrt();
+            grad_sums.add(g as f64);
             int_sums.add(smooth_px[i] as f64);
+            if params.noise_sigmas > 0.0 {
+                magnitudes.push(g);
+            }
         }
     }
     let (grad_stats, int_stats) = (grad_sums.mean_sigma(), int_sums.mean_sigma());
@@ -185,7 +196,9 @@ pub fn detect_edges(
         ThresholdStatistic::GradientMagnitude => grad_stats,
         ThresholdStatistic::Intensity => int_stats,
     };
-    let high = (mean + params.high_sigmas * sigma).max(params.min_high);
+    let high = (mean + params.high_sigmas * sigma)
+        .max(params.min_high)
+        .max(params.noise_sigmas * noise_sigma(&mut magnitudes));
     let low = (mean - sigma).max(params.low_to_high * high).min(high);
     let thresholds = CannyThresholds {
         low,
@@ -255,6 +268,18 @@ pub fn detect_edges(
 
 /// Every how many pixels (row-major) the statistic samples: plenty for a mean and a σ.
 const STAT_STRIDE: usize = 3;
+
+/// The σ of the noise in each gradient component, from the median of gradient magnitudes
+/// (0 for none): where noise alone sets a magnitude it is Rayleigh distributed, with its
+/// median at √(2 ln 2) ≈ 1.177 σ.
+fn noise_sigma(magnitudes: &mut [f32]) -> f64 {
+    if magnitudes.is_empty() {
+        return 0.0;
+    }
+    let mid = magnitudes.len() / 2;
+    let (_, median, _) = magnitudes.select_nth_unstable_by(mid, f32::total_cmp);
+    *median as f64 / (2.0 * std::f64::consts::LN_2).sqrt()
+}
 
 /// Running sums for a mean and a standard deviation.
 #[derive(Default)]

@@ -146,3 +146,56 @@ fn a_whole_frame_erodes_as_the_passes_would() {
     assert_eq!(fast.get_pixel(w - 1 - r, h - 1 - r).0[0], 255);
     assert_eq!(fast.get_pixel(w - r, 10).0[0], 0);
 }
+
+/// Catches the noise floor doing nothing, or taking the lines with the noise: on a dark,
+/// noisy carpet (a dark hall) with a faint stripe across it, thresholds from the gradient's
+/// mean and σ alone leave edges all over the carpet; with the high threshold at 5σ of the
+/// noise (as the alignment sets it) the carpet is nearly clean and the stripe keeps both
+/// its edges.
+#[test]
+fn a_noise_floor_keeps_a_dark_halls_carpet_clean_and_its_faint_stripe() {
+    let mut rng = crate::sim::Rng::new(7);
+    let (w, h) = (320u32, 240u32);
+    let stripe = |y: u32| (118..124).contains(&y);
+    let img = GrayImage::from_fn(w, h, |_, y| {
+        let base = if stripe(y) { 70.0 } else { 35.0 };
+        Luma([(base + 9.0 * rng.normal()).clamp(0.0, 255.0) as u8])
+    });
+    let valid = GrayImage::from_pixel(w, h, Luma([255]));
+    let carpet_share = |noise_sigmas: f64| {
+        let params = EdgeParams {
+            min_component_mm: 20.0,
+            min_paint_px: 0,
+            high_sigmas: 0.3,
+            noise_sigmas,
+            ..EdgeParams::default()
+        };
+        let e = detect_edges(&img, &valid, 1.0, &params).unwrap();
+        let on = |x, y| e.image.get_pixel(x, y).0[0] > 0;
+        let carpet = (0..h)
+            .filter(|&y| !(112..130).contains(&y))
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter(|&(x, y)| on(x, y))
+            .count() as f64
+            / (w * (h - 18)) as f64;
+        let columns_with_both_edges = (10..w - 10)
+            .filter(|&x| (114..121).any(|y| on(x, y)) && (121..128).any(|y| on(x, y)))
+            .count() as f64
+            / (w - 20) as f64;
+        (carpet, columns_with_both_edges)
+    };
+    let (noisy, _) = carpet_share(0.0);
+    let (clean, stripe_kept) = carpet_share(5.0);
+    assert!(
+        noisy > 0.05,
+        "without the floor only {noisy:.3} of the carpet is edge"
+    );
+    assert!(
+        clean < 0.005,
+        "with the floor {clean:.4} of the carpet is edge"
+    );
+    assert!(
+        stripe_kept > 0.9,
+        "the stripe kept both edges at {stripe_kept:.2} of columns"
+    );
+}
