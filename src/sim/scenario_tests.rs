@@ -133,3 +133,42 @@ fn every_suite_scene_sees_two_line_directions() {
         }
     }
 }
+
+/// Issue 6 asks for ≥ 40 cluttered scenes from ≥ 10 placements around the whole field: each
+/// of the harsh and hall kinds has 40 scenes, stands at ≥ 10 places metres apart, and in
+/// every quarter of the field.
+#[test]
+fn the_cluttered_kinds_stand_all_around_the_field() {
+    for kind in ["harsh-", "hall-"] {
+        let scenes: Vec<_> = accuracy_suite()
+            .into_iter()
+            .filter(|(name, _, _)| name.starts_with(kind))
+            .collect();
+        assert!(scenes.len() >= 40, "{kind}: {} scenes", scenes.len());
+        let spots: Vec<_> = scenes
+            .iter()
+            .map(|(_, seed, params)| plan_scenario(*seed, params).unwrap().placement)
+            .collect();
+        let mut apart: Vec<&crate::kinematics::Placement> = Vec::new();
+        for p in &spots {
+            if apart
+                .iter()
+                .all(|q| (p.x_mm - q.x_mm).hypot(p.y_mm - q.y_mm) > 1000.0)
+            {
+                apart.push(p);
+            }
+        }
+        assert!(
+            apart.len() >= 10,
+            "{kind}: {} places a metre apart",
+            apart.len()
+        );
+        for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let n = spots
+                .iter()
+                .filter(|p| p.x_mm * sx > 0.0 && p.y_mm * sy > 0.0)
+                .count();
+            assert!(n >= 3, "{kind}: {n} scenes in the quarter ({sx}, {sy})");
+        }
+    }
+}
