@@ -94,7 +94,7 @@ const HARSH_P95_FLOOR_DEG: f64 = 0.14;
 /// 40 of 40 since the alignment scores the centre circle and passes on its runners-up.
 const HARSH_SUCCESS_FLOOR: f64 = 0.975;
 /// How far the harsh median may lie past that of the same frames calibrated from their true
-/// poses: the pipeline's own search costs no accuracy (0.0565° against 0.0576° today).
+/// poses: the pipeline's own search costs no accuracy (0.0565° against 0.0582° today).
 const FROM_TRUTH_MEDIAN_RATIO: f64 = 1.1;
 /// Where the hall scenes stand today: 40 of 40 since the alignment's edges are thresholded
 /// above the frame's noise (38 before: two dark halls refused).

@@ -120,14 +120,13 @@ fn oriented_distances(frame: &GrayImage) -> opencv::Result<OrientedDistances> {
     let valid = GrayImage::from_pixel(w, h, image::Luma([255]));
     // Far lines are faint beside boards and walls: a lower threshold than the bird's-eye
     // stage, since the orientation bins keep most clutter edges from supporting the model;
-    // but above the noise, which in a dark hall would otherwise cover the carpet in edges
-    // that support every pose alike.
+    // but above the noise (the default floor), which in a dark hall would otherwise cover
+    // the carpet in edges that support every pose alike.
     let params = EdgeParams {
         tophat_width_mm: 0.0,
         min_component_mm: 20.0,
         min_paint_px: 0,
         high_sigmas: 0.3,
-        noise_sigmas: 5.0,
         ..EdgeParams::default()
     };
     let edges = detect_edges(frame, &valid, 1.0, &params)?;

@@ -64,7 +64,7 @@ pub struct EdgeParams {
     /// The high threshold is at least this many σ of the frame's noise in the gradient (0 =
     /// off), the σ read from the median gradient magnitude, which the flat carpet sets: in a
     /// dark, noisy hall mean + σ of the gradient lies inside the noise and every carpet
-    /// speck becomes an edge.
+    /// speck becomes an edge. Only noisy frames reach this floor.
     pub noise_sigmas: f64,
 }
 
@@ -82,7 +82,7 @@ impl Default for EdgeParams {
             min_paint_px: 2,
             paint_sigmas: 1.0,
             tophat_width_mm: 0.0,
-            noise_sigmas: 0.0,
+            noise_sigmas: 5.0,
         }
     }
 }

@@ -150,7 +150,7 @@ fn a_whole_frame_erodes_as_the_passes_would() {
 /// Catches the noise floor doing nothing, or taking the lines with the noise: on a dark,
 /// noisy carpet (a dark hall) with a faint stripe across it, thresholds from the gradient's
 /// mean and σ alone leave edges all over the carpet; with the high threshold at 5σ of the
-/// noise (as the alignment sets it) the carpet is nearly clean and the stripe keeps both
+/// noise (the default) the carpet is nearly clean and the stripe keeps both
 /// its edges.
 #[test]
 fn a_noise_floor_keeps_a_dark_halls_carpet_clean_and_its_faint_stripe() {
