@@ -278,7 +278,7 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
             }
             if !meets {
                 issue_misses.push(format!(
-                    "{kind}: {what} {value:.4}{unit} misses the issue's bar of {bar}{unit}"
+                    "{kind}: {what} {value:.4}{unit} misses the core issue's bar of {bar}{unit}"
                 ));
             }
         };
@@ -353,7 +353,7 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     }
     if !issue_misses.is_empty() {
         summary.push_str(&format!(
-            "not yet at the issue's bars:\n  {}\n",
+            "not yet at the core issue's bars:\n  {}\n",
             issue_misses.join("\n  ")
         ));
     }
