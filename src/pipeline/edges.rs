@@ -179,16 +179,14 @@ pub fn detect_edges(
     let smooth_px = smooth.data_bytes()?;
     let n = w as usize * h as usize;
     let (mut grad_sums, mut int_sums) = (Sums::default(), Sums::default());
-    let mut magnitudes = Vec::new();
+    let mut magnitudes = MagnitudeHistogram::new();
     let inner_px = inner.as_raw();
     for i in (0..n).step_by(STAT_STRIDE) {
         if inner_px[i] > 0 {
             let g = ((gx[i] as f32).powi(2) + (gy[i] as f32).powi(2)).sqrt();
             grad_sums.add(g as f64);
             int_sums.add(smooth_px[i] as f64);
-            if params.noise_sigmas > 0.0 {
-                magnitudes.push(g);
-            }
+            magnitudes.add(g);
         }
     }
     let (grad_stats, int_stats) = (grad_sums.mean_sigma(), int_sums.mean_sigma());
@@ -198,7 +196,7 @@ pub fn detect_edges(
     };
     let high = (mean + params.high_sigmas * sigma)
         .max(params.min_high)
-        .max(params.noise_sigmas * noise_sigma(&mut magnitudes));
+        .max(params.noise_sigmas * magnitudes.noise_sigma());
     let low = (mean - sigma).max(params.low_to_high * high).min(high);
     let thresholds = CannyThresholds {
         low,
@@ -269,16 +267,46 @@ pub fn detect_edges(
 /// Every how many pixels (row-major) the statistic samples: plenty for a mean and a σ.
 const STAT_STRIDE: usize = 3;
 
-/// The σ of the noise in each gradient component, from the median of gradient magnitudes
-/// (0 for none): where noise alone sets a magnitude it is Rayleigh distributed, with its
-/// median at √(2 ln 2) ≈ 1.177 σ.
-fn noise_sigma(magnitudes: &mut [f32]) -> f64 {
-    if magnitudes.is_empty() {
-        return 0.0;
+/// Gradient magnitudes counted in bins, for their median without keeping or sorting them.
+struct MagnitudeHistogram {
+    bins: [u32; MAGNITUDE_BINS],
+    count: u32,
+}
+
+/// Bins of [`MagnitudeHistogram`]: a 3×3 Sobel magnitude of 8-bit pixels stays below 1443.
+const MAGNITUDE_BINS: usize = 4096;
+/// Width of one bin (gradient units).
+const MAGNITUDE_BIN: f32 = 0.5;
+
+impl MagnitudeHistogram {
+    fn new() -> Self {
+        Self {
+            bins: [0; MAGNITUDE_BINS],
+            count: 0,
+        }
     }
-    let mid = magnitudes.len() / 2;
-    let (_, median, _) = magnitudes.select_nth_unstable_by(mid, f32::total_cmp);
-    *median as f64 / (2.0 * std::f64::consts::LN_2).sqrt()
+
+    fn add(&mut self, magnitude: f32) {
+        let bin = ((magnitude / MAGNITUDE_BIN) as usize).min(MAGNITUDE_BINS - 1);
+        self.bins[bin] += 1;
+        self.count += 1;
+    }
+
+    /// The σ of the noise in each gradient component, from the median magnitude (0 for
+    /// none): where noise alone sets a magnitude it is Rayleigh distributed, with its median
+    /// at √(2 ln 2) ≈ 1.177 σ.
+    fn noise_sigma(&self) -> f64 {
+        let half = self.count.div_ceil(2);
+        let mut seen = 0;
+        for (bin, &n) in self.bins.iter().enumerate() {
+            seen += n;
+            if n > 0 && seen >= half {
+                let median = (bin as f32 + 0.5) * MAGNITUDE_BIN;
+                return median as f64 / (2.0 * std::f64::consts::LN_2).sqrt();
+            }
+        }
+        0.0
+    }
 }
 
 /// Running sums for a mean and a standard deviation.

@@ -22,18 +22,27 @@ struct Kind {
     translation: Freedom,
     /// Placement fitted.
     placement: Freedom,
-    /// A hall at its worst: harsh light, people's legs, robots and balls in every scene,
-    /// from anywhere on the field.
-    harsh: bool,
-    /// A hall's harsh light, people's legs, robots and balls in every scene, from anywhere on
-    /// the field, over the camera and field effects the other kinds cycle through.
-    harsh_light: bool,
+    /// The hall's light and crowd.
+    hall: Hall,
     /// Largest placement error in x and y (mm), with placement free.
     placement_error_mm: f64,
     /// Largest heading error (deg), with placement free.
     heading_error_deg: f64,
     /// Head pitch span of the views (deg).
     pitch_span_deg: f64,
+}
+
+/// The hall a kind's scenes are in.
+#[derive(PartialEq)]
+enum Hall {
+    /// The camera and field effects the kinds cycle through (mild, strong, mild, clean),
+    /// clutter in most scenes, the thesis' penalty area every fourth.
+    Plain,
+    /// A hall at its worst: harsh light, people's legs, robots and balls in every scene,
+    /// from anywhere on the field, over a strong camera and a worn field.
+    Harsh,
+    /// The same light and crowd over the cameras and fields of [`Hall::Plain`].
+    HarshLight,
 }
 
 /// What most kinds leave at the scenario's plain settings.
@@ -43,8 +52,7 @@ const PLAIN: Kind = Kind {
     views: 1,
     translation: Freedom::Fixed,
     placement: Freedom::Fixed,
-    harsh: false,
-    harsh_light: false,
+    hall: Hall::Plain,
     placement_error_mm: 100.0,
     heading_error_deg: 0.0,
     pitch_span_deg: 0.0,
@@ -57,7 +65,7 @@ const KINDS: [Kind; 8] = [
         views: 1,
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
-        harsh: false,
+        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -66,7 +74,7 @@ const KINDS: [Kind; 8] = [
         views: 1,
         translation: Freedom::Free,
         placement: Freedom::Fixed,
-        harsh: false,
+        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -75,7 +83,7 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Free,
         placement: Freedom::Fixed,
-        harsh: false,
+        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -84,7 +92,7 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
-        harsh: false,
+        hall: Hall::Plain,
         ..PLAIN
     },
     // A plate's placement error (up to 100 mm) fitted as a ground shift, the heading taken
@@ -96,7 +104,7 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Free,
-        harsh: false,
+        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -105,7 +113,7 @@ const KINDS: [Kind; 8] = [
         views: 1,
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
-        harsh: true,
+        hall: Hall::Harsh,
         ..PLAIN
     },
     // Placement by eye (issue 6): a robot set down by eye, its heading and position unknown;
@@ -117,8 +125,7 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Free,
-        harsh: false,
-        harsh_light: false,
+        hall: Hall::Plain,
         placement_error_mm: 300.0,
         heading_error_deg: 15.0,
         pitch_span_deg: 10.0,
@@ -129,7 +136,7 @@ const KINDS: [Kind; 8] = [
     Kind {
         name: "hall",
         count: 40,
-        harsh_light: true,
+        hall: Hall::HarshLight,
         ..PLAIN
     },
 ];
@@ -150,12 +157,12 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 EffectLevel::Clean,
             ][i % 4];
             let distortion = i % 5 == 1 || i % 5 == 3;
-            let effects = if kind.harsh {
+            let effects = if kind.hall == Hall::Harsh {
                 EffectLevel::Harsh
             } else {
                 effects
             };
-            let crowd = kind.harsh || kind.harsh_light;
+            let crowd = kind.hall != Hall::Plain;
             let clutter = effects != EffectLevel::Clean || i % 8 == 3 || crowd;
             // The thesis case (2019 field, in front of its penalty area) every fourth scene.
             let site = if i % 4 == 1 && !crowd {
@@ -184,7 +191,7 @@ pub fn accuracy_suite() -> Vec<(String, u64, ScenarioParams)> {
                 people: if crowd { 1 + i % 2 } else { 0 },
                 max_heading_error_deg: kind.heading_error_deg,
                 head_pitch_span_deg: kind.pitch_span_deg,
-                harsh_light: kind.harsh_light,
+                harsh_light: kind.hall == Hall::HarshLight,
             };
             out.push((
                 format!("{}-{preset}-{width_px}-s{seed}", kind.name),
