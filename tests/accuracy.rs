@@ -323,9 +323,13 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     // the frames' measurements (bent lines, light, blur) set the figure.
     let harsh: Vec<_> = outcomes
         .iter()
-        .filter_map(|o| Some((o.result.as_ref().ok()?.0, o.from_truth.clone()?)))
+        .filter_map(|o| Some((o.result.as_ref().ok()?.0, o.from_truth.as_ref()?)))
         .collect();
-    let from_truth: Vec<f64> = harsh.iter().filter_map(|h| h.1.clone().ok()).collect();
+    let from_truth: Vec<f64> = harsh
+        .iter()
+        .filter_map(|h| h.1.as_ref().ok())
+        .copied()
+        .collect();
     let pipeline: Vec<f64> = harsh.iter().map(|h| h.0).collect();
     let (truth_median, pipeline_median) = (quantile(&from_truth, 0.5), quantile(&pipeline, 0.5));
     summary.push_str(&format!(
@@ -475,8 +479,8 @@ fn an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused() {
     input.views[2].torso = None;
     let reason = calibrate(&input, &mut NoDebug)
         .map(|c| c.offset)
-        .expect_err("the stale view contradicts the others");
-    let reason = reason.to_string();
+        .expect_err("the stale view contradicts the others")
+        .to_string();
     assert!(
         reason.contains("view frame-2.png was left out for disagreeing, yet calibrates alone"),
         "{reason}"
