@@ -425,6 +425,24 @@ fn a_refused_fit_after_the_alignment_gets_a_second_chance() {
     );
 }
 
+/// One view of a worn field at 1280 px, 6-DoF (`render --seed 36101 --preset spl2019 --width
+/// 1280 --translation free --distortion --strong`): the fine stage started half a degree along
+/// the turn-and-shift valley and read the penalty mark's two arms on the wrong edges there,
+/// and those two points held it: 0.70° off at σ 0.13°, 0.91 px. Left out, they point to where
+/// the fit, measured anew, ends at 0.80 px and near the truth.
+#[test]
+fn a_one_view_fit_held_by_two_points_of_the_penalty_mark_is_fitted_again_without_them() {
+    let params = ScenarioParams {
+        preset: "spl2019".to_string(),
+        width_px: 1280,
+        translation: Freedom::Free,
+        distortion: true,
+        effects: EffectLevel::Strong,
+        ..ScenarioParams::default()
+    };
+    near_the_truth(run_scene("mark-lever", 36101, &params), 0.15);
+}
+
 /// A dark harsh hall (`render --harsh --people 2 --seed 20037`) where the line passes are
 /// unsure and every hypothesis, from the edge alignment and its runners-up, follows a shadow
 /// band's edge or the carpet's noise: the best fits 4.7° off at 0.86 px and sees no line

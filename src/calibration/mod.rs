@@ -11,6 +11,7 @@ pub use frame_check::{
 pub mod fit;
 pub mod gate;
 mod left_out;
+mod levers;
 pub mod placement;
 pub mod refine;
 mod shared_lines;

@@ -1,7 +1,7 @@
 //! The calibration from start to end: coarse pose per view, one fine fit over all views,
 //! the offset with its 1σ, the gate.
 
-use super::fit::{FitParams, Layout, Nominal};
+use super::fit::{FitParams, Layout, Nominal, Problem};
 use super::gate::{check, GateInput, PlacementKnown};
 use super::placement::PlacementGuess;
 use super::refine::{draw_fit, first_window_share, refine, Refined};
@@ -583,7 +583,109 @@ pub(super) fn fine_fit(
         }
         _ => None,
     };
-    std::iter::once(first).chain(again.map(Ok)).collect()
+    let (first, rivals) = match first {
+        Ok(r) if layout.translation => follow_levers(input, layout, nominals, frames, r),
+        other => (other, Vec::new()),
+    };
+    std::iter::once(first)
+        .chain(again.map(Ok))
+        .chain(rivals.into_iter().map(Ok))
+        .collect()
+}
+
+/// A fit from a lever's start replaces the first when its RMS is lower by at least this
+/// share: the same lines measured anew, fitted clearly better (the case in `levers`: 0.80
+/// against 0.91 px, over 340 points).
+const LEVER_RMS_GAIN: f64 = 0.05;
+
+/// ...and keeps all but at most this share of its points.
+const LEVER_POINTS_LOST: f64 = 0.03;
+
+/// The observations a fit accepted.
+fn accepted(r: &Refined) -> f64 {
+    r.fit.weights[..r.observations.len()]
+        .iter()
+        .filter(|w| **w > 0.0)
+        .count() as f64
+}
+
+/// The fine stage run again from where the fit would be without each shape whose few points
+/// hold it (see `levers`). A fit that comes of it with a clearly lower RMS replaces the
+/// first; one about as good but a different answer stays beside it as a rival (the choice
+/// then refuses both as ambiguous); the others are dropped.
+fn follow_levers(
+    input: &CalibrationInput,
+    layout: &Layout,
+    nominals: &[Nominal],
+    frames: &[FrameSampler],
+    first: Refined,
+) -> (Result<Refined, String>, Vec<Refined>) {
+    let followed = followed_levers(input, layout, nominals, frames, &first);
+    let rotation = |r: &Refined| layout.offset(&r.fit.theta).inner.rotation;
+    let mut best = first;
+    let mut rivals = Vec::new();
+    for r in followed {
+        // Only a fit that keeps the points is comparable by its RMS: one that lost a line
+        // out of its windows fits the rest better, and that says nothing.
+        if accepted(&r) < accepted(&best) * (1.0 - LEVER_POINTS_LOST) {
+            info!(
+                points = accepted(&r),
+                before = accepted(&best),
+                "the fit from a lever's start kept fewer points; dropped"
+            );
+            continue;
+        }
+        if r.fit.rms_px < best.fit.rms_px * (1.0 - LEVER_RMS_GAIN) {
+            info!(
+                rms_px = r.fit.rms_px,
+                before_px = best.fit.rms_px,
+                "the fit from a lever's start fits clearly better; kept instead"
+            );
+            best = r;
+        } else if r.fit.rms_px < best.fit.rms_px * (1.0 + LEVER_RMS_GAIN) {
+            rivals.push(r);
+        }
+    }
+    // Rivals are about as good as the answer kept; only different answers matter.
+    rivals.retain(|r| {
+        (rotation(&best).inverse() * rotation(r))
+            .angle()
+            .to_degrees()
+            > DIFFERENT_ANSWER_DEG
+            && r.fit.rms_px < best.fit.rms_px * (1.0 + LEVER_RMS_GAIN)
+    });
+    (Ok(best), rivals)
+}
+
+/// The fine stage's fits from each lever's start.
+fn followed_levers(
+    input: &CalibrationInput,
+    layout: &Layout,
+    nominals: &[Nominal],
+    frames: &[FrameSampler],
+    refined: &Refined,
+) -> Vec<Refined> {
+    let params = FitParams::default();
+    let problem = Problem {
+        intrinsics: &input.intrinsics,
+        nominals,
+        observations: &refined.observations,
+        layout,
+        params: &params,
+    };
+    super::levers::levers(&problem, &refined.fit.theta, &refined.fit.weights)
+        .into_iter()
+        .filter_map(|lever| {
+            info!(
+                feature = ?lever.feature,
+                points = lever.points,
+                moved_deg = lever.moved_deg,
+                sigmas = lever.sigmas,
+                "a few points hold the fit; fitting again from where it would be without them"
+            );
+            refine_from(input, layout, nominals, frames, &lever.start).ok()
+        })
+        .collect()
 }
 
 /// The fine stage's rounds from `start`, checked that they measured the lines and stayed
