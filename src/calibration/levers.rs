@@ -12,7 +12,8 @@
 //! (the estimate's "DFBETA" by cluster). Under the fit's own noise the step stays within
 //! the σ that the shape's points add; a step several of those σ long, and long in angle,
 //! marks a lever. The fine stage is then run again from where the fit without it points
-//! (everything measured anew there), and the fits compete as hypotheses do.
+//! (everything measured anew there), and a clearly better fit of the same points replaces
+//! the first (`solve.rs::follow_levers`).
 
 use super::fit::{weighted_rows, Problem};
 use crate::pipeline::measure::Feature;
@@ -40,8 +41,9 @@ pub(super) struct Lever {
     pub points: usize,
     /// Where the fit without it points (the answer's parameters plus the step).
     pub start: DVector<f64>,
-    /// The step's angle (deg) and its length in its own σ (the largest of the three angles).
+    /// The step's angle (deg).
     pub moved_deg: f64,
+    /// The step's length in its own σ, the largest of the three angles'.
     pub sigmas: f64,
 }
 

@@ -346,10 +346,7 @@ fn finish(
             sigma_pitch_deg: sigma_at(i + 1).to_degrees(),
         }
     });
-    let points = fit.weights[..refined.observations.len()]
-        .iter()
-        .filter(|w| **w > 0.0)
-        .count();
+    let points = accepted(&refined) as usize;
     let quality = Quality {
         reprojection_rms_px: fit.rms_px,
         points,
