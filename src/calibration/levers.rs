@@ -5,7 +5,7 @@
 //! a long, flat valley (pitfalls §1). A handful of points near the camera then decide where
 //! along it the fit ends. When they were measured on the wrong edge (the penalty mark's
 //! arms are a few pixels long, and a pose a few pixels off reads the other arm's edge),
-//! the fit stays where they agree with it: a self-consistent answer, 0.5° off, whose σ
+//! the fit stays where they agree with it: a self-consistent answer, 0.7° off, whose σ
 //! knows nothing of it (seen on rendered 1280 px frames of a strong field).
 //!
 //! Here each painted shape is left out in turn, one Gauss-Newton step from the answer
