@@ -65,7 +65,6 @@ const KINDS: [Kind; 8] = [
         views: 1,
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
-        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -74,7 +73,6 @@ const KINDS: [Kind; 8] = [
         views: 1,
         translation: Freedom::Free,
         placement: Freedom::Fixed,
-        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -83,7 +81,6 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Free,
         placement: Freedom::Fixed,
-        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -92,7 +89,6 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Fixed,
-        hall: Hall::Plain,
         ..PLAIN
     },
     // A plate's placement error (up to 100 mm) fitted as a ground shift, the heading taken
@@ -104,7 +100,6 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Free,
-        hall: Hall::Plain,
         ..PLAIN
     },
     Kind {
@@ -125,10 +120,10 @@ const KINDS: [Kind; 8] = [
         views: 4,
         translation: Freedom::Fixed,
         placement: Freedom::Free,
-        hall: Hall::Plain,
         placement_error_mm: 300.0,
         heading_error_deg: 15.0,
         pitch_span_deg: 10.0,
+        ..PLAIN
     },
     // The hall's light and crowd of `harsh` over the cameras and fields of the plain kinds
     // (mild, strong, clean): what light and clutter alone cost, where `harsh` also bends
