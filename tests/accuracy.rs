@@ -443,6 +443,30 @@ fn a_one_view_fit_held_by_two_points_of_the_penalty_mark_is_fitted_again_without
     near_the_truth(run_scene("mark-lever", 36101, &params), 0.15);
 }
 
+/// One view of a worn field, 6-DoF (`render --seed 36050 --translation free --distortion
+/// --strong`): both coarse translations started the fine stage on the wrong side of the
+/// turn-and-shift valley, where it read the near lines half off their stripes and settled
+/// 0.23° and 36 mm off (8.5 of its translation σ) at 0.55 px; the truth fits 0.28 px. Fitted
+/// first with the rotation alone and then set free, it ends there.
+#[test]
+fn a_one_view_fit_started_on_the_wrong_side_of_the_valley_is_fitted_rotation_first() {
+    let params = ScenarioParams {
+        translation: Freedom::Free,
+        distortion: true,
+        effects: EffectLevel::Strong,
+        ..ScenarioParams::default()
+    };
+    let outcome = run_scene("rotation-first", 36050, &params);
+    if let Ok((_, translation_mm, _, _)) = &outcome.result {
+        assert!(
+            *translation_mm < 10.0,
+            "translation {translation_mm:.1} mm off"
+        );
+    }
+    let rms_px = near_the_truth(outcome, 0.15);
+    assert!(rms_px < 0.35, "{rms_px:.2} px: not where the truth fits");
+}
+
 /// A dark harsh hall (`render --harsh --people 2 --seed 20037`) where the line passes are
 /// unsure and every hypothesis, from the edge alignment and its runners-up, follows a shadow
 /// band's edge or the carpet's noise: the best fits 4.7° off at 0.86 px and sees no line

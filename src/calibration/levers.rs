@@ -13,7 +13,7 @@
 //! the σ that the shape's points add; a step several of those σ long, and long in angle,
 //! marks a lever. The fine stage is then run again from where the fit without it points
 //! (everything measured anew there), and a clearly better fit of the same points replaces
-//! the first (`solve.rs::follow_levers`).
+//! the first (`solve.rs::follow_other_starts`).
 
 use super::fit::{weighted_rows, Problem};
 use crate::pipeline::measure::Feature;

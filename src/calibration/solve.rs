@@ -581,7 +581,7 @@ pub(super) fn fine_fit(
         _ => None,
     };
     let (first, rivals) = match first {
-        Ok(r) if layout.translation => follow_levers(input, layout, nominals, frames, r),
+        Ok(r) if layout.translation => follow_other_starts(input, layout, nominals, frames, r),
         other => (other, Vec::new()),
     };
     std::iter::once(first)
@@ -606,18 +606,21 @@ fn accepted(r: &Refined) -> f64 {
         .count() as f64
 }
 
-/// The fine stage run again from where the fit would be without each shape whose few points
-/// hold it (see `levers`). A fit that comes of it with a clearly lower RMS replaces the
-/// first; one about as good but a different answer stays beside it as a rival (the choice
-/// then refuses both as ambiguous); the others are dropped.
-fn follow_levers(
+/// The fine stage of a fit with a translation run again from other starts along the
+/// turn-and-shift valley: from where the fit would be without each shape whose few points
+/// hold it (see `levers`), and, for one view, from the rotation fitted alone
+/// ([`rotation_first`]). A fit that comes of it with a clearly lower RMS replaces the first;
+/// one about as good but a different answer stays beside it as a rival (the choice then
+/// refuses both as ambiguous); the others are dropped.
+fn follow_other_starts(
     input: &CalibrationInput,
     layout: &Layout,
     nominals: &[Nominal],
     frames: &[FrameSampler],
     first: Refined,
 ) -> (Result<Refined, String>, Vec<Refined>) {
-    let followed = followed_levers(input, layout, nominals, frames, &first);
+    let mut followed = followed_levers(input, layout, nominals, frames, &first);
+    followed.extend(rotation_first(input, layout, nominals, frames, &first));
     let rotation = |r: &Refined| layout.offset(&r.fit.theta).inner.rotation;
     let mut best = first;
     let mut rivals = Vec::new();
@@ -628,7 +631,7 @@ fn follow_levers(
             info!(
                 points = accepted(&r),
                 before = accepted(&best),
-                "the fit from a lever's start kept fewer points; dropped"
+                "the fit from another start kept fewer points; dropped"
             );
             continue;
         }
@@ -636,7 +639,7 @@ fn follow_levers(
             info!(
                 rms_px = r.fit.rms_px,
                 before_px = best.fit.rms_px,
-                "the fit from a lever's start fits clearly better; kept instead"
+                "the fit from another start fits clearly better; kept instead"
             );
             best = r;
         } else if r.fit.rms_px < best.fit.rms_px * (1.0 + LEVER_RMS_GAIN) {
@@ -683,6 +686,46 @@ fn followed_levers(
             refine_from(input, layout, nominals, frames, &lever.start).ok()
         })
         .collect()
+}
+
+/// For one view with its translation fitted: the fine stage with the rotation alone (the
+/// translation held at none, the prior's centre), then with the translation free from there.
+///
+/// From one view a turn and a shift of the camera look almost alike, and the fine stage
+/// follows the valley between them only as far as its windows let it: where the coarse
+/// stages' translation starts it on the wrong side, it settles where some lines are read
+/// half off their stripes (`render --seed 36050 --strong --translation free --distortion`:
+/// its coarse translations 37 and 61 mm from the truth, the fit 36 mm off at 8.5 of its σ and
+/// 0.55 px, where the truth fits 0.28 px). The rotation alone is well posed and reads every
+/// line on its stripe; set free from it, the fit starts where the prior centres it. Several
+/// views pin the translation, and there the extra fine stages would only cost time (the
+/// bench's 10-view scene +50 %).
+fn rotation_first(
+    input: &CalibrationInput,
+    layout: &Layout,
+    nominals: &[Nominal],
+    frames: &[FrameSampler],
+    first: &Refined,
+) -> Option<Refined> {
+    if nominals.len() != 1 || layout.placement || layout.body {
+        return None;
+    }
+    let rotation_only = Layout {
+        translation: false,
+        ..*layout
+    };
+    let turned = layout.offset(&first.fit.theta).inner.rotation;
+    let start = rotation_only.from_offset(&Isometry::from_parts(Vector3::zeros(), turned));
+    let turn = refine_from(input, &rotation_only, nominals, frames, &start).ok()?;
+    let start = layout.from_offset(&rotation_only.offset(&turn.fit.theta));
+    let freed = refine_from(input, layout, nominals, frames, &start).ok()?;
+    info!(
+        rotation_rms_px = turn.fit.rms_px,
+        rms_px = freed.fit.rms_px,
+        points = accepted(&freed),
+        "fitted the rotation alone, then the translation from there"
+    );
+    Some(freed)
 }
 
 /// The fine stage's rounds from `start`, checked that they measured the lines and stayed
