@@ -590,9 +590,9 @@ pub(super) fn fine_fit(
         .collect()
 }
 
-/// A fit from a lever's start replaces the first when its RMS is lower by at least this
-/// share: the same lines measured anew, fitted clearly better (the case in `levers`: 0.80
-/// against 0.91 px, over 340 points).
+/// A fit from another start (a lever's, or the rotation's first) replaces the first when its
+/// RMS is lower by at least this share: the same lines measured anew, fitted clearly better
+/// (the case in `levers`: 0.80 against 0.91 px, over 340 points).
 const LEVER_RMS_GAIN: f64 = 0.05;
 
 /// ...and keeps all but at most this share of its points.
