@@ -84,6 +84,100 @@ const EDGE_PROBE_STEP_MM: f64 = 1.0;
 /// How far outside an edge the probe looks for paint (mm).
 const EDGE_PROBE_OUTSET_MM: f64 = 1.0;
 
+/// Where the probes of one edge run: from half a width before the line's start to half a
+/// width past its end, a millimetre outside the edge.
+fn probe_ends(line: &PaintedLine, side: Side) -> (Point2<f64>, Point2<f64>) {
+    let h = line.width_mm / 2.0;
+    let outward = line.normal() * side.sign();
+    let at = |s: f64| line.start + outward * (h + EDGE_PROBE_OUTSET_MM) + line.direction() * s;
+    (at(-h), at(line.length() + h))
+}
+
+/// One edge of a painted line, visible where `painted` finds no other paint beside it.
+fn edge_of(
+    index: usize,
+    line: &PaintedLine,
+    side: Side,
+    painted: impl Fn(&Point2<f64>) -> bool,
+) -> ModelEdge {
+    let h = line.width_mm / 2.0;
+    let direction = line.direction();
+    let outward = line.normal() * side.sign();
+    let origin = line.start + outward * h;
+    let (from, to) = (-h, line.length() + h);
+    let steps = ((to - from) / EDGE_PROBE_STEP_MM).ceil() as usize;
+    let mut visible = Vec::new();
+    let mut open: Option<f64> = None;
+    for i in 0..=steps {
+        let s = (from + i as f64 * EDGE_PROBE_STEP_MM).min(to);
+        let probe = origin + direction * s + outward * EDGE_PROBE_OUTSET_MM;
+        let seen = !painted(&probe);
+        match (seen, open) {
+            (true, None) => open = Some(s),
+            (false, Some(a)) => {
+                visible.push((a, s));
+                open = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(a) = open {
+        visible.push((a, to));
+    }
+    ModelEdge {
+        line: index,
+        side,
+        origin,
+        direction,
+        outward,
+        visible,
+    }
+}
+
+/// The paint that may cover the probes along one edge: the shapes whose bounding boxes meet
+/// the probes' path, but the edge's own line, which its probes stay a millimetre outside.
+/// [`FieldModel::is_painted`] over these alone gives the same answer for every probe, and
+/// tries a few shapes instead of all (the spl2020 model took 31 ms to build, most of it
+/// probing every shape a millimetre apart along every edge; now 5 ms).
+struct Cover<'a> {
+    lines: Vec<&'a PaintedLine>,
+    circle: Option<&'a super::model::PaintedCircle>,
+}
+
+impl<'a> Cover<'a> {
+    fn beside(model: &'a FieldModel, own: usize, side: Side) -> Self {
+        let (a, b) = probe_ends(&model.lines[own], side);
+        let (lo, hi) = (a.inf(&b), a.sup(&b));
+        let meets = |min: Point2<f64>, max: Point2<f64>| {
+            min.x <= hi.x && max.x >= lo.x && min.y <= hi.y && max.y >= lo.y
+        };
+        // A line's paint lies within half a width of its centre segment, beyond its ends
+        // too, so within h·√2 of the segment's box; a margin keeps rounding on the safe side.
+        let line_meets = |l: &PaintedLine| {
+            let r = Vector2::repeat(l.width_mm / 2.0 * std::f64::consts::SQRT_2 + 1.0);
+            meets(l.start.inf(&l.end) - r, l.start.sup(&l.end) + r)
+        };
+        let lines = model
+            .lines
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != own)
+            .map(|(_, l)| l)
+            .chain(&model.marks)
+            .filter(|l| line_meets(l))
+            .collect();
+        let circle = model.circle.as_ref().filter(|c| {
+            let r = Vector2::repeat(c.radius_mm + c.width_mm / 2.0 + 1.0);
+            meets(c.centre - r, c.centre + r)
+        });
+        Self { lines, circle }
+    }
+
+    fn is_painted(&self, p: &Point2<f64>) -> bool {
+        self.lines.iter().any(|l| l.contains(p)) || self.circle.is_some_and(|c| c.contains(p))
+    }
+}
+
 impl FieldModel {
     /// Derives the straight edges by probing every line's sides for cover (done once, by
     /// [`FieldModel::new`]).
@@ -91,45 +185,11 @@ impl FieldModel {
         let mut edges = Vec::new();
         for (index, line) in self.lines.iter().enumerate() {
             for side in [Side::Left, Side::Right] {
-                edges.push(self.edge_of(index, line, side));
+                let cover = Cover::beside(self, index, side);
+                edges.push(edge_of(index, line, side, |p| cover.is_painted(p)));
             }
         }
         edges
-    }
-
-    fn edge_of(&self, index: usize, line: &PaintedLine, side: Side) -> ModelEdge {
-        let h = line.width_mm / 2.0;
-        let direction = line.direction();
-        let outward = line.normal() * side.sign();
-        let origin = line.start + outward * h;
-        let (from, to) = (-h, line.length() + h);
-        let steps = ((to - from) / EDGE_PROBE_STEP_MM).ceil() as usize;
-        let mut visible = Vec::new();
-        let mut open: Option<f64> = None;
-        for i in 0..=steps {
-            let s = (from + i as f64 * EDGE_PROBE_STEP_MM).min(to);
-            let probe = origin + direction * s + outward * EDGE_PROBE_OUTSET_MM;
-            let seen = !self.is_painted(&probe);
-            match (seen, open) {
-                (true, None) => open = Some(s),
-                (false, Some(a)) => {
-                    visible.push((a, s));
-                    open = None;
-                }
-                _ => {}
-            }
-        }
-        if let Some(a) = open {
-            visible.push((a, to));
-        }
-        ModelEdge {
-            line: index,
-            side,
-            origin,
-            direction,
-            outward,
-            visible,
-        }
     }
 
     /// Where line centres meet, with the kind of meeting.
@@ -183,6 +243,33 @@ mod tests {
 
     fn model(preset: &str) -> FieldModel {
         FieldModel::new(FieldDimensions::preset(preset).unwrap())
+    }
+
+    /// The shortcut of [`Cover`] is exact: every edge of both presets, and of a field whose
+    /// penalty marks lie on the penalty areas' front lines and whose circle crosses the
+    /// touch lines and the penalty areas, is cut where probing the whole model cuts it.
+    #[test]
+    fn the_paint_beside_each_edge_cuts_it_where_the_whole_model_does() {
+        let crowded = FieldDimensions {
+            penalty_mark_distance_mm: FieldDimensions::preset("spl2020")
+                .unwrap()
+                .penalty_area_length_mm,
+            center_circle_diameter_mm: 7600.0,
+            ..FieldDimensions::preset("spl2020").unwrap()
+        };
+        for m in [model("spl2020"), model("spl2019"), FieldModel::new(crowded)] {
+            let mut cuts = 0;
+            for e in m.straight_edges() {
+                let whole = edge_of(e.line, &m.lines[e.line], e.side, |p| m.is_painted(p));
+                assert_eq!(
+                    e.visible, whole.visible,
+                    "{} {:?}",
+                    m.lines[e.line].name, e.side
+                );
+                cuts += e.visible.len();
+            }
+            assert!(cuts > m.straight_edges().len(), "some edges are cut");
+        }
     }
 
     #[test]
