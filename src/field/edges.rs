@@ -137,8 +137,8 @@ fn edge_of(
 /// The paint that may cover the probes along one edge: the shapes whose bounding boxes meet
 /// the probes' path, but the edge's own line, which its probes stay a millimetre outside.
 /// [`FieldModel::is_painted`] over these alone gives the same answer for every probe, and
-/// tries a few shapes instead of all (the spl2020 model took 31 ms to build, most of it
-/// probing every shape a millimetre apart along every edge; now 5 ms).
+/// tries a few shapes instead of all (probing every shape a millimetre apart along every
+/// edge, the spl2020 model took 21 ms to build on a quiet machine; now 3-5 ms).
 struct Cover<'a> {
     lines: Vec<&'a PaintedLine>,
     circle: Option<&'a super::model::PaintedCircle>,
