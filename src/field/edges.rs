@@ -84,13 +84,33 @@ const EDGE_PROBE_STEP_MM: f64 = 1.0;
 /// How far outside an edge the probe looks for paint (mm).
 const EDGE_PROBE_OUTSET_MM: f64 = 1.0;
 
-/// Where the probes of one edge run: from half a width before the line's start to half a
-/// width past its end, a millimetre outside the edge.
-fn probe_ends(line: &PaintedLine, side: Side) -> (Point2<f64>, Point2<f64>) {
-    let h = line.width_mm / 2.0;
-    let outward = line.normal() * side.sign();
-    let at = |s: f64| line.start + outward * (h + EDGE_PROBE_OUTSET_MM) + line.direction() * s;
-    (at(-h), at(line.length() + h))
+/// Where one edge is probed for cover: a millimetre outside it, from half a width before
+/// the line's start to half a width past its end.
+struct Probes {
+    origin: Point2<f64>,
+    direction: Vector2<f64>,
+    outward: Vector2<f64>,
+    from: f64,
+    to: f64,
+}
+
+impl Probes {
+    fn of(line: &PaintedLine, side: Side) -> Self {
+        let h = line.width_mm / 2.0;
+        let outward = line.normal() * side.sign();
+        Self {
+            origin: line.start + outward * h,
+            direction: line.direction(),
+            outward,
+            from: -h,
+            to: line.length() + h,
+        }
+    }
+
+    /// The probe at `s` along the edge (mm from the line's start).
+    fn at(&self, s: f64) -> Point2<f64> {
+        self.origin + self.direction * s + self.outward * EDGE_PROBE_OUTSET_MM
+    }
 }
 
 /// One edge of a painted line, visible where `painted` finds no other paint beside it.
@@ -100,18 +120,14 @@ fn edge_of(
     side: Side,
     painted: impl Fn(&Point2<f64>) -> bool,
 ) -> ModelEdge {
-    let h = line.width_mm / 2.0;
-    let direction = line.direction();
-    let outward = line.normal() * side.sign();
-    let origin = line.start + outward * h;
-    let (from, to) = (-h, line.length() + h);
+    let probes = Probes::of(line, side);
+    let (from, to) = (probes.from, probes.to);
     let steps = ((to - from) / EDGE_PROBE_STEP_MM).ceil() as usize;
     let mut visible = Vec::new();
     let mut open: Option<f64> = None;
     for i in 0..=steps {
         let s = (from + i as f64 * EDGE_PROBE_STEP_MM).min(to);
-        let probe = origin + direction * s + outward * EDGE_PROBE_OUTSET_MM;
-        let seen = !painted(&probe);
+        let seen = !painted(&probes.at(s));
         match (seen, open) {
             (true, None) => open = Some(s),
             (false, Some(a)) => {
@@ -127,9 +143,9 @@ fn edge_of(
     ModelEdge {
         line: index,
         side,
-        origin,
-        direction,
-        outward,
+        origin: probes.origin,
+        direction: probes.direction,
+        outward: probes.outward,
         visible,
     }
 }
@@ -146,7 +162,8 @@ struct Cover<'a> {
 
 impl<'a> Cover<'a> {
     fn beside(model: &'a FieldModel, own: usize, side: Side) -> Self {
-        let (a, b) = probe_ends(&model.lines[own], side);
+        let probes = Probes::of(&model.lines[own], side);
+        let (a, b) = (probes.at(probes.from), probes.at(probes.to));
         let (lo, hi) = (a.inf(&b), a.sup(&b));
         let meets = |min: Point2<f64>, max: Point2<f64>| {
             min.x <= hi.x && max.x >= lo.x && min.y <= hi.y && max.y >= lo.y
