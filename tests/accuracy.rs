@@ -529,6 +529,21 @@ fn an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused() {
     );
 }
 
+/// Four views of a robot off its placement (`render --views 4 --placement free --seed 51306`):
+/// one view's own line matching slides 394 mm along the field and 2.7° away, where it fits
+/// 76 % of the model; fitted from the other views' answer it fits 99 %. That view does not
+/// contradict the answer (the hearing of left-out views took it for a contradiction and
+/// refused the scene), and the scene calibrates near the truth.
+#[test]
+fn a_left_out_view_that_fits_the_answer_better_than_its_own_matching_does_not_refuse_it() {
+    let params = ScenarioParams {
+        views: 4,
+        placement: Freedom::Free,
+        ..ScenarioParams::default()
+    };
+    near_the_truth(run_scene("slid-view", 51306, &params), 0.1);
+}
+
 /// A harsh hall where the edge alignment lays the model right, but the line match from the
 /// aligned pose slides onto shadow edges a degree away (that fit shows only 41 % of the
 /// model): the alignment's pose, kept as the alternative hypothesis, is the fit the frame

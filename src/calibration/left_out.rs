@@ -14,6 +14,7 @@
 //! are named, for the fine fit to take them in from the answer.
 
 use super::fit::Layout;
+use super::refine::Refined;
 use super::solve::{choose, fine_fit, is_passable, sigma, DIFFERENT_ANSWER_DEG};
 use super::view::CoarseView;
 use super::{CalibrationInput, OffsetSigma};
@@ -59,21 +60,44 @@ pub(super) fn hear(
         let view = &input.views[*i];
         let nominal = [input.nominal(*i, pivot)];
         let frame = [FrameSampler::new(&view.frame)];
-        let fits = coarse
+        let own_fits: Vec<_> = coarse
             .candidates()
             .flat_map(|pose| fine_fit(input, &alone, &nominal, &frame, &[Some(pose)]))
             .collect();
-        let Ok(own) = choose(&input.field, &alone, fits, &input.gate, rms_bound_px) else {
-            continue;
+        // Started from the answer's own pose of this view too: a view whose own matching
+        // fits it no better than the answer does is no contradiction (`render --views 4
+        // --placement free --seed 51306`: one view's matching slid 394 mm along the field
+        // and 2.7° away, at 76 % of the model against the answer's 99 %).
+        let at_answer = layout.pose(theta, &nominal[0]);
+        let from_answer = fine_fit(input, &alone, &nominal, &frame, &[Some(at_answer)]);
+        let fits = own_fits
+            .into_iter()
+            .chain(from_answer.iter().cloned())
+            .collect();
+        let judged = |own: &Refined| {
+            let apart = (answer.inverse() * alone.offset(&own.fit.theta).inner.rotation)
+                .angle()
+                .to_degrees();
+            let own_sigma = sigma(&alone, &own.fit.theta, &own.fit.covariance).rotation_deg();
+            let within = SIGMAS_APART * own_sigma.hypot(answer_sigma.rotation_deg());
+            (apart, within)
         };
-        if !is_passable(&input.field, &input.gate, rms_bound_px, &own) {
-            continue;
-        }
-        let apart = (answer.inverse() * alone.offset(&own.fit.theta).inner.rotation)
-            .angle()
-            .to_degrees();
-        let own_sigma = sigma(&alone, &own.fit.theta, &own.fit.covariance).rotation_deg();
-        let within = SIGMAS_APART * own_sigma.hypot(answer_sigma.rotation_deg());
+        let own = match choose(&input.field, &alone, fits, &input.gate, rms_bound_px) {
+            Ok(own) if is_passable(&input.field, &input.gate, rms_bound_px, &own) => own,
+            // Alone the view cannot say, or is torn between its own matching and the
+            // answer's: it agrees when the fit from the answer passes and stays there.
+            _ => {
+                let stays = from_answer.iter().flatten().any(|r| {
+                    let (apart, within) = judged(r);
+                    is_passable(&input.field, &input.gate, rms_bound_px, r) && apart <= within
+                });
+                if stays {
+                    hearing.agreeing.push(k);
+                }
+                continue;
+            }
+        };
+        let (apart, within) = judged(&own);
         let allowed = DIFFERENT_ANSWER_DEG + within;
         info!(
             view = %view.name,
