@@ -241,10 +241,12 @@ impl ViewCollector {
             heading,
             body,
         };
-        let note = match (note, heading_note) {
-            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
-            (a, b) => a.or(b),
-        };
+        let caution = placement_caution(&self.config, self.views.len());
+        let notes: Vec<String> = [note, heading_note, caution]
+            .into_iter()
+            .flatten()
+            .collect();
+        let note = (!notes.is_empty()).then(|| notes.join("; "));
         (fit, note)
     }
 
@@ -312,6 +314,17 @@ fn heading_fit(config: &CalibrationConfig, pitch_span_deg: f64) -> (Freedom, Opt
         format!(
             "head pitch spans {pitch_span_deg:.0}° (< {min_pitch:.0}°): the robot's heading and the camera's yaw cannot be told apart, taking the heading as placed (a heading error shows in the yaw offset)"
         )
+    })
+}
+
+/// The caution a placement shift fitted from one head pose deserves (for the log): the
+/// shift and the camera's yaw are then told apart by the directions of the lines in view,
+/// which a worn field bends, and the σ does not cover that. On rendered worn fields
+/// (`render --placement free --strong`, 120 views) 6 of 104 accepted answers were 0.27-1.43°
+/// off at 3-15σ; from four head poses (30 scenes) none.
+fn placement_caution(config: &CalibrationConfig, views: usize) -> Option<String> {
+    (config.placement == Freedom::Free && views == 1).then(|| {
+        "one head pose with the placement fitted: on a worn field its shift and the camera's yaw are told apart by the lines' directions alone, and the yaw may be off beyond its σ; move the head through a few yaws".to_string()
     })
 }
 
@@ -387,5 +400,20 @@ mod heading_tests {
             ..config
         };
         assert_eq!(heading_fit(&always, 0.0), (Freedom::Free, None));
+    }
+
+    #[test]
+    fn a_placement_fitted_from_one_head_pose_is_logged_with_a_caution() {
+        let config = CalibrationConfig::default();
+        assert_eq!(config.placement, Freedom::Free);
+        assert!(placement_caution(&config, 1)
+            .unwrap()
+            .contains("move the head through a few yaws"));
+        assert_eq!(placement_caution(&config, 2), None);
+        let fixed = CalibrationConfig {
+            placement: Freedom::Fixed,
+            ..config
+        };
+        assert_eq!(placement_caution(&fixed, 1), None);
     }
 }
