@@ -467,6 +467,28 @@ fn a_one_view_fit_started_on_the_wrong_side_of_the_valley_is_fitted_rotation_fir
     assert!(rms_px < 0.35, "{rms_px:.2} px: not where the truth fits");
 }
 
+/// One view of a worn field with the robot's placement fitted (`render --placement free
+/// --strong --distortion --seed 53434`): the fine stage read a near line's samples on plain
+/// carpet beside its stripe (25 px off), and those held the turn-and-shift direction that
+/// one view leaves open: accepted 1.43° off at 15σ. Fitted again without the features the
+/// frame shows no stripe for, the yaw is open (σ 0.55°) and the view is refused for it.
+#[test]
+fn a_placement_fit_held_by_a_line_drawn_on_plain_carpet_is_fitted_again_without_it() {
+    let params = ScenarioParams {
+        placement: Freedom::Free,
+        distortion: true,
+        effects: EffectLevel::Strong,
+        ..ScenarioParams::default()
+    };
+    let outcome = run_scene("carpet-line", 53434, &params);
+    match &outcome.result {
+        Err(reason) => assert!(reason.contains("yaw uncertainty"), "{reason}"),
+        Ok(_) => {
+            near_the_truth(outcome, 0.5);
+        }
+    }
+}
+
 /// A dark harsh hall (`render --harsh --people 2 --seed 20037`) where the line passes are
 /// unsure and every hypothesis, from the edge alignment and its runners-up, follows a shadow
 /// band's edge or the carpet's noise: the best fits 4.7° off at 0.86 px and sees no line

@@ -2,6 +2,7 @@
 //! smaller window (pitfalls §5), so that a measurement cannot jump to a neighbouring line.
 
 use super::fit::{fit, FitParams, FitResult, Layout, Nominal, Observation, Problem};
+use super::gate::is_seen;
 use super::shared_lines::shared_line_estimate;
 use crate::field::FieldModel;
 use crate::geometry::{CameraView, Intrinsics};
@@ -109,25 +110,29 @@ pub fn refine(
     // translation fitted besides trades against the lines' own shifts, and there it moved
     // the estimate away (6-DoF median 0.037° to 0.056°, translation 1.7 mm to 5.9 mm).
     let rotation_only = !(layout.translation || layout.placement || layout.body);
-    // Then once, at the pose the fit ended at: where the model lies in view.
-    last.map(|mut refined| {
-        if rotation_only {
-            let problem = Problem {
-                intrinsics,
-                nominals,
-                observations: &refined.observations,
-                layout,
-                params: fit_params,
-            };
-            refined.fit = shared_line_estimate(&problem, refined.fit.clone());
-            theta = refined.fit.theta.clone();
+    let estimate = |observations: &[Observation], fit: FitResult| {
+        if !rotation_only {
+            return fit;
         }
+        let problem = Problem {
+            intrinsics,
+            nominals,
+            observations,
+            layout,
+            params: fit_params,
+        };
+        shared_line_estimate(&problem, fit)
+    };
+    // Then once, at the pose the fit ended at: where the model lies in view, and how bright
+    // each fitted feature's stripe is there.
+    let at_pose = |refined: Refined| {
+        let theta = &refined.fit.theta;
         let spacing = MeasureParams {
             spacing_px: measure.spacing_px * scale,
             ..*measure
         };
         let views: Vec<CameraView> = (0..frames.len())
-            .map(|v| CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v])))
+            .map(|v| CameraView::new(*intrinsics, layout.pose(theta, &nominals[v])))
             .collect();
         let samples = views
             .iter()
@@ -153,7 +158,54 @@ pub fn refine(
             contrast,
             ..refined
         }
-    })
+    };
+    let refined = last.map(|mut refined| {
+        refined.fit = estimate(&refined.observations, refined.fit.clone());
+        at_pose(refined)
+    })?;
+    // With a translation or placement fitted, a feature fitted where the frame shows no
+    // stripe brighter than the carpet can hold the weak turn-and-shift direction on carpet
+    // noise: fitted again without it (`render --placement free --strong --distortion --seed
+    // 53434`: a near line's samples read 25 px off its stripe held the fit 1.43° off at 15σ;
+    // without them the view leaves the yaw open, σ 0.55°, and is refused). A rotation alone
+    // is not held so; there the dim lines of a dark hall count for the model's support.
+    if rotation_only {
+        return Some(refined);
+    }
+    let unseen: Vec<_> = refined
+        .contrast
+        .iter()
+        .filter(|(_, c)| !is_seen(c))
+        .map(|(v, c)| (*v, c.feature))
+        .collect();
+    if unseen.is_empty() {
+        return Some(refined);
+    }
+    let kept: Vec<Observation> = refined
+        .observations
+        .iter()
+        .filter(|o| !unseen.contains(&(o.view, o.point.feature)))
+        .copied()
+        .collect();
+    if kept.len() < layout.len() * 4 {
+        return Some(refined);
+    }
+    tracing::info!(
+        features = ?unseen,
+        points = refined.observations.len() - kept.len(),
+        "features fitted where the frame shows no stripe; fitting again without them"
+    );
+    let fp = FitParams {
+        huber_px: fit_params.huber_px * scale,
+        ..*fit_params
+    };
+    let result = fit(intrinsics, nominals, &kept, layout, &refined.fit.theta, &fp);
+    Some(at_pose(Refined {
+        fit: result,
+        observations: kept,
+        samples: 0,
+        contrast: Vec::new(),
+    }))
 }
 
 /// Share of the model's sample positions at `theta` where the first round's window finds a
