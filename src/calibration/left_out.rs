@@ -7,11 +7,13 @@
 //! 30016` kept one view, whose fit followed a person's leg beside the near line, and was
 //! accepted 1.24° off at 10σ, while each of the three views left out calibrates alone within
 //! 0.05° of the truth. Here each left-out view gets its own fine fits (from its coarse pose,
-//! the other judge's and the alignment's runners-up, as a one-view scene would), and when
-//! one within the gate's support, RMS and seen-stripe bounds lies further from the answer
-//! than both their uncertainties allow, the calibration is refused, naming the view. The
-//! views whose own fit agrees with the answer were only missed by their coarse judges: they
-//! are named, for the fine fit to take them in from the answer.
+//! the other judge's and the alignment's runners-up, as a one-view scene would, and from the
+//! answer's pose of it), and when the one the frame supports best passes the gate's support,
+//! RMS and seen-stripe bounds and lies further from the answer than both their
+//! uncertainties allow, the calibration is refused, naming the view. The views whose own fit
+//! agrees with the answer, or that are torn between their own matching and the answer's,
+//! were only missed by their coarse judges: they are named, for the fine fit to take them in
+//! from the answer.
 
 use super::fit::Layout;
 use super::refine::Refined;

@@ -163,9 +163,9 @@ pub fn refine(
         refined.fit = estimate(&refined.observations, refined.fit.clone());
         at_pose(refined)
     })?;
-    // With a translation or placement fitted, a feature fitted where the frame shows no
-    // stripe brighter than the carpet can hold the weak turn-and-shift direction on carpet
-    // noise: fitted again without it (`render --placement free --strong --distortion --seed
+    // With a translation, placement or body tilt fitted, a feature fitted where the frame
+    // shows no stripe brighter than the carpet can hold the weak turn-and-shift direction on
+    // carpet noise: fitted again without it (`render --placement free --strong --distortion --seed
     // 53434`: a near line's samples read 25 px off its stripe held the fit 1.43° off at 15σ;
     // without them the view leaves the yaw open, σ 0.55°, and is refused). A rotation alone
     // is not held so; there the dim lines of a dark hall count for the model's support.
