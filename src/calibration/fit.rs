@@ -688,6 +688,8 @@ pub(super) fn covariance(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calibration::Freedom;
+    use crate::sim::{plan_scenario, ScenarioParams};
 
     /// Catches a wave's turn computed with the wrong factor, or one that does not fall with
     /// the seen length: it must be the RMS over phases of the least-squares slope of a
@@ -726,8 +728,6 @@ mod tests {
             );
         }
     }
-    use crate::calibration::Freedom;
-    use crate::sim::{plan_scenario, ScenarioParams};
 
     /// Catches a heading turned about the wrong point, in the wrong order with the shift or
     /// the offset, or in the wrong sense: the fit's pose with the hidden placement error and
