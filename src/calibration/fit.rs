@@ -259,11 +259,6 @@ pub struct FitParams {
     pub line_shift_mm: f64,
     /// How much a painted line may turn against the model (1σ, mm per m of line).
     pub line_tilt_mm_per_m: f64,
-    /// Amplitude of the waves a painted line may have (mm), with a placement fitted: over a
-    /// short seen piece a wave turns the line by far more than [`Self::line_tilt_mm_per_m`].
-    pub line_wave_mm: f64,
-    /// Wavelength of those waves (mm).
-    pub line_wave_length_mm: f64,
     /// Prior 1σ of each offset translation component (mm), when translation is fitted: the
     /// camera sits in a fixed mount, and from one view a shift of a centimetre looks like a
     /// small rotation (pitfalls §1), so the lines alone leave it open.
@@ -278,8 +273,6 @@ impl Default for FitParams {
             iterations: 12,
             line_shift_mm: 2.0,
             line_tilt_mm_per_m: 1.0,
-            line_wave_mm: 1.5,
-            line_wave_length_mm: 2000.0,
             translation_prior_mm: 20.0,
         }
     }
@@ -426,16 +419,7 @@ pub fn fit(
     };
     let (statistical, design_effect) = covariance(&j, &score, None, &r, &w, observations);
     let views = problem.views(&theta);
-    let tolerance = field_tolerance(
-        &j,
-        &score,
-        &w,
-        observations,
-        &views,
-        params,
-        layout.placement,
-    );
-    let covariance = statistical + tolerance;
+    let covariance = statistical + field_tolerance(&j, &score, &w, observations, &views, params);
     let accepted: Vec<f64> = r
         .iter()
         .take(observations.len())
@@ -536,15 +520,6 @@ type ToleranceGroup = (Feature, DVector<f64>, Vec<(f64, DVector<f64>)>);
 /// one error for all its samples. Without this term a view of three long lines reports a
 /// σ of a few thousandths of a degree, which no real field supports.
 ///
-/// With `waves`, each line's seen piece also turns by what a wave of
-/// [`FitParams::line_wave_mm`] does to a straight fit over that length ([`wave_tilt`]). It
-/// is for fits with a placement: nothing but the lines' directions tells one view's shift
-/// from its yaw there (`render --placement free --strong --preset spl2019 --distortion
-/// --seed 53100`: 0.48° off at 6.6σ, held by a corner's two short near lines). With a
-/// rotation alone or a translation (its prior holds the shift) the σ already covered the
-/// errors, and the term only refused answers (single 6-DoF views: 171 of 234 calibrate
-/// instead of 185).
-///
 /// `score` is the estimator's (J and the weights for the ordinary fit).
 pub(super) fn field_tolerance(
     j: &DMatrix<f64>,
@@ -553,7 +528,6 @@ pub(super) fn field_tolerance(
     observations: &[Observation],
     views: &[CameraView],
     params: &FitParams,
-    waves: bool,
 ) -> DMatrix<f64> {
     let n = j.ncols();
     let Some(a_inv) = score.bread(j).try_inverse() else {
@@ -589,34 +563,9 @@ pub(super) fn field_tolerance(
             h += c * (s - mean);
         }
         meat += &h * h.transpose() * tilt2;
-        if waves {
-            let (lo, hi) = parts
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (s, _)| {
-                    (lo.min(*s), hi.max(*s))
-                });
-            let tilt = wave_tilt(params.line_wave_mm, params.line_wave_length_mm, hi - lo);
-            meat += &h * h.transpose() * tilt.powi(2);
-        }
     }
     &a_inv * meat * &a_inv
 }
-
-/// RMS turn (mm per mm) of a straight line fitted over `length_mm` of a line that waves as a
-/// sine of `amplitude_mm` and `wavelength_mm` at a random phase: the local slope over a short
-/// piece, falling as 1/length² over many waves.
-fn wave_tilt(amplitude_mm: f64, wavelength_mm: f64, length_mm: f64) -> f64 {
-    let length = length_mm.max(MIN_WAVE_PIECE_MM);
-    let k = 2.0 * std::f64::consts::PI / wavelength_mm;
-    let x = k * length / 2.0;
-    // The least-squares slope of A·sin(ks + φ) over [-L/2, L/2] is
-    // 12/L³ · ∫ s·A·sin(ks + φ) ds = A·cos φ · 24/(k²L³) · (sin x − x·cos x).
-    amplitude_mm * 24.0 / (k * k * length.powi(3)) * (x.sin() - x * x.cos()).abs()
-        / std::f64::consts::SQRT_2
-}
-
-/// Shortest seen piece a wave's turn is computed for (mm): below it the local slope holds.
-const MIN_WAVE_PIECE_MM: f64 = 50.0;
 
 /// Image displacement of a sample's residual per mm of sideways ground shift of its line.
 pub(super) fn shift_sensitivity(view: &CameraView, p: &StripePoint) -> f64 {
@@ -690,44 +639,6 @@ mod tests {
     use super::*;
     use crate::calibration::Freedom;
     use crate::sim::{plan_scenario, ScenarioParams};
-
-    /// Catches a wave's turn computed with the wrong factor, or one that does not fall with
-    /// the seen length: it must be the RMS over phases of the least-squares slope of a
-    /// sampled sine, the sine's RMS slope over a short piece, and small over many waves.
-    #[test]
-    fn a_wave_turns_a_short_piece_by_its_slope_and_a_long_one_hardly() {
-        let (a, lambda) = (1.5, 2000.0);
-        let k = 2.0 * std::f64::consts::PI / lambda;
-        let slope = a * k / std::f64::consts::SQRT_2;
-        let short = wave_tilt(a, lambda, 60.0);
-        assert!(
-            (short - slope).abs() < 0.01 * slope,
-            "{short} against {slope}"
-        );
-        assert!(wave_tilt(a, lambda, 8000.0) < 0.05 * slope);
-        for length in [500.0, 1500.0, 3000.0] {
-            let n = 400;
-            let s: Vec<f64> = (0..n)
-                .map(|i| (i as f64 + 0.5) / n as f64 * length - length / 2.0)
-                .collect();
-            let ss: f64 = s.iter().map(|x| x * x).sum();
-            let phases = 360;
-            let mean_square = (0..phases)
-                .map(|p| {
-                    let phi = p as f64 / phases as f64 * 2.0 * std::f64::consts::PI;
-                    let fitted = s.iter().map(|x| x * a * (k * x + phi).sin()).sum::<f64>() / ss;
-                    fitted * fitted
-                })
-                .sum::<f64>()
-                / phases as f64;
-            let want = mean_square.sqrt();
-            let got = wave_tilt(a, lambda, length);
-            assert!(
-                (got - want).abs() < 0.02 * want,
-                "{length} mm: {got} against {want}"
-            );
-        }
-    }
 
     /// Catches a heading turned about the wrong point, in the wrong order with the shift or
     /// the offset, or in the wrong sense: the fit's pose with the hidden placement error and

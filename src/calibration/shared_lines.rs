@@ -73,16 +73,7 @@ pub(super) fn shared_line_estimate(problem: &Problem, ordinary: FitResult) -> Fi
     let (statistical, design_effect) =
         covariance(&j, &score, Some(&spread), &r, w, problem.observations);
     let views = problem.views(&theta);
-    // A rotation alone: no waves term (see `field_tolerance`).
-    let tolerance = field_tolerance(
-        &j,
-        &score,
-        w,
-        problem.observations,
-        &views,
-        problem.params,
-        false,
-    );
+    let tolerance = field_tolerance(&j, &score, w, problem.observations, &views, problem.params);
     let gls = statistical + tolerance;
     // Two estimates of one uncertainty: the ordinary fit's, inflated by what its residuals
     // show of correlated samples, and this one's, from the tolerance model. Each alone was

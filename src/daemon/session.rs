@@ -319,10 +319,10 @@ fn heading_fit(config: &CalibrationConfig, pitch_span_deg: f64) -> (Freedom, Opt
 
 /// The caution a placement shift fitted from one head pose deserves (for the log): the
 /// shift and the camera's yaw are then told apart by the directions of the lines in view,
-/// which a worn field bends, and the search can lock onto a wrong turn-and-shift. On
-/// rendered worn fields (`render --placement free --strong`, 120 views) one accepted answer
-/// is 0.55° off at 5σ (6, up to 1.43°, before the fine stage dropped features drawn on plain
-/// carpet and the σ allowed for waves); from four head poses (30 scenes) none.
+/// which a worn field bends, and the σ does not cover that. On rendered worn fields
+/// (`render --placement free --strong`, 120 views) 3 accepted answers are 0.28-0.55° off at
+/// 3-7σ (6, up to 1.43°, before the fine stage dropped features drawn on plain carpet); from
+/// four head poses (30 scenes) none.
 fn placement_caution(config: &CalibrationConfig, views: usize) -> Option<String> {
     (config.placement == Freedom::Free && views == 1).then(|| {
         "one head pose with the placement fitted: on a worn field its shift and the camera's yaw are told apart by the lines' directions alone, and the yaw may be off beyond its σ; move the head through a few yaws".to_string()
