@@ -52,6 +52,11 @@ pub fn refine(
     // Splits below (the stripe measurement) use the second core only when it is idle.
     let _busy = crate::pipeline::parallel::Busy::enter();
     let scale = intrinsics.width as f64 / 640.0;
+    // The robust loss's scale in the frame's pixels.
+    let scaled = FitParams {
+        huber_px: fit_params.huber_px * scale,
+        ..*fit_params
+    };
     let mut theta = start.clone();
     let mut last = None;
     for (round, window) in WINDOWS_PX.into_iter().enumerate() {
@@ -92,9 +97,8 @@ pub fn refine(
             fit_params.iterations
         };
         let fp = FitParams {
-            huber_px: fit_params.huber_px * scale,
             iterations,
-            ..*fit_params
+            ..scaled
         };
         let result = fit(intrinsics, nominals, &observations, layout, &theta, &fp);
         theta = result.theta.clone();
@@ -165,10 +169,11 @@ pub fn refine(
     })?;
     // With a translation, placement or body tilt fitted, a feature fitted where the frame
     // shows no stripe brighter than the carpet can hold the weak turn-and-shift direction on
-    // carpet noise: fitted again without it (`render --placement free --strong --distortion --seed
-    // 53434`: a near line's samples read 25 px off its stripe held the fit 1.43° off at 15σ;
-    // without them the view leaves the yaw open, σ 0.55°, and is refused). A rotation alone
-    // is not held so; there the dim lines of a dark hall count for the model's support.
+    // carpet noise: fitted again without it (`render --placement free --strong --distortion
+    // --seed 53434`: a near line's samples read 25 px off its stripe held the fit 1.43° off
+    // at 15σ; without them the view leaves the yaw open, σ 0.55°, and is refused). A
+    // rotation alone is not held so; there the dim lines of a dark hall count for the
+    // model's support.
     if rotation_only {
         return Some(refined);
     }
@@ -195,11 +200,14 @@ pub fn refine(
         points = refined.observations.len() - kept.len(),
         "features fitted where the frame shows no stripe; fitting again without them"
     );
-    let fp = FitParams {
-        huber_px: fit_params.huber_px * scale,
-        ..*fit_params
-    };
-    let result = fit(intrinsics, nominals, &kept, layout, &refined.fit.theta, &fp);
+    let result = fit(
+        intrinsics,
+        nominals,
+        &kept,
+        layout,
+        &refined.fit.theta,
+        &scaled,
+    );
     Some(at_pose(Refined {
         fit: result,
         observations: kept,
