@@ -17,8 +17,8 @@ struct Outcome {
     name: String,
     /// Rotation error (deg), translation error (mm), reported rotation σ (deg), RMS (px).
     result: Result<(f64, f64, f64, f64), String>,
-    /// For the harsh kind: the rotation error (deg) of the same frames calibrated with the
-    /// true pose as the nominal one, or why that was refused.
+    /// For the harsh and single-view 6-DoF kinds: the rotation error (deg) of the same frames
+    /// calibrated with the true pose as the nominal one, or why that was refused.
     from_truth: Option<Result<f64, String>>,
 }
 
@@ -176,7 +176,8 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
                 let Some((name, seed, params)) = suite.get(i) else {
                     break;
                 };
-                let o = run_scene_also_from_truth(name, *seed, params, name.starts_with("harsh-"));
+                let from_truth = name.starts_with("harsh-") || name.starts_with("6dof-");
+                let o = run_scene_also_from_truth(name, *seed, params, from_truth);
                 outcomes.lock().unwrap().push(o);
             });
         }
@@ -323,6 +324,7 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     // the frames' measurements (bent lines, light, blur) set the figure.
     let harsh: Vec<_> = outcomes
         .iter()
+        .filter(|o| o.name.starts_with("harsh-"))
         .filter_map(|o| Some((o.result.as_ref().ok()?.0, o.from_truth.as_ref()?)))
         .collect();
     let from_truth: Vec<f64> = harsh
@@ -341,6 +343,31 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     if !within(pipeline_median, FROM_TRUTH_MEDIAN_RATIO * truth_median) {
         failures.push(format!(
             "harsh: the pipeline's median {pipeline_median:.4}° is past {FROM_TRUTH_MEDIAN_RATIO}× the {truth_median:.4}° from the true poses"
+        ));
+    }
+    // The single 6-DoF views once more from their true poses: the gate refuses a view whose
+    // rotation the frame cannot tell from a shift (σ above its bound), wherever the fit
+    // starts. Where the fit started at the answer calibrates no more of them than the
+    // pipeline, the success rate is the frames', not the line search's or the matching's.
+    let six: Vec<_> = outcomes
+        .iter()
+        .filter(|o| o.name.starts_with("6dof-"))
+        .filter_map(|o| Some((o, o.from_truth.as_ref()?)))
+        .collect();
+    let six_pipeline = six.iter().filter(|(o, _)| o.result.is_ok()).count();
+    let six_from_truth = six.iter().filter(|(_, t)| t.is_ok()).count();
+    summary.push_str(&format!(
+        "6dof from the true poses: calibrated {six_from_truth} of {} (the pipeline: {six_pipeline})\n",
+        six.len()
+    ));
+    for (o, t) in &six {
+        if let Err(e) = t {
+            summary.push_str(&format!("  {} from its true pose: {e}\n", o.name));
+        }
+    }
+    if six_pipeline < six_from_truth {
+        failures.push(format!(
+            "6dof: the pipeline calibrates {six_pipeline} single views, fewer than the {six_from_truth} calibrated from their true poses"
         ));
     }
     for o in &outcomes {
