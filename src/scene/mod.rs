@@ -117,19 +117,26 @@ impl Scene {
             };
             let frame = load_luma(&view.image_path, &self.intrinsics).map_err(image_error)?;
             check_frame(&frame).map_err(|p| image_error(ImageProblem::Frame(p)))?;
+            // From the kinematics the pose is taken as they give it, not through its
+            // Euler angles: the same robot and joints give the same input bit for bit
+            // wherever they come from (a scene file, the renderer, the daemon's joints).
+            let (nominal, torso) = match &view.source {
+                PoseSource::Kinematics {
+                    placement,
+                    body,
+                    camera,
+                    ..
+                } => (
+                    crate::kinematics::world_from_camera(placement, body, *camera),
+                    Some(crate::kinematics::TorsoSplit::of(placement, body, *camera)),
+                ),
+                PoseSource::Pose => (view.nominal.to_isometry(), None),
+            };
             views.push(ViewInput {
                 name: view.image.clone(),
                 frame,
-                nominal: view.nominal.to_isometry(),
-                torso: match &view.source {
-                    PoseSource::Kinematics {
-                        placement,
-                        body,
-                        camera,
-                        ..
-                    } => Some(crate::kinematics::TorsoSplit::of(placement, body, *camera)),
-                    PoseSource::Pose => None,
-                },
+                nominal,
+                torso,
             });
         }
         Ok(CalibrationInput {

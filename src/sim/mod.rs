@@ -41,8 +41,8 @@ pub use scenario::{
 pub use suite::accuracy_suite;
 pub use visibility::{is_calibratable, visible_lines, DirectionVisibility};
 pub use write::{
-    frame_name, read_truth, write_scenario, FieldRecord, FitRecord, SceneFile, SceneView,
-    TruthFile, TruthView,
+    frame_name, read_truth, write_scenario, FieldRecord, FitRecord, JointsRecord, RobotRecord,
+    SceneFile, SceneView, TruthFile, TruthView,
 };
 
 #[cfg(test)]

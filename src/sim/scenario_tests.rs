@@ -19,8 +19,9 @@ fn small(views: usize) -> ScenarioParams {
 }
 
 /// Catches a wrong composition order of offset and placement error, and a scene file that
-/// loses precision or swaps fields: nominal pose from scene.toml plus the offset and the
-/// placement error from truth.toml must give the true pose.
+/// loses precision or swaps fields: nominal pose from scene.toml (through the kinematics of
+/// its robot and joints, as `calibrate` reads it) plus the offset and the placement error
+/// from truth.toml must give the true pose.
 #[test]
 fn written_nominal_pose_and_offset_reproduce_the_true_pose() {
     let scenario = render_scenario(11, &small(4)).unwrap();
@@ -37,12 +38,19 @@ fn written_nominal_pose_and_offset_reproduce_the_true_pose() {
     assert_eq!(scene.camera, scenario.intrinsics);
     let [dx, dy] = truth.placement_mm;
     assert!(dx.abs() <= 100.0 && dy.abs() <= 100.0 && (dx, dy) != (0.0, 0.0));
+    let read = crate::scene::Scene::from_file(&scene_path).unwrap();
     for (i, (view, t)) in scene.view.iter().zip(&truth.view).enumerate() {
         assert_eq!(view.image, format!("frame-{i}.png"));
         assert!(dir.path().join(&view.image).exists());
+        assert!(view.pose.is_none() && view.robot.is_some() && view.joints.is_some());
+        assert!(matches!(
+            read.views[i].source,
+            crate::scene::PoseSource::Kinematics { legs: None, .. }
+        ));
+        let nominal = read.views[i].nominal.to_isometry();
         let shift: crate::geometry::Isometry<crate::geometry::World, crate::geometry::World> =
             crate::geometry::Isometry::translation(dx, dy, 0.0);
-        let rebuilt = shift * truth.offset.apply(&view.pose.to_isometry());
+        let rebuilt = shift * truth.offset.apply(&nominal);
         let expected = t.true_pose.to_isometry();
         let angle = rotation_angle_between(&rebuilt.inner.rotation, &expected.inner.rotation);
         let distance =
@@ -57,6 +65,40 @@ fn written_nominal_pose_and_offset_reproduce_the_true_pose() {
             .to_luma8();
         assert_eq!(png.as_raw(), scenario.views[i].frame.as_raw());
     }
+}
+
+/// Catches a scene file that `calibrate` reads into another input than the renderer's own,
+/// and so answers otherwise than the in-memory suite and the daemon's path: the robot, its
+/// joints and the frames come back bit for bit, and so does the answer (seed 53135 once
+/// differed by a last bit of the nominal rotation, read back through its Euler angles, and
+/// ended refused from the file but 0.61° off in memory).
+#[test]
+fn a_scene_read_from_its_file_calibrates_exactly_as_in_memory() {
+    let params = ScenarioParams {
+        placement: Freedom::Free,
+        ..ScenarioParams::default()
+    };
+    let scenario = render_scenario(53001, &params).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let scene_path = write_scenario(dir.path(), &scenario).unwrap();
+    let from_file = crate::scene::Scene::from_file(&scene_path)
+        .unwrap()
+        .load_input()
+        .unwrap();
+    let in_memory = scenario.calibration_input().unwrap();
+    for (f, m) in from_file.views.iter().zip(&in_memory.views) {
+        assert_eq!(f.frame.as_raw(), m.frame.as_raw());
+        assert_eq!(f.nominal.inner, m.nominal.inner);
+        assert_eq!(f.torso, m.torso);
+    }
+    let answer = |input| {
+        crate::calibration::calibrate(input, &mut crate::debug::NoDebug)
+            .map(|c| (c.offset, c.placement_mm))
+            .map_err(|e| e.to_string())
+    };
+    let (a, b) = (answer(&from_file), answer(&in_memory));
+    assert!(a.is_ok(), "{a:?}");
+    assert_eq!(a, b);
 }
 
 /// Catches placements that do not follow the kinematics, the pitch range or the field.

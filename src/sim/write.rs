@@ -1,6 +1,9 @@
 //! A scenario on disk: `scene.toml` exactly in the CONVENTIONS scene format (what
-//! `nao-camcal calibrate` reads, nominal poses only), the frames as PNG, and `truth.toml`
-//! beside them with what the calibration must find:
+//! `nao-camcal calibrate` reads), the frames as PNG, and `truth.toml` beside them with what
+//! the calibration must find. Each view is written as the robot the renderer stood there
+//! (`[view.robot]` and `[view.joints]`), not as its camera pose: the calibration then
+//! builds the nominal pose through the same kinematics as for a real robot, torso included,
+//! so a placement is fitted about the robot's feet as the daemon fits it.
 //!
 //! ```toml
 //! seed = 17
@@ -21,6 +24,7 @@ use super::props::Props;
 use super::scenario::{Scenario, ScenarioParams};
 use crate::calibration::Freedom;
 use crate::geometry::{Intrinsics, Offset, PoseRecord};
+use crate::kinematics::CameraName;
 use serde::{Deserialize, Serialize};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -62,13 +66,43 @@ fn is_fixed(f: &Freedom) -> bool {
     *f == Freedom::Fixed
 }
 
-/// One `[[view]]` of a scene.
+/// One `[[view]]` of a scene: its frame and where the nominal pose comes from, a camera
+/// pose or a robot and its joints.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneView {
     /// Frame file, relative to the scene file.
     pub image: String,
-    /// Nominal `world_from_camera`.
-    pub pose: PoseRecord,
+    /// Nominal `world_from_camera`, where the view gives it directly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<PoseRecord>,
+    /// Where the robot stands, where the kinematics give the pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotRecord>,
+    /// Its head joints, with `robot`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<JointsRecord>,
+}
+
+/// `[view.robot]` of a scene: a robot standing upright (IMU and legs at their defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotRecord {
+    /// The ground point between its feet (mm).
+    pub x_mm: f64,
+    /// The ground point between its feet (mm).
+    pub y_mm: f64,
+    /// Heading of its x axis (deg).
+    pub theta_deg: f64,
+    /// Which head camera took the frame.
+    pub camera: CameraName,
+}
+
+/// `[view.joints]` of a scene: the head joints (deg).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JointsRecord {
+    /// HeadYaw.
+    pub head_yaw_deg: f64,
+    /// HeadPitch, positive looks down.
+    pub head_pitch_deg: f64,
 }
 
 /// `truth.toml`: the hidden answer of a scene.
@@ -133,7 +167,13 @@ pub fn write_scenario(dir: &Path, scenario: &Scenario) -> io::Result<PathBuf> {
             .save(dir.join(frame_name(i, n)))
             .map_err(|e| io::Error::other(format!("cannot write frame {i}: {e}")))?;
     }
-    // 2. The scene, with nominal poses only.
+    // 2. The scene: the robot as it nominally stands, and its head joints.
+    let robot = RobotRecord {
+        x_mm: scenario.placement.x_mm,
+        y_mm: scenario.placement.y_mm,
+        theta_deg: scenario.placement.theta_deg,
+        camera: CameraName::Top,
+    };
     let scene = SceneFile {
         camera: scenario.intrinsics,
         field: FieldRecord {
@@ -147,7 +187,12 @@ pub fn write_scenario(dir: &Path, scenario: &Scenario) -> io::Result<PathBuf> {
         view: (0..n)
             .map(|i| SceneView {
                 image: frame_name(i, n),
-                pose: PoseRecord::of(&scenario.views[i].nominal_pose),
+                pose: None,
+                robot: Some(robot),
+                joints: Some(JointsRecord {
+                    head_yaw_deg: scenario.views[i].head_yaw_deg,
+                    head_pitch_deg: scenario.views[i].head_pitch_deg,
+                }),
             })
             .collect(),
     };
