@@ -2,8 +2,8 @@
 //! `nao-camcal calibrate` reads), the frames as PNG, and `truth.toml` beside them with what
 //! the calibration must find. Each view is written as the robot the renderer stood there
 //! (`[view.robot]` and `[view.joints]`), not as its camera pose: the calibration then
-//! builds the nominal pose through the same kinematics as for a real robot, torso included,
-//! so a placement is fitted about the robot's feet as the daemon fits it.
+//! builds the nominal pose and its torso split through the same kinematics as for a real
+//! robot, and a rendered scene calibrates bit for bit as the renderer's in-memory input.
 //!
 //! ```toml
 //! seed = 17
@@ -86,9 +86,9 @@ pub struct SceneView {
 /// `[view.robot]` of a scene: a robot standing upright (IMU and legs at their defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RobotRecord {
-    /// The ground point between its feet (mm).
+    /// x of the ground point between its feet (mm).
     pub x_mm: f64,
-    /// The ground point between its feet (mm).
+    /// y of that point (mm).
     pub y_mm: f64,
     /// Heading of its x axis (deg).
     pub theta_deg: f64,
