@@ -516,6 +516,23 @@ fn a_placement_fit_held_by_a_line_drawn_on_plain_carpet_is_fitted_again_without_
     }
 }
 
+/// One head pose on a worn field with the placement fitted (`render --placement free
+/// --strong --preset spl2019 --distortion --seed 53135`): the fine stage settled 123 mm and
+/// 0.58° along the shift-and-turn valley, at 0.44 px over 84 % of the model, accepted 0.61°
+/// off at 5.5σ; the truth fits 0.23 px over 99 %. Started again from placements shifted
+/// 60-120 mm, the fine stage finds it, and the better-supported fit is kept.
+#[test]
+fn a_lone_placement_fit_stuck_along_the_valley_is_fitted_again_from_shifted_placements() {
+    let params = ScenarioParams {
+        preset: "spl2019".to_string(),
+        placement: Freedom::Free,
+        distortion: true,
+        effects: EffectLevel::Strong,
+        ..ScenarioParams::default()
+    };
+    near_the_truth(run_scene("valley", 53135, &params), 0.2);
+}
+
 /// A dark harsh hall (`render --harsh --people 2 --seed 20037`) where the line passes are
 /// unsure and every hypothesis, from the edge alignment and its runners-up, follows a shadow
 /// band's edge or the carpet's noise: the best fits 4.7° off at 0.86 px and sees no line

@@ -580,6 +580,10 @@ pub(super) fn fine_fit(
         }
         _ => None,
     };
+    let first = match first {
+        Ok(r) => Ok(placement_restarts(input, layout, nominals, frames, r)),
+        other => other,
+    };
     let (first, rivals) = match first {
         Ok(r) if layout.translation => follow_other_starts(input, layout, nominals, frames, r),
         other => (other, Vec::new()),
@@ -588,6 +592,90 @@ pub(super) fn fine_fit(
         .chain(again.map(Ok))
         .chain(rivals.into_iter().map(Ok))
         .collect()
+}
+
+/// Shifts of the placement (mm, x and y in the world) from which the fine stage of a lone
+/// view with its placement fitted starts again.
+const PLACEMENT_RESTARTS_MM: [[f64; 2]; 8] = [
+    [60.0, 0.0],
+    [-60.0, 0.0],
+    [0.0, 60.0],
+    [0.0, -60.0],
+    [120.0, 0.0],
+    [-120.0, 0.0],
+    [0.0, 120.0],
+    [0.0, -120.0],
+];
+
+/// A fit from a shifted placement about as well supported as the first replaces it when its
+/// RMS is at most this share of the first's.
+const RESTART_RMS_RATIO: f64 = 0.7;
+
+/// For a lone view with its placement fitted: the fine stage again from the fit's placement
+/// shifted by [`PLACEMENT_RESTARTS_MM`]; the best-supported of those the gate could pass
+/// replaces the first where the frames support it clearly better at a lower RMS, or about as
+/// well at under [`RESTART_RMS_RATIO`] of its RMS.
+///
+/// From one head pose a shift of the robot and a turn of the camera move the near lines
+/// almost alike, and the fine stage settles in the valley between them where its first
+/// windows put it: `render --seed 53135 --placement free --strong --preset spl2019
+/// --distortion` ended 123 mm and 0.58° off at 0.44 px over 84 % of the model, where the
+/// truth fits 0.23 px over 99 %; started 60 mm aside the fine stage finds that. The other
+/// starts are not rivals: shifted 60-120 mm, a worn field's bent lines hold some of them in
+/// minima nearly as well supported (0.5-2° apart on 15 of 220 rendered views whose first fit
+/// was right), which say more about the start than about the answer. Several views, or a
+/// left-out view heard against them, pin the placement.
+fn placement_restarts(
+    input: &CalibrationInput,
+    layout: &Layout,
+    nominals: &[Nominal],
+    frames: &[FrameSampler],
+    first: Refined,
+) -> Refined {
+    if !layout.placement || input.views.len() != 1 || nominals.len() != 1 {
+        return first;
+    }
+    let p = layout.placement_index();
+    let best = PLACEMENT_RESTARTS_MM
+        .iter()
+        .filter_map(|[dx, dy]| {
+            let mut start = first.fit.theta.clone();
+            start[p] += dx;
+            start[p + 1] += dy;
+            refine_from(input, layout, nominals, frames, &start).ok()
+        })
+        .filter(|r| {
+            let passable = is_passable(&input.field, &input.gate, input.rms_bound_px(), r);
+            tracing::debug!(
+                support = support(r),
+                rms_px = r.fit.rms_px,
+                passable,
+                "fine fit from a shifted placement"
+            );
+            passable
+        })
+        .filter(|r| {
+            let (gain, rms) = (
+                support(r) - support(&first),
+                r.fit.rms_px / first.fit.rms_px,
+            );
+            (gain > SUPPORT_MARGIN && rms < 1.0)
+                || (gain > -SUPPORT_MARGIN && rms < RESTART_RMS_RATIO)
+        })
+        .max_by(|a, b| support(a).total_cmp(&support(b)));
+    match best {
+        Some(b) => {
+            info!(
+                support = support(&b),
+                rms_px = b.fit.rms_px,
+                before = support(&first),
+                before_rms_px = first.fit.rms_px,
+                "the fit from a shifted placement fits the frames clearly better; kept instead"
+            );
+            b
+        }
+        None => first,
+    }
 }
 
 /// A fit from another start (a lever's, or the rotation's first) replaces the first when its
