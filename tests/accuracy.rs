@@ -494,6 +494,17 @@ fn a_one_view_fit_started_on_the_wrong_side_of_the_valley_is_fitted_rotation_fir
     assert!(rms_px < 0.35, "{rms_px:.2} px: not where the truth fits");
 }
 
+/// What `render --placement free --strong --distortion` draws: one view of a worn field
+/// through a distorting lens, the robot's placement fitted.
+fn worn_view_with_placement() -> ScenarioParams {
+    ScenarioParams {
+        placement: Freedom::Free,
+        distortion: true,
+        effects: EffectLevel::Strong,
+        ..ScenarioParams::default()
+    }
+}
+
 /// One view of a worn field with the robot's placement fitted (`render --placement free
 /// --strong --distortion --seed 53434`): the fine stage read a near line's samples on plain
 /// carpet beside its stripe (25 px off), and those held the turn-and-shift direction that
@@ -501,13 +512,7 @@ fn a_one_view_fit_started_on_the_wrong_side_of_the_valley_is_fitted_rotation_fir
 /// frame shows no stripe for, the yaw is open (σ 0.55°) and the view is refused for it.
 #[test]
 fn a_placement_fit_held_by_a_line_drawn_on_plain_carpet_is_fitted_again_without_it() {
-    let params = ScenarioParams {
-        placement: Freedom::Free,
-        distortion: true,
-        effects: EffectLevel::Strong,
-        ..ScenarioParams::default()
-    };
-    let outcome = run_scene("carpet-line", 53434, &params);
+    let outcome = run_scene("carpet-line", 53434, &worn_view_with_placement());
     match &outcome.result {
         Err(reason) => assert!(reason.contains("yaw uncertainty"), "{reason}"),
         Ok(_) => {
@@ -525,10 +530,7 @@ fn a_placement_fit_held_by_a_line_drawn_on_plain_carpet_is_fitted_again_without_
 fn a_lone_placement_fit_stuck_along_the_valley_is_fitted_again_from_shifted_placements() {
     let params = ScenarioParams {
         preset: "spl2019".to_string(),
-        placement: Freedom::Free,
-        distortion: true,
-        effects: EffectLevel::Strong,
-        ..ScenarioParams::default()
+        ..worn_view_with_placement()
     };
     near_the_truth(run_scene("valley", 53135, &params), 0.2);
 }
