@@ -1,0 +1,1 @@
+//! Fuzz target: see main.rs.
