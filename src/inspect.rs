@@ -2,10 +2,11 @@
 //! For a team checking what the edge stages make of their own hall (light, carpet,
 //! clutter) before trusting a calibration there; the overlays are the README's pictures.
 
+use crate::files::echo_path;
 use crate::pipeline::line_edges::{
     draw_line_edges, image_segments, line_edges, ColourImage, LineEdgeParams,
 };
-use crate::scene::one_line;
+use crate::scene::load_image;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -37,16 +38,11 @@ pub fn run_lines(args: &LinesArgs) -> ExitCode {
 }
 
 fn inspect(frame: &Path, debug_dir: Option<&Path>) -> Result<String, String> {
-    let rgb = image::open(frame)
-        .map_err(|e| {
-            format!(
-                "cannot read frame {}: {}",
-                frame.display(),
-                one_line(&e.to_string())
-            )
-        })?
+    let shown = echo_path(frame);
+    let rgb = load_image(frame, None)
+        .map_err(|problem| format!("cannot read frame {shown}: {problem}"))?
         .to_rgb8();
-    let fail = |e: opencv::Error| format!("{}: {}", frame.display(), e.message);
+    let fail = |e: opencv::Error| format!("{shown}: {}", e.message);
     let edges =
         line_edges(&ColourImage::from_rgb(&rgb), &LineEdgeParams::default()).map_err(fail)?;
     let segments = image_segments(&edges).map_err(fail)?;

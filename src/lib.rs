@@ -9,6 +9,7 @@ pub mod cv;
 pub mod daemon;
 pub mod debug;
 pub mod field;
+pub mod files;
 pub mod geometry;
 pub mod inspect;
 pub mod kinematics;

@@ -150,7 +150,7 @@ fn nan_and_negative_numbers_name_the_key_and_the_valid_range() {
     let f = Fixture::new(&SCENE.replace("preset = \"spl2020\"", "width_mm = -6000"));
     f.assert_rejected(
         2,
-        "scene.toml:12: [field] width_mm = -6000: expected a length >= 0 mm",
+        "scene.toml:12: [field] width_mm = -6000: expected a length from 0 to 30000 mm",
     );
     let f = Fixture::new(&format!("{SCENE}\n[gate]\nmin_model_support = 1.5\n"));
     f.assert_rejected(

@@ -271,7 +271,7 @@ fn bad_values_name_their_line_and_key() {
             "[joints]\nmax_age_ms = 0\n",
             2,
             "[joints] max_age_ms",
-            "expected a time > 0 ms, found 0",
+            "expected a time above 0 and at most 10000 ms, found 0",
         ),
         (
             "[trigger]\ngesture = false\nsignal = false\nsocket = false\n",
@@ -325,7 +325,7 @@ fn bad_values_name_their_line_and_key() {
             "[calibration]\ncollect_s = 0.0\n",
             2,
             "[calibration] collect_s",
-            "expected a time > 0 s, found 0",
+            "expected a time above 0 and at most 600 s, found 0",
         ),
         (
             "[gate]\nmax_sigma_rotation_deg = nan\n",

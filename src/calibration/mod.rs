@@ -24,6 +24,11 @@ use crate::geometry::{Camera, Intrinsics, Isometry, Offset, PoseRecord, World};
 use crate::kinematics::TorsoSplit;
 use image::GrayImage;
 
+/// Most views one calibration takes. The daemon collects 10 by default (five head poses
+/// determine the offset; more only repeat them), and each view adds its line pass (about
+/// 30 ms) and its share of every fit: twenty bounds a scene's run to seconds.
+pub const MAX_VIEWS: usize = 20;
+
 /// Whether a part of the model may change in the fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

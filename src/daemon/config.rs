@@ -24,7 +24,7 @@ pub enum ConfigError {
     /// The file could not be read.
     #[error(
         "cannot read config {}: {reason} (give --config PATH or create it from config/nao-camcal.toml)",
-        path.display()
+        crate::files::echo_path(path)
     )]
     Read {
         /// The config file.
@@ -47,10 +47,12 @@ pub enum ConfigError {
 }
 
 fn describe(path: &Path, line: Option<usize>, key: &str, problem: &str) -> String {
+    use crate::files::{echo, echo_path, echo_words};
     let at = match line {
-        Some(line) => format!("{}:{line}", path.display()),
-        None => path.display().to_string(),
+        Some(line) => format!("{}:{line}", echo_path(path)),
+        None => echo_path(path),
     };
+    let (key, problem) = (echo(key), echo_words(problem));
     if key.is_empty() {
         format!("{at}: {problem}")
     } else {
@@ -58,11 +60,21 @@ fn describe(path: &Path, line: Option<usize>, key: &str, problem: &str) -> Strin
     }
 }
 
+/// Largest config file read (bytes): the commented reference config is 9 KB.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
 /// Reads and checks the configuration at `path`.
 pub fn load(path: &Path) -> Result<DaemonConfig, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
-        path: path.to_path_buf(),
-        reason: io_reason(&e),
+    let text = crate::files::read_text(path, MAX_CONFIG_BYTES).map_err(|problem| {
+        let reason = match problem {
+            crate::files::ReadProblem::Io(e) => io_reason(&e),
+            crate::files::ReadProblem::NotFound { .. } => "No such file or directory".into(),
+            other => other.to_string(),
+        };
+        ConfigError::Read {
+            path: path.to_path_buf(),
+            reason,
+        }
     })?;
     parse(&text, path)
 }

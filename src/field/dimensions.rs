@@ -55,6 +55,23 @@ impl FieldDimensions {
         Ok(toml::from_str(text).expect("compiled-in field presets parse"))
     }
 
+    /// Longest any measure of a field can be (mm): the SPL field is 9 m × 6 m with its border,
+    /// the largest RoboCup fields 22 m × 14 m. Bounding it keeps a typo (1e12) from building
+    /// a field model of billions of samples.
+    pub const MAX_MM: f64 = 30_000.0;
+
+    /// Widest a line can be (mm): SPL lines are 50 mm, other leagues' up to 125 mm.
+    pub const MAX_LINE_WIDTH_MM: f64 = 300.0;
+
+    /// The largest value the measure `name` may take (mm).
+    pub fn max_mm(name: &str) -> f64 {
+        if name == "line_width_mm" {
+            Self::MAX_LINE_WIDTH_MM
+        } else {
+            Self::MAX_MM
+        }
+    }
+
     /// The first measure that is not a finite, sensible number, with why.
     pub fn check(&self) -> Result<(), String> {
         let values = [
@@ -83,9 +100,12 @@ impl FieldDimensions {
             ("border_strip_width_mm", self.border_strip_width_mm, false),
         ];
         for (name, value, positive) in values {
-            if !value.is_finite() || value < 0.0 || (positive && value == 0.0) {
-                let want = if positive { "> 0" } else { ">= 0" };
-                return Err(format!("field {name} = {value}: expected a number {want}"));
+            let max = Self::max_mm(name);
+            if !value.is_finite() || value < 0.0 || (positive && value == 0.0) || value > max {
+                let want = if positive { "above 0" } else { "from 0" };
+                return Err(format!(
+                    "field {name} = {value}: expected a length {want} to {max} mm"
+                ));
             }
         }
         if self.penalty_area_length_mm >= self.length_mm / 2.0

@@ -2,6 +2,7 @@
 //! sits at one place in it, the line; the problem itself carries the numbers.
 
 use crate::calibration::{FrameProblem, PoseProblem};
+use crate::files::{echo, echo_path, echo_words};
 use std::fmt;
 use std::path::PathBuf;
 
@@ -19,8 +20,8 @@ pub struct SceneError {
 impl fmt::Display for SceneError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.line {
-            Some(line) => write!(f, "{}:{line}: {}", self.file.display(), self.problem),
-            None => write!(f, "{}: {}", self.file.display(), self.problem),
+            Some(line) => write!(f, "{}:{line}: {}", echo_path(&self.file), self.problem),
+            None => write!(f, "{}: {}", echo_path(&self.file), self.problem),
         }
     }
 }
@@ -31,19 +32,16 @@ impl std::error::Error for SceneError {}
 #[derive(Debug, thiserror::Error)]
 pub enum SceneProblem {
     /// The scene file does not exist.
-    #[error("scene file not found (looked in {looked_in})")]
+    #[error("scene file not found (looked in {})", echo_path(looked_in))]
     NotFound {
         /// The absolute path that was tried.
         looked_in: PathBuf,
     },
-    /// The scene file exists but cannot be read.
-    #[error("cannot read the scene file: {cause}")]
-    Unreadable {
-        /// The operating system's reason.
-        cause: std::io::Error,
-    },
+    /// The scene file is not a regular file, too large or unreadable.
+    #[error("scene file {0}")]
+    File(crate::files::ReadProblem),
     /// TOML syntax, a wrong type, a missing or unknown key.
-    #[error("{table}{message}")]
+    #[error("{table}{}", echo_words(message))]
     Toml {
         /// The table header above the problem, like "[camera] ", or empty.
         table: String,
@@ -51,7 +49,7 @@ pub enum SceneProblem {
         message: String,
     },
     /// A value outside its valid range.
-    #[error("{key} = {value}: expected {expected}")]
+    #[error("{} = {}: expected {expected}", echo(key), echo(value))]
     Invalid {
         /// Where the value sits, like "[camera] fx".
         key: String,
@@ -78,6 +76,17 @@ pub enum SceneProblem {
     /// The scene has no `[[view]]`.
     #[error("no [[view]]: expected at least one view with an image and a pose")]
     NoViews,
+    /// More `[[view]]`s than a calibration takes.
+    #[error(
+        "{count} [[view]] entries, more than the {max} a calibration takes: keep the views at \
+         distinct head poses (the daemon collects 10)"
+    )]
+    TooManyViews {
+        /// Views in the file.
+        count: usize,
+        /// [`crate::calibration::MAX_VIEWS`].
+        max: usize,
+    },
     /// A view with both or neither pose form.
     #[error(
         "view {view}: {found}; expected either [view.pose] or [view.robot] with [view.joints]"
@@ -108,7 +117,7 @@ pub enum SceneProblem {
         problem: PoseProblem,
     },
     /// A view's image cannot be used.
-    #[error("view {view} image \"{image}\": {problem}")]
+    #[error("view {view} image \"{}\": {problem}", echo(image))]
     Image {
         /// The view's number.
         view: usize,
@@ -122,20 +131,9 @@ pub enum SceneProblem {
 /// Why an image cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ImageProblem {
-    /// No such file.
-    #[error("file not found (looked in {looked_in})")]
-    NotFound {
-        /// The absolute path that was tried.
-        looked_in: PathBuf,
-    },
-    /// The file exists but cannot be read.
-    #[error("cannot read {path}: {cause}")]
-    Unreadable {
-        /// The path that was tried.
-        path: PathBuf,
-        /// The operating system's reason.
-        cause: std::io::Error,
-    },
+    /// Missing, not a regular file, too large or unreadable.
+    #[error("{}", super::images::file_problem(.0))]
+    File(crate::files::ReadProblem),
     /// Not a PNG or JPEG that decodes.
     #[error("not a readable PNG or JPEG image ({cause})")]
     Corrupt {
@@ -156,6 +154,22 @@ pub enum ImageProblem {
         expected_width: u32,
         /// `[camera] height`.
         expected_height: u32,
+    },
+    /// A JPEG that stops before its end-of-image marker: part of the frame is missing.
+    #[error(
+        "the JPEG stops before its end (no end-of-image marker): the file is cut off; copy it \
+         again from the robot"
+    )]
+    Truncated,
+    /// Larger than any frame, with no `[camera]` size to judge it by.
+    #[error("image is {width}×{height} px, more than the {max} px a side a frame can be")]
+    TooLarge {
+        /// Width in the header (px).
+        width: u32,
+        /// Height in the header (px).
+        height: u32,
+        /// The cap (px).
+        max: u32,
     },
     /// The content cannot be calibrated from.
     #[error("{0}")]

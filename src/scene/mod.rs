@@ -22,11 +22,12 @@ mod validate;
 mod views;
 
 pub use error::{ImageProblem, SceneError, SceneProblem};
-pub use images::load_luma;
 pub(crate) use images::one_line;
+pub use images::{load_image, load_luma, MAX_IMAGE_BYTES, MAX_IMAGE_SIDE};
 
 use crate::calibration::{check_frame, CalibrationInput, FitOptions, GateOptions, ViewInput};
 use crate::field::{FieldDimensions, FieldModel};
+use crate::files::{read_text, ReadProblem};
 use crate::geometry::{Intrinsics, PoseRecord};
 use crate::kinematics::{BodyState, CameraName, LegJoints, Placement};
 use std::path::{Path, PathBuf};
@@ -81,17 +82,18 @@ pub enum PoseSource {
     },
 }
 
+/// Largest scene file read (bytes): twenty views with their joints take about 10 KB.
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
+
 impl Scene {
     /// Reads and validates a scene file.
     pub fn from_file(file: &Path) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(file).map_err(|cause| SceneError {
+        let text = read_text(file, MAX_SCENE_BYTES).map_err(|problem| SceneError {
             file: file.to_path_buf(),
             line: None,
-            problem: match cause.kind() {
-                std::io::ErrorKind::NotFound => SceneProblem::NotFound {
-                    looked_in: std::path::absolute(file).unwrap_or_else(|_| file.to_path_buf()),
-                },
-                _ => SceneProblem::Unreadable { cause },
+            problem: match problem {
+                ReadProblem::NotFound { looked_in } => SceneProblem::NotFound { looked_in },
+                other => SceneProblem::File(other),
             },
         })?;
         Self::parse(&text, file)

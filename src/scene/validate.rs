@@ -28,6 +28,13 @@ pub(super) fn scene(text: &str, file: &Path) -> Result<Scene, SceneError> {
     if raw.view.is_empty() {
         return Err(ctx.error(None, SceneProblem::NoViews));
     }
+    if raw.view.len() > crate::calibration::MAX_VIEWS {
+        let problem = SceneProblem::TooManyViews {
+            count: raw.view.len(),
+            max: crate::calibration::MAX_VIEWS,
+        };
+        return Err(ctx.error(None, problem));
+    }
     let base = file.parent().unwrap_or(Path::new(""));
     let views: Vec<SceneView> = raw
         .view
@@ -289,8 +296,16 @@ impl Ctx<'_> {
                 Err(self.invalid(v.span(), key, n.to_string(), what))
             }
         };
-        let width = side("[camera] width", &c.width, "an image width > 0 px")?;
-        let height = side("[camera] height", &c.height, "an image height > 0 px")?;
+        let width = side(
+            "[camera] width",
+            &c.width,
+            &format!("an image width from 1 to {MAX_IMAGE_SIDE_PX} px"),
+        )?;
+        let height = side(
+            "[camera] height",
+            &c.height,
+            &format!("an image height from 1 to {MAX_IMAGE_SIDE_PX} px"),
+        )?;
         let focal = "a focal length > 0 px";
         let fx = self.number("[camera] fx", &c.fx, |x| x > 0.0, focal)?;
         let fy = self.number("[camera] fy", &c.fy, |x| x > 0.0, focal)?;
@@ -377,14 +392,15 @@ impl Ctx<'_> {
                 return Err(self.error(Some(v.span()), SceneProblem::Toml { table, message }));
             }
             let name = format!("[field] {key}");
-            let expected = "a length >= 0 mm";
+            let max = FieldDimensions::max_mm(key);
+            let expected = &format!("a length from 0 to {max} mm");
             let x = match v.get_ref() {
                 toml::Value::Float(x) => *x,
                 toml::Value::Integer(i) => *i as f64,
                 other => return Err(self.invalid(v.span(), &name, other.to_string(), expected)),
             };
             let spanned = Spanned::new(v.span(), x);
-            let x = self.number(&name, &spanned, |x| x >= 0.0, expected)?;
+            let x = self.number(&name, &spanned, |x| (0.0..=max).contains(&x), expected)?;
             table.insert(key.clone(), toml::Value::Float(x));
         }
         if let Some(key) = known.iter().find(|k| !table.contains_key(*k)) {

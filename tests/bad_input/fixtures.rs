@@ -19,20 +19,31 @@ pub fn sample_scene_with(sb: &Sandbox, from: &str, to: &str) {
 }
 
 /// A daemon config, `config.toml`, whose paths all lie in the sandbox (output
-/// `offsets.toml`, trigger socket `trigger.sock`, frames from the simulated robot), with
-/// `extra` appended (tables it names must not appear in the base).
+/// `offsets.toml`, trigger socket `trigger.sock`, frames from the simulated robot), with the
+/// keys of `extra` set over them (`extra` that is not TOML is appended as it is).
 pub fn config(sb: &Sandbox, extra: &str) {
     let root = sb.root().display();
     let base = format!(
         "[camera]\nsource = \"sim\"\nsim_socket = \"{root}/frames.sock\"\n\n\
-         [trigger]\nsocket_path = \"{root}/trigger.sock\"\n\n"
+         [trigger]\nsocket_path = \"{root}/trigger.sock\"\n\n\
+         [output]\npath = \"{root}/offsets.toml\"\n"
     );
-    let output = if extra.contains("[output]") {
-        String::new()
-    } else {
-        format!("[output]\npath = \"{root}/offsets.toml\"\n\n")
+    let text = match extra.parse::<toml::Table>() {
+        Ok(extra) => {
+            let mut table: toml::Table = base.parse().unwrap();
+            for (name, value) in extra {
+                match (table.get_mut(&name), value) {
+                    (Some(toml::Value::Table(t)), toml::Value::Table(keys)) => t.extend(keys),
+                    (_, value) => {
+                        table.insert(name, value);
+                    }
+                }
+            }
+            toml::to_string(&table).unwrap()
+        }
+        Err(_) => format!("{base}\n{extra}"),
     };
-    sb.write("config.toml", format!("{base}{output}{extra}"));
+    sb.write("config.toml", text);
 }
 
 /// A good calibration that a refused run must keep.

@@ -100,6 +100,7 @@ fn camera(c: &CameraConfig) -> Checked {
         ));
     }
     let frame_ms = 1000 / u64::from(c.fps);
+    at_most(T, "stall_timeout_ms", c.stall_timeout_ms, 60_000)?;
     if c.stall_timeout_ms <= frame_ms {
         return Err(problem(
             T,
@@ -243,9 +244,7 @@ fn joints(c: &DaemonConfig) -> Checked {
             ));
         }
     }
-    if c.joints.max_age_ms == 0 {
-        return Err(problem(T, "max_age_ms", "expected a time > 0 ms, found 0"));
-    }
+    time_ms(T, "max_age_ms", c.joints.max_age_ms, 10_000)?;
     Ok(())
 }
 
@@ -262,14 +261,8 @@ fn trigger(c: &DaemonConfig) -> Checked {
     if let Some(path) = &t.socket_path {
         socket_path(T, "socket_path", path)?;
     }
-    for (key, value) in [
-        ("chest_hold_ms", t.chest_hold_ms),
-        ("head_to_chest_ms", t.head_to_chest_ms),
-    ] {
-        if value == 0 {
-            return Err(problem(T, key, "expected a time > 0 ms, found 0"));
-        }
-    }
+    time_ms(T, "chest_hold_ms", t.chest_hold_ms, 10_000)?;
+    time_ms(T, "head_to_chest_ms", t.head_to_chest_ms, 60_000)?;
     Ok(())
 }
 
@@ -278,6 +271,17 @@ fn calibration(c: &DaemonConfig) -> Checked {
     let k = &c.calibration;
     if k.min_views == 0 {
         return Err(problem(T, "min_views", "expected at least 1, found 0"));
+    }
+    let max = crate::calibration::MAX_VIEWS;
+    if k.max_views > max {
+        return Err(problem(
+            T,
+            "max_views",
+            format!(
+                "expected at most {max} (a calibration takes no more), found {}",
+                k.max_views
+            ),
+        ));
     }
     if k.max_views < k.min_views {
         return Err(problem(
@@ -309,7 +313,17 @@ fn calibration(c: &DaemonConfig) -> Checked {
         k.heading_min_pitch_span_deg,
         "an angle >= 0 deg",
     )?;
-    positive(T, "collect_s", k.collect_s, "a time > 0 s")?;
+    if !(k.collect_s.is_finite() && k.collect_s > 0.0 && k.collect_s <= MAX_COLLECT_S) {
+        return Err(problem(
+            T,
+            "collect_s",
+            format!(
+                "expected a time above 0 and at most {MAX_COLLECT_S} s, found {}",
+                k.collect_s
+            ),
+        ));
+    }
+    at_most(T, "still_for_ms", k.still_for_ms, 10_000)?;
     positive(
         T,
         "still_speed_deg_s",
@@ -386,6 +400,34 @@ fn output(o: &OutputConfig) -> Checked {
                 "expected a file other than path, found the same file",
             ));
         }
+    }
+    Ok(())
+}
+
+/// Longest view collection (s): five head poses take a person half a minute.
+const MAX_COLLECT_S: f64 = 600.0;
+
+/// A time in ms above 0 and at most `max`: every time becomes a `Duration` added to an
+/// `Instant`, which a huge one overflows.
+fn time_ms(table: &'static str, key: &'static str, value: u64, max: u64) -> Checked {
+    if value == 0 {
+        return Err(problem(
+            table,
+            key,
+            format!("expected a time above 0 and at most {max} ms, found 0"),
+        ));
+    }
+    at_most(table, key, value, max)
+}
+
+/// A time in ms of at most `max` (0 allowed where the key says so).
+fn at_most(table: &'static str, key: &'static str, value: u64, max: u64) -> Checked {
+    if value > max {
+        return Err(problem(
+            table,
+            key,
+            format!("expected a time of at most {max} ms, found {value}"),
+        ));
     }
     Ok(())
 }
