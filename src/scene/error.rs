@@ -41,7 +41,7 @@ pub enum SceneProblem {
     #[error("scene file {0}")]
     File(crate::files::ReadProblem),
     /// TOML syntax, a wrong type, a missing or unknown key.
-    #[error("{table}{}", echo_words(message))]
+    #[error("{}", echo_words(&format!("{table}{message}")))]
     Toml {
         /// The table header above the problem, like "[camera] ", or empty.
         table: String,

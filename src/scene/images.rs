@@ -28,11 +28,20 @@ pub fn load_luma(path: &Path, intrinsics: &Intrinsics) -> Result<GrayImage, Imag
 /// [`MAX_IMAGE_SIDE`] px a side; the size is judged from the header, before decoding.
 pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<DynamicImage, ImageProblem> {
     let bytes = read_regular(path, MAX_IMAGE_BYTES).map_err(ImageProblem::File)?;
+    decode_image(&bytes, expected)
+}
+
+/// Decodes a whole PNG or JPEG file's bytes as [`load_image`] does (public for the fuzz
+/// target: the decoder is where a crafted file would do harm).
+pub fn decode_image(
+    bytes: &[u8],
+    expected: Option<(u32, u32)>,
+) -> Result<DynamicImage, ImageProblem> {
     let corrupt = |e: &dyn std::fmt::Display| ImageProblem::Corrupt {
         cause: one_line(&e.to_string()),
     };
     let reader = || {
-        ImageReader::new(Cursor::new(bytes.as_slice()))
+        ImageReader::new(Cursor::new(bytes))
             .with_guessed_format()
             .map_err(|e| corrupt(&e))
     };

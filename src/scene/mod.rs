@@ -23,7 +23,7 @@ mod views;
 
 pub use error::{ImageProblem, SceneError, SceneProblem};
 pub(crate) use images::one_line;
-pub use images::{load_image, load_luma, MAX_IMAGE_BYTES, MAX_IMAGE_SIDE};
+pub use images::{decode_image, load_image, load_luma, MAX_IMAGE_BYTES, MAX_IMAGE_SIDE};
 
 use crate::calibration::{check_frame, CalibrationInput, FitOptions, GateOptions, ViewInput};
 use crate::field::{FieldDimensions, FieldModel};

@@ -119,10 +119,12 @@ impl Ctx<'_> {
         let header = |l: &str| {
             let t = l.trim_start();
             t.starts_with('[').then(|| {
-                let open = t.chars().take_while(|&c| c == '[').count();
+                // Up to the closing brackets, as many as opened ("[[view]]"); all ASCII, so
+                // byte counts stay on character boundaries whatever follows.
+                let open = t.bytes().take_while(|&b| b == b'[').count();
                 let close = t.find(']').unwrap_or(t.len());
-                let end = (close + open).min(t.len());
-                t[..end].to_string()
+                let brackets = t[close..].bytes().take(open).take_while(|&b| b == b']');
+                t[..close + brackets.count()].to_string()
             })
         };
         if line == 0 || line > lines.len() {

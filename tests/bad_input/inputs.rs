@@ -299,6 +299,18 @@ pub fn rows() -> Vec<Row> {
             "[calibration]\nmax_views = 10000\n",
             &["[calibration] max_views", "at most 20"],
         ),
+        // Found by the fuzz target (tests/fuzz/scene.rs): a table header cut inside a
+        // character panicked; a header of spaces was echoed whole.
+        calibrate_row(
+            "a view header followed by a multi-byte character",
+            |sb| sample_scene_with(sb, "[[view]]", "[[view]é"),
+            &["scene.toml:"],
+        ),
+        calibrate_row(
+            "a table header of 400 spaces",
+            |sb| sample_scene_with(sb, "[fit]", &format!("[{}x\n[fit]", " ".repeat(400))),
+            &["scene.toml:"],
+        ),
     ];
     // Item 6: a field of 1e12 mm hung FieldModel::new at 100 % CPU; 1e8 took 17 s.
     for (key, value) in [

@@ -11,5 +11,6 @@
 mod bhuman;
 mod config;
 mod image;
+mod mutate;
 mod scene;
 mod shm;
