@@ -121,9 +121,15 @@ impl Drop for RawShm {
     }
 }
 
-/// The value every joint `l` (LoLA order) carries in sample `c`: exact in f32.
+/// The value every joint `l` (LoLA order) carries in sample `c`: exact in f32, and within a
+/// joint's range (below 2π rad, which readers refuse) for the fewer than 1600 samples a test
+/// publishes (10 s at 83 Hz are 830).
 fn joint_value(c: u64, l: usize) -> f32 {
-    c as f32 + l as f32 / 32.0
+    assert!(
+        c < 1600,
+        "sample {c}: the joint pattern leaves the joints' range"
+    );
+    c as f32 / 256.0 + l as f32 / 65536.0
 }
 
 /// Touch `k` (LoLA order) in sample `c`: a pattern that differs between neighbours.
@@ -135,13 +141,14 @@ fn touch_value(c: u64, k: usize) -> f32 {
     }
 }
 
+/// Torso roll and pitch of sample `c`: exact, within ±π rad for c < 1600.
 fn imu_value(c: u64) -> [f32; 2] {
-    [c as f32 * 0.5, -(c as f32)]
+    [c as f32 / 512.0, -(c as f32) / 1024.0]
 }
 
 /// The counter a consistent, correctly mapped sample was made from, or what is wrong with it.
 fn counter_of(s: &JointSample, head: &str, body: &str) -> Result<u64, String> {
-    let c = s.positions_rad[0] as u64;
+    let c = (s.positions_rad[0] * 256.0) as u64;
     for l in 0..25 {
         if s.positions_rad[l] != joint_value(c, l) {
             return Err(format!("joint {l} = {} in sample {c}", s.positions_rad[l]));
@@ -346,6 +353,11 @@ fn camcal_header(shm: &RawShm, magic: u32, version: u32, size: u32) {
 
 /// One seqlocked sample at the documented offsets; pauses mid-write.
 fn camcal_publish(shm: &RawShm, c: u64, stamp: Duration) {
+    camcal_publish_poisoned(shm, c, stamp, None);
+}
+
+/// As [`camcal_publish`], with the f32 at byte `poison.0` set to `poison.1` inside the write.
+fn camcal_publish_poisoned(shm: &RawShm, c: u64, stamp: Duration, poison: Option<(usize, f32)>) {
     let seq = shm.word(12).load(Ordering::Relaxed);
     shm.put_u32(12, seq + 1);
     fence(Ordering::Release);
@@ -371,6 +383,9 @@ fn camcal_publish(shm: &RawShm, c: u64, stamp: Duration) {
     shm.put_bytes(192, &id);
     id[..20].copy_from_slice(CC_BODY.as_bytes());
     shm.put_bytes(216, &id);
+    if let Some((offset, value)) = poison {
+        shm.put_f32(offset, value);
+    }
     fence(Ordering::Release);
     shm.put_u32(12, seq + 2);
 }
@@ -483,7 +498,8 @@ fn stale_after_writer_stops(
                 );
                 let text = e.to_string();
                 assert!(
-                    text.contains("is stale") && text.contains("limit 100 ms"),
+                    text.contains("is stale")
+                        && text.contains("over the 100 ms of [joints] max_age_ms"),
                     "{text}"
                 );
                 assert!(text.contains(reader.backend()), "{text}");
@@ -549,33 +565,199 @@ fn camcal_memory_with_a_foreign_magic_version_or_size_is_refused() {
     );
 }
 
+/// Catches a reader that checks only a minimum size: an older layout under the same name
+/// (B-Human 2017's 5160-byte `/bhuman_mem`) read as head yaw -11.46° and IMU roll 9969°.
 #[test]
-fn too_small_memories_are_refused_with_the_size_each_layout_needs() {
-    for (kind, needed, tag) in [
-        (JointBackendKind::NaoCamcal, 240, "cc_small"),
-        (JointBackendKind::BhumanLbh, 1732, "lbh_small"),
-        (JointBackendKind::Naodevils, 1992, "nd_small"),
+fn memories_of_any_other_size_than_the_layout_are_refused_naming_the_release_it_reads() {
+    for (kind, size, release, tag) in [
+        (
+            JointBackendKind::NaoCamcal,
+            CC_SIZE,
+            "nao-camcal layout version 1",
+            "cc_size",
+        ),
+        (
+            JointBackendKind::BhumanLbh,
+            LBH_SIZE,
+            "B-Human CodeRelease 2018",
+            "lbh_size",
+        ),
+        (
+            JointBackendKind::Naodevils,
+            ND_SIZE,
+            "Nao Devils 2022-2024",
+            "nd_size",
+        ),
     ] {
-        let name = unique(tag);
-        let _shm = RawShm::create(&name, needed - 1);
-        let err = joints::open(&config(kind, &name)).err().expect("too small");
-        assert!(
-            matches!(err, JointError::TooSmall { actual, required, .. } if actual == needed - 1 && required == needed),
-            "{err}"
-        );
-        let text = err.to_string();
-        assert!(
-            text.contains(&name) && text.contains(&format!("needs at least {needed}")),
-            "{text}"
-        );
-        // An empty object (created, never sized) is too small as well, not a mapping failure.
-        let name = unique(&format!("{tag}0"));
-        let _empty = RawShm::create(&name, 0);
-        assert!(matches!(
-            joints::open(&config(kind, &name)),
-            Err(JointError::TooSmall { actual: 0, .. })
-        ));
+        for actual in [0, size - 1, size + 1, 4096, 5160] {
+            let name = unique(&format!("{tag}_{actual}"));
+            let _shm = RawShm::create(&name, actual);
+            let err = joints::open(&config(kind, &name))
+                .err()
+                .expect("wrong size");
+            assert!(
+                matches!(err, JointError::WrongObjectSize { actual: a, expected, .. } if a == actual && expected == size),
+                "{err}"
+            );
+            let text = err.to_string();
+            assert!(
+                text.contains(&name)
+                    && text.contains(&format!("is {actual} bytes"))
+                    && text.contains(&format!("exactly {size} bytes"))
+                    && text.contains(release),
+                "{text}"
+            );
+            assert!(text.len() < 290, "{} characters: {text}", text.len());
+        }
     }
+    // Which releases: B-Human has published none since 2019, Nao Devils 2019 used another.
+    let name = unique("lbh_2017");
+    let _shm = RawShm::create(&name, 5160);
+    let text = joints::open(&config(JointBackendKind::BhumanLbh, &name))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(text.contains("since CodeRelease 2019"), "{text}");
+    let name = unique("nd_2019");
+    let _shm = RawShm::create(&name, 5000);
+    let text = joints::open(&config(JointBackendKind::Naodevils, &name))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(text.contains("2019 release used another layout"), "{text}");
+}
+
+/// A name in /dev/shm that is not a shared-memory object, removed on drop.
+struct Planted(std::path::PathBuf);
+
+impl Planted {
+    fn path(name: &str) -> std::path::PathBuf {
+        std::path::PathBuf::from(format!("/dev/shm{name}"))
+    }
+
+    fn fifo(name: &str) -> Self {
+        let path = Self::path(name);
+        let _ = std::fs::remove_file(&path);
+        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).unwrap();
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o666) }, 0, "mkfifo");
+        Self(path)
+    }
+
+    fn symlink(name: &str, target: &str) -> Self {
+        let path = Self::path(name);
+        let _ = std::fs::remove_file(&path);
+        std::os::unix::fs::symlink(target, &path).unwrap();
+        Self(path)
+    }
+
+    fn dir(name: &str) -> Self {
+        let path = Self::path(name);
+        std::fs::create_dir(&path).unwrap();
+        Self(path)
+    }
+
+    /// A character device node like /dev/null's (1, 3); `None` when not root.
+    fn char_device(name: &str) -> Option<Self> {
+        if unsafe { libc::geteuid() } != 0 {
+            eprintln!("not root: no device node made in /dev/shm, that case not run");
+            return None;
+        }
+        let path = Self::path(name);
+        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).unwrap();
+        let made = unsafe { libc::mknod(c.as_ptr(), libc::S_IFCHR | 0o666, libc::makedev(1, 3)) };
+        assert_eq!(made, 0, "mknod: {}", std::io::Error::last_os_error());
+        Some(Self(path))
+    }
+}
+
+impl Drop for Planted {
+    fn drop(&mut self) {
+        if std::fs::remove_file(&self.0).is_err() {
+            let _ = std::fs::remove_dir(&self.0);
+        }
+    }
+}
+
+/// Makes a planted name (`None`: this kind cannot be made here).
+type Plant = fn(&str) -> Option<Planted>;
+
+/// Catches: `open` blocking for ever on a FIFO (this test would hang, run under a watchdog),
+/// a symlink followed to /dev/zero, a directory or device taken for memory.
+#[test]
+fn names_that_are_fifos_links_directories_or_devices_are_refused_at_once() {
+    let (done, watchdog) = std::sync::mpsc::channel::<()>();
+    let name = unique("planted");
+    let checks = thread::spawn(move || {
+        let kinds: [(&str, Plant); 4] = [
+            ("a FIFO", |n| Some(Planted::fifo(n))),
+            ("a symbolic link", |n| {
+                Some(Planted::symlink(n, "/dev/zero"))
+            }),
+            ("a directory", |n| Some(Planted::dir(n))),
+            ("a character device", Planted::char_device),
+        ];
+        for (kind, plant) in kinds {
+            let Some(_planted) = plant(&name) else {
+                continue;
+            };
+            for backend in [
+                JointBackendKind::NaoCamcal,
+                JointBackendKind::BhumanLbh,
+                JointBackendKind::Naodevils,
+            ] {
+                let started = Instant::now();
+                let err = joints::open(&config(backend, &name))
+                    .err()
+                    .expect("refused");
+                assert!(started.elapsed() < Duration::from_millis(100));
+                assert!(
+                    matches!(&err, JointError::NotSharedMemory { kind: k, .. } if *k == kind),
+                    "{kind}: {err}"
+                );
+                let text = err.to_string();
+                assert!(
+                    text.contains(&format!("/dev/shm{name} is {kind}"))
+                        && text.contains("remove it, or set [joints] shm_name"),
+                    "{text}"
+                );
+            }
+            // The creator (the simulated robot's writer) neither follows nor replaces it.
+            let err = joints::CamcalShmWriter::create(&name)
+                .err()
+                .expect("refused");
+            assert!(
+                matches!(&err, JointError::NotSharedMemory { kind: k, .. } if *k == kind),
+                "creator, {kind}: {err}"
+            );
+            let meta = std::fs::symlink_metadata(Planted::path(&name)).unwrap();
+            assert!(!meta.is_file(), "the creator replaced {kind}");
+        }
+        let _ = done.send(());
+    });
+    match watchdog.recv_timeout(Duration::from_secs(5)) {
+        Ok(()) => checks.join().unwrap(),
+        Err(_) if checks.is_finished() => checks.join().unwrap(),
+        Err(_) => {
+            let _ = std::fs::remove_file(Planted::path(&unique("planted")));
+            panic!("opening a planted name hung for 5 s");
+        }
+    }
+}
+
+/// Catches: `CamcalShmWriter::create` writing through a symlink planted under its name (a
+/// local user pointing `/dev/shm/nao_camcal` at a file of the daemon's user).
+#[test]
+fn the_writer_does_not_follow_a_symlink_to_a_regular_file() {
+    let target = tempfile::NamedTempFile::new().unwrap();
+    std::fs::write(target.path(), b"not yours").unwrap();
+    let name = unique("link_to_file");
+    let _planted = Planted::symlink(&name, target.path().to_str().unwrap());
+    assert!(joints::CamcalShmWriter::create(&name).is_err());
+    assert_eq!(std::fs::read(target.path()).unwrap(), b"not yours");
+    assert!(std::fs::symlink_metadata(Planted::path(&name))
+        .unwrap()
+        .file_type()
+        .is_symlink());
 }
 
 #[test]
@@ -705,6 +887,11 @@ fn lbh_memory(name: &str) -> Arc<RawShm> {
 
 /// libbhuman's publish: fill the row that is neither newest nor reserved, then make it newest.
 fn lbh_publish(shm: &RawShm, c: u64) {
+    lbh_publish_poisoned(shm, c, None);
+}
+
+/// As [`lbh_publish`], with sensor `poison.0` of the row set to `poison.1` before publishing.
+fn lbh_publish_poisoned(shm: &RawShm, c: u64, poison: Option<(usize, f32)>) {
     let reading = shm.word(0).load(Ordering::Acquire);
     let newest = shm.word(4).load(Ordering::Acquire);
     let row = (0..3).find(|&r| r != newest && r != reading).unwrap() as usize;
@@ -727,6 +914,9 @@ fn lbh_publish(shm: &RawShm, c: u64) {
     let imu = imu_value(c);
     shm.put_f32(at(120), imu[0]);
     shm.put_f32(at(121), imu[1]);
+    if let Some((index, value)) = poison {
+        shm.put_f32(at(index), value);
+    }
     shm.word(4).store(row as u32, Ordering::Release);
 }
 
@@ -844,6 +1034,11 @@ fn nd_memory(name: &str) -> Arc<RawShm> {
 
 /// naodevilsbase's publish: write the dirty buffer, then set new-write and swap clean/dirty.
 fn nd_publish(shm: &RawShm, c: u64) {
+    nd_publish_poisoned(shm, c, None);
+}
+
+/// As [`nd_publish`], with the f32 at byte `poison.0` of the buffer set to `poison.1`.
+fn nd_publish_poisoned(shm: &RawShm, c: u64, poison: Option<(usize, f32)>) {
     let flags = shm.byte(ND_FLAGS).load(Ordering::Acquire);
     let dirty = usize::from((flags >> 4) & 3);
     let at = |offset: usize| ND_BUFFERS + dirty * ND_DATA_BYTES + offset;
@@ -866,6 +1061,9 @@ fn nd_publish(shm: &RawShm, c: u64) {
         shm.put_f32(at(488 + 4 * k), touch_value(c, k));
     }
     shm.put_u32(at(644), 5 + 12 * c as u32); // ms since their start
+    if let Some((offset, value)) = poison {
+        shm.put_f32(at(offset), value);
+    }
     let word = shm.byte(ND_FLAGS);
     let mut now = word.load(Ordering::Relaxed);
     loop {
@@ -929,5 +1127,212 @@ fn naodevils_memory_with_impossible_flags_is_refused() {
     assert!(
         matches!(err, JointError::BadIndex { found: 0x15, .. }),
         "{err}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Values no NAO reports, in every layout
+
+/// Publishes poisoned samples at 83 Hz and reads them for up to 1 s: every read must be refused
+/// (never a sample), and the refusal must name the field, the value, the backend and the memory.
+fn refuses_poisoned_samples(
+    kind: JointBackendKind,
+    shm: Arc<RawShm>,
+    publish: impl FnMut(u64) + Send + 'static,
+    field: &str,
+    value: &str,
+) {
+    let name = shm.name.clone();
+    let (stop, log) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(PublishLog::default()),
+    );
+    let _stop_on_panic = StopOnDrop(stop.clone());
+    let writer = spawn_writer(stop.clone(), log.clone(), publish);
+    wait_for_first(&log);
+    let mut reader = joints::open(&config(kind, &name)).expect("open");
+    let started = Instant::now();
+    let mut refused = 0;
+    while started.elapsed() < Duration::from_millis(300) {
+        match reader.read() {
+            Ok(sample) => panic!("{name}: accepted a sample with {field} = {value}: {sample:?}"),
+            Err(JointError::BadValue { field: f, .. }) if f == field => refused += 1,
+            Err(JointError::Busy { .. } | JointError::Stale { .. }) => {}
+            Err(e) => panic!("{name}: {e}"),
+        }
+        thread::sleep(Duration::from_millis(2));
+    }
+    let err = reader.read().unwrap_err();
+    let text = err.to_string();
+    let (backend, _) = joints::backend_names(kind);
+    assert!(
+        text.contains(&format!("holds {field} = {value}"))
+            && text.contains(&name)
+            && text.contains(backend),
+        "{text}"
+    );
+    assert!(
+        err.is_transient(),
+        "one bad sample does not close the memory"
+    );
+    assert!(refused > 10, "only {refused} refusals");
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+}
+
+/// Catches: NaN or infinite joint, IMU or touch values passed on as a pose (the fit then
+/// blamed the camera, "looking at the sky?"), and an IMU roll far beyond a half turn (what
+/// B-Human 2017's layout reads as) taken for a measurement.
+#[test]
+fn samples_with_nan_infinite_or_impossible_values_are_refused_in_every_layout() {
+    let name = unique("cc_nan");
+    let shm = camcal_memory(&name);
+    for (offset, value, field, shown) in [
+        (24, f32::NAN, "head_yaw", "NaN rad"),
+        (124, f32::INFINITY, "IMU roll", "inf rad"),
+        (136, f32::NAN, "touch chest_button", "NaN,"),
+        (28, 7.0, "head_pitch", "7 rad"),
+    ] {
+        let writer_shm = shm.clone();
+        refuses_poisoned_samples(
+            JointBackendKind::NaoCamcal,
+            shm.clone(),
+            move |c| {
+                camcal_publish_poisoned(&writer_shm, c, monotonic_now(), Some((offset, value)))
+            },
+            field,
+            shown,
+        );
+    }
+    for (index, value, field, shown) in [
+        (0, f32::NAN, "head_yaw", "NaN rad"),
+        (120, 174.0, "IMU roll", "174 rad"),
+        (113, f32::NEG_INFINITY, "touch chest_button", "-inf,"),
+    ] {
+        let shm = lbh_memory(&unique("lbh_nan"));
+        let writer_shm = shm.clone();
+        refuses_poisoned_samples(
+            JointBackendKind::BhumanLbh,
+            shm,
+            move |c| lbh_publish_poisoned(&writer_shm, c, Some((index, value))),
+            field,
+            shown,
+        );
+    }
+    for (offset, value, field, shown) in [
+        (180, f32::NAN, "head_yaw", "NaN rad"),
+        (16, f32::NEG_INFINITY, "IMU pitch", "-inf rad"),
+        (488 + 4, f32::NAN, "touch head_front", "NaN,"),
+    ] {
+        let shm = nd_memory(&unique("nd_nan"));
+        let writer_shm = shm.clone();
+        refuses_poisoned_samples(
+            JointBackendKind::Naodevils,
+            shm,
+            move |c| nd_publish_poisoned(&writer_shm, c, Some((offset, value))),
+            field,
+            shown,
+        );
+    }
+}
+
+/// Catches a stale message that names only the sample limit while its caller waited longer:
+/// a source read again and again says how long it has gone without a fresh sample.
+#[test]
+fn a_stale_error_after_repeated_reads_says_how_long_they_tried() {
+    let name = unique("cc_tried");
+    let shm = camcal_memory(&name);
+    camcal_publish(&shm, 1, monotonic_now() - Duration::from_secs(5));
+    let mut reader = joints::open(&config(JointBackendKind::NaoCamcal, &name)).expect("open");
+    let first = reader.read().unwrap_err().to_string();
+    assert!(
+        first.contains("over the 100 ms of [joints] max_age_ms") && !first.contains("of reading"),
+        "{first}"
+    );
+    thread::sleep(Duration::from_millis(250));
+    let later = reader.read().unwrap_err();
+    match &later {
+        JointError::Stale {
+            tried_ms: Some(t),
+            limit_ms: 100,
+            ..
+        } => assert!((250..1000).contains(t), "{later}"),
+        other => panic!("{other}"),
+    }
+    assert!(later.to_string().contains("ms of reading)"), "{later}");
+    // A good read ends the run of failures.
+    camcal_publish(&shm, 2, monotonic_now());
+    reader.read().expect("fresh");
+    camcal_publish(&shm, 3, monotonic_now() - Duration::from_secs(5));
+    let again = reader.read().unwrap_err().to_string();
+    assert!(!again.contains("of reading"), "{again}");
+}
+
+/// Catches the daemon's joint thread blocking in `open()` on a FIFO named by [joints]
+/// shm_name: SIGTERM logged "stopping" and the process never exited.
+#[test]
+fn the_daemon_exits_on_sigterm_while_its_joint_memory_is_a_fifo() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = unique("daemon_fifo");
+    let _fifo = Planted::fifo(&name);
+    let root = dir.path().display();
+    let config_path = dir.path().join("config.toml");
+    std::fs::write(
+        &config_path,
+        format!(
+            "[camera]\nsource = \"sim\"\nsim_socket = \"{root}/frames.sock\"\n\n\
+             [trigger]\nsocket_path = \"{root}/trigger.sock\"\n\n\
+             [output]\npath = \"{root}/offsets.toml\"\n\n\
+             [joints]\nshm_name = \"{name}\"\n"
+        ),
+    )
+    .unwrap();
+    let log = dir.path().join("stderr.log");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_nao-camcal"))
+        .args(["run", "--config"])
+        .arg(&config_path)
+        .env_remove("RUST_LOG")
+        .env_remove("NOTIFY_SOCKET")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    struct Reap<'a>(&'a mut std::process::Child);
+    impl Drop for Reap<'_> {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let child = Reap(&mut child);
+    // Ready: the service loop runs (the joint thread has started before it).
+    let started = Instant::now();
+    while !std::fs::read_to_string(&log)
+        .unwrap_or_default()
+        .contains("ready")
+    {
+        assert!(started.elapsed() < Duration::from_secs(10), "never ready");
+        assert!(child.0.try_wait().unwrap().is_none(), "exited early");
+        thread::sleep(Duration::from_millis(20));
+    }
+    thread::sleep(Duration::from_millis(300));
+    unsafe { libc::kill(child.0.id() as libc::pid_t, libc::SIGTERM) };
+    let signalled = Instant::now();
+    let status = loop {
+        if let Some(status) = child.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            signalled.elapsed() < Duration::from_secs(2),
+            "no exit within 2 s of SIGTERM; stderr:\n{}",
+            std::fs::read_to_string(&log).unwrap_or_default()
+        );
+        thread::sleep(Duration::from_millis(10));
+    };
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    eprintln!("exited {:?} after SIGTERM: {status}", signalled.elapsed());
+    assert!(
+        text.contains(&format!("/dev/shm{name} is a FIFO")),
+        "the joint memory problem is logged: {text}"
     );
 }

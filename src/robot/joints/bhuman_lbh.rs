@@ -7,7 +7,7 @@
 //! shorter than `ABA_GUARD`: the writer only ever fills a row that is neither newest nor
 //! reserved, so it cannot have touched ours unless it published twice meanwhile.
 
-use super::camcal::{open_map, require_size};
+use super::camcal::open_map;
 use super::change::{read_fresh, ChangeClock, Look};
 use super::shm::{self, ShmMap, ABA_GUARD};
 use super::{id_from_bytes, JointError, JointSample};
@@ -25,7 +25,17 @@ const OFF_SENSORS: usize = 76;
 const SENSOR_COUNT: usize = 138;
 const ROW_BYTES: usize = SENSOR_COUNT * 4;
 /// The bytes this reader touches: everything up to the end of `sensors[3][138]`.
-pub(crate) const REQUIRED_SIZE: usize = OFF_SENSORS + 3 * ROW_BYTES;
+const READ_END: usize = OFF_SENSORS + 3 * ROW_BYTES;
+/// The whole LBHData of CodeRelease 2018 (docs/shm-bhuman-lbh.md), what libbhuman truncates
+/// the object to: after the sensors, `actuators[3][139]` floats, `gameControlData[3]` (58
+/// bytes each, 2-aligned), padding to 4, then `state`, `teamInfo[3]` and `bhumanStartTime`
+/// (4 bytes each). The reader requires exactly this size: the same name held another layout
+/// before (2017's object is 5160 bytes and reads as nonsense at these offsets).
+pub(crate) const OBJECT_SIZE: usize =
+    (READ_END + 3 * 139 * 4 + 3 * 58).next_multiple_of(4) + 4 + 3 * 4 + 4;
+/// What the size error calls this layout.
+const LAYOUT: &str =
+    "B-Human CodeRelease 2018's LBHData (B-Human publishes none since CodeRelease 2019)";
 
 /// Sensor index of each joint's position, in LoLA joint order. libbhuman keeps 4 values per
 /// joint (position, current, temperature, temperature status) in its own joint order: head,
@@ -74,10 +84,9 @@ pub(crate) struct LbhReader {
 }
 
 impl LbhReader {
-    /// Maps the object and checks it holds at least the three sensor rows.
+    /// Maps the object if it is exactly one LBHData.
     pub(crate) fn open(name: &str, max_age: Duration) -> Result<Self, JointError> {
-        let map = open_map(BACKEND, name)?;
-        require_size(BACKEND, name, &map, REQUIRED_SIZE)?;
+        let map = open_map(BACKEND, name, OBJECT_SIZE, LAYOUT)?;
         Ok(Self {
             name: name.to_string(),
             map,
@@ -171,6 +180,7 @@ mod tests {
         assert_eq!(POSITION_INDEX[1], 4, "head pitch position");
         assert_eq!(POSITION_INDEX[23], 28, "l hand follows the l wrist");
         assert_eq!(TOUCH_INDEX[0], 113, "chest button");
-        assert_eq!(REQUIRED_SIZE, 1732);
+        assert_eq!(READ_END, 1732);
+        assert_eq!(OBJECT_SIZE, 3596, "docs/shm-bhuman-lbh.md, LBHData's end");
     }
 }

@@ -14,6 +14,8 @@ pub(crate) const DEFAULT_NAME: &str = "/nao_camcal";
 pub(crate) const MAGIC: u32 = 0x4A43_434E;
 pub(crate) const VERSION: u32 = 1;
 pub(crate) const STRUCT_SIZE: usize = 240;
+/// What the size error calls this layout.
+const LAYOUT: &str = "nao-camcal layout version 1 (include/nao_camcal_shm.h)";
 
 const OFF_MAGIC: usize = 0;
 const OFF_VERSION: usize = 4;
@@ -95,38 +97,48 @@ fn decode(w: &Payload) -> JointSample {
     }
 }
 
-/// Maps a backend-independent open failure to this backend's error.
-pub(crate) fn open_map(backend: &'static str, name: &str) -> Result<ShmMap, JointError> {
-    ShmMap::open_read_only(name).map_err(|failure| match failure {
-        shm::OpenFailure::NotFound => JointError::NotFound {
+/// Maps the object `name` read-only if it is a shared-memory object of exactly `size` bytes,
+/// the whole struct of `layout` (the words the size error names it by); a backend-independent
+/// failure becomes this backend's error.
+pub(crate) fn open_map(
+    backend: &'static str,
+    name: &str,
+    size: usize,
+    layout: &'static str,
+) -> Result<ShmMap, JointError> {
+    ShmMap::open_read_only(name, size)
+        .map_err(|failure| map_failure(backend, name, failure, size, layout))
+}
+
+fn map_failure(
+    backend: &'static str,
+    name: &str,
+    failure: shm::OpenFailure,
+    expected: usize,
+    layout: &'static str,
+) -> JointError {
+    let name = name.to_string();
+    match failure {
+        shm::OpenFailure::NotFound => JointError::NotFound { backend, name },
+        shm::OpenFailure::NotShm(kind) => JointError::NotSharedMemory {
             backend,
-            name: name.to_string(),
+            name,
+            kind,
+        },
+        shm::OpenFailure::Size(actual) => JointError::WrongObjectSize {
+            backend,
+            name,
+            actual,
+            expected,
+            layout,
         },
         shm::OpenFailure::Os(action, source) => JointError::Os {
             backend,
-            name: name.to_string(),
+            name,
             action,
             source,
         },
-    })
-}
-
-/// Refuses an object smaller than the bytes a layout reads.
-pub(crate) fn require_size(
-    backend: &'static str,
-    name: &str,
-    map: &ShmMap,
-    required: usize,
-) -> Result<(), JointError> {
-    if map.len() < required {
-        return Err(JointError::TooSmall {
-            backend,
-            name: name.to_string(),
-            actual: map.len(),
-            required,
-        });
     }
-    Ok(())
 }
 
 /// Reads `/nao_camcal` (or a renamed copy).
@@ -139,8 +151,7 @@ pub(crate) struct CamcalReader {
 impl CamcalReader {
     /// Maps the object and checks size, magic, version and declared struct size.
     pub(crate) fn open(name: &str, max_age: Duration) -> Result<Self, JointError> {
-        let map = open_map(BACKEND, name)?;
-        require_size(BACKEND, name, &map, STRUCT_SIZE)?;
+        let map = open_map(BACKEND, name, STRUCT_SIZE, LAYOUT)?;
         let owned = || name.to_string();
         let magic = map.load_u32(OFF_MAGIC, Ordering::Acquire);
         if magic != MAGIC {
@@ -221,6 +232,7 @@ impl CamcalReader {
                 name: self.name.clone(),
                 age_ms: millis(age),
                 limit_ms: millis(self.max_age),
+                tried_ms: None,
             });
         }
         Ok(sample)
@@ -260,12 +272,8 @@ impl CamcalShmWriter {
     /// header. Readers see "no sample yet" until the first `publish`.
     pub fn create(name: &str) -> Result<Self, JointError> {
         super::check_name(BACKEND, name)?;
-        let map = ShmMap::create(name, STRUCT_SIZE).map_err(|source| JointError::Os {
-            backend: BACKEND,
-            name: name.to_string(),
-            action: "creating",
-            source,
-        })?;
+        let map = ShmMap::create(name, STRUCT_SIZE)
+            .map_err(|failure| map_failure(BACKEND, name, failure, STRUCT_SIZE, LAYOUT))?;
         map.store_u32(OFF_VERSION, VERSION, Ordering::Relaxed);
         map.store_u32(OFF_STRUCT_SIZE, STRUCT_SIZE as u32, Ordering::Relaxed);
         map.store_u32(OFF_SEQUENCE, 0, Ordering::Relaxed);
@@ -315,7 +323,7 @@ impl Drop for CamcalShmWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::robot::joints::JointSource;
+    use crate::robot::joints::{JointSource, Reader};
 
     fn unique(tag: &str) -> String {
         format!("/nao_camcal_unit_{tag}_{}", std::process::id())
@@ -370,8 +378,9 @@ mod tests {
     fn a_published_sample_reads_back_and_an_old_one_is_stale() {
         let name = unique("roundtrip");
         let mut writer = CamcalShmWriter::create(&name).expect("create");
-        let mut reader =
-            CamcalReader::open(&name, Duration::from_millis(100)).expect("open reader");
+        let mut reader = Reader::new(
+            CamcalReader::open(&name, Duration::from_millis(100)).expect("open reader"),
+        );
         assert!(matches!(reader.read(), Err(JointError::NoSample { .. })));
 
         let fresh = sample(monotonic_now());
@@ -402,7 +411,8 @@ mod tests {
         let name = unique("recreate");
         let mut first = CamcalShmWriter::create(&name).expect("create");
         first.publish(&sample(monotonic_now()));
-        let mut reader = CamcalReader::open(&name, Duration::from_millis(100)).expect("open");
+        let mut reader =
+            Reader::new(CamcalReader::open(&name, Duration::from_millis(100)).expect("open"));
         reader.read().expect("first");
         // The first publisher hangs (never publishes again) and a new one takes over.
         let mut second = CamcalShmWriter::create(&name).expect("recreate");

@@ -80,6 +80,7 @@ pub(crate) fn read_fresh(
         name: name.to_string(),
         age_ms: millis(age),
         limit_ms: millis(max_age),
+        tried_ms: None,
     };
     loop {
         let at = monotonic_now();

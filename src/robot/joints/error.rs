@@ -43,20 +43,37 @@ pub enum JointError {
         /// The OS error.
         source: io::Error,
     },
-    /// The object is smaller than the layout.
+    /// The name is taken by something that is not a shared-memory object (a FIFO, a
+    /// directory, a symlink, a device): refused without opening it.
     #[error(
-        "joint memory {name} is too small: {actual} bytes, backend {backend} needs at least \
-         {required}: check [joints] source and shm_name point at the same framework"
+        "joint memory /dev/shm{name} is {kind}, not a shared-memory object (backend \
+         {backend}): remove it, or set [joints] shm_name to the memory the framework publishes"
     )]
-    TooSmall {
+    NotSharedMemory {
+        /// Backend that was asked for.
+        backend: &'static str,
+        /// Shared-memory name.
+        name: String,
+        /// What it is instead ("a FIFO", "a directory", ...).
+        kind: &'static str,
+    },
+    /// The object is not the size of the layout's whole struct: another layout, or another
+    /// release of the framework that used the same name.
+    #[error(
+        "joint memory {name} is {actual} bytes, but backend {backend} reads {layout}, exactly \
+         {expected} bytes: check [joints] source and shm_name match the framework and its release"
+    )]
+    WrongObjectSize {
         /// Backend that was asked for.
         backend: &'static str,
         /// Shared-memory name.
         name: String,
         /// The object's size (bytes).
         actual: usize,
-        /// The bytes the layout reads (bytes).
-        required: usize,
+        /// The layout's size (bytes).
+        expected: usize,
+        /// The layout and the releases that publish it, in words.
+        layout: &'static str,
     },
     /// The object does not start with the layout's magic number.
     #[error(
@@ -133,8 +150,9 @@ pub enum JointError {
     },
     /// The newest sample is older than the configured limit.
     #[error(
-        "joint memory {name} is stale: no new sample for {age_ms} ms (backend {backend}, limit \
-         {limit_ms} ms); is the team framework still running?"
+        "joint memory {name} is stale: no new sample for {age_ms} ms, over the {limit_ms} ms \
+         of [joints] max_age_ms (backend {backend}{}); is the team framework still running?",
+        tried_note(*.tried_ms)
     )]
     Stale {
         /// Backend that was asked for.
@@ -143,8 +161,31 @@ pub enum JointError {
         name: String,
         /// Age of the newest sample (ms).
         age_ms: u64,
-        /// `[joints] max_age_ms`.
+        /// `[joints] max_age_ms`: the limit the sample was judged by.
         limit_ms: u64,
+        /// How long this source has been reading without a fresh sample (ms), when that is
+        /// longer than the one read that failed: a caller that waited says so.
+        tried_ms: Option<u64>,
+    },
+    /// A sample holds a value no NAO reports: not a number, infinite, or beyond any joint's
+    /// or the torso's range. A bad sample, not a pose to calibrate from.
+    #[error(
+        "joint memory {name} holds {field} = {value}{}, {} (backend {backend}): the publisher \
+         wrote a bad sample; fix it, or check [joints] source matches the framework",
+        unit(*.bound_rad), bound_note(*.value, *.bound_rad)
+    )]
+    BadValue {
+        /// Backend that was asked for.
+        backend: &'static str,
+        /// Shared-memory name.
+        name: String,
+        /// Which value: a joint (`head_yaw`), `IMU roll` / `IMU pitch`, or `touch <name>`.
+        field: String,
+        /// The value found.
+        value: f32,
+        /// The largest magnitude the value may have (rad); `None` for touch values (only
+        /// required to be finite).
+        bound_rad: Option<f32>,
     },
     /// The sample's timestamp lies ahead of this machine's CLOCK_MONOTONIC.
     #[error(
@@ -175,13 +216,39 @@ pub enum JointError {
 }
 
 impl JointError {
-    /// True for errors that a live publisher cures by itself (stale, empty, busy): the caller
-    /// may keep its source and read again later.
+    /// True for errors that a live publisher cures by itself (stale, empty, busy, one bad
+    /// sample): the caller may keep its source and read again later. A publisher that writes
+    /// bad values every cycle is reported the same way each time, so a caller waiting for a
+    /// good sample ends with this error, not a hang.
     pub fn is_transient(&self) -> bool {
         matches!(
             self,
-            Self::Stale { .. } | Self::NoSample { .. } | Self::Busy { .. }
+            Self::Stale { .. } | Self::NoSample { .. } | Self::Busy { .. } | Self::BadValue { .. }
         )
+    }
+}
+
+/// "; no fresh one in 200 ms of reading" when a caller kept reading.
+fn tried_note(tried_ms: Option<u64>) -> String {
+    tried_ms.map_or(String::new(), |t| {
+        format!("; no fresh one in {t} ms of reading")
+    })
+}
+
+fn unit(bound_rad: Option<f32>) -> &'static str {
+    if bound_rad.is_some() {
+        " rad"
+    } else {
+        ""
+    }
+}
+
+fn bound_note(value: f32, bound_rad: Option<f32>) -> String {
+    match bound_rad {
+        Some(bound) if value.is_finite() => {
+            format!("beyond the ±{bound:.2} rad any NAO can report")
+        }
+        _ => "not a finite number".to_string(),
     }
 }
 
@@ -196,10 +263,57 @@ mod tests {
             name: "/bhuman_mem".into(),
             age_ms: 250,
             limit_ms: 100,
+            tried_ms: None,
         };
-        assert!(stale.to_string().starts_with(
-            "joint memory /bhuman_mem is stale: no new sample for 250 ms (backend bhuman-lbh, limit 100 ms)"
-        ));
+        assert_eq!(
+            stale.to_string(),
+            "joint memory /bhuman_mem is stale: no new sample for 250 ms, over the 100 ms of \
+             [joints] max_age_ms (backend bhuman-lbh); is the team framework still running?"
+        );
+        let waited = JointError::Stale {
+            backend: "bhuman-lbh",
+            name: "/bhuman_mem".into(),
+            age_ms: 250,
+            limit_ms: 100,
+            tried_ms: Some(200),
+        };
+        assert!(waited
+            .to_string()
+            .contains("(backend bhuman-lbh; no fresh one in 200 ms of reading)"));
+        let nan = JointError::BadValue {
+            backend: "naodevils",
+            name: "/ndevils_mem".into(),
+            field: "head_yaw".into(),
+            value: f32::NAN,
+            bound_rad: Some(std::f32::consts::TAU),
+        };
+        assert_eq!(
+            nan.to_string(),
+            "joint memory /ndevils_mem holds head_yaw = NaN rad, not a finite number (backend \
+             naodevils): the publisher wrote a bad sample; fix it, or check [joints] source \
+             matches the framework"
+        );
+        let far = JointError::BadValue {
+            backend: "bhuman-lbh",
+            name: "/bhuman_mem".into(),
+            field: "IMU roll".into(),
+            value: 174.0,
+            bound_rad: Some(std::f32::consts::PI),
+        };
+        assert!(far
+            .to_string()
+            .contains("holds IMU roll = 174 rad, beyond the ±3.14 rad any NAO can report"));
+        let touch = JointError::BadValue {
+            backend: "nao-camcal",
+            name: "/nao_camcal".into(),
+            field: "touch chest_button".into(),
+            value: f32::INFINITY,
+            bound_rad: None,
+        };
+        assert!(touch
+            .to_string()
+            .contains("holds touch chest_button = inf, not a finite number"));
+        assert!(nan.is_transient() && waited.is_transient());
         let missing = JointError::NotFound {
             backend: "nao-camcal",
             name: "/nao_camcal".into(),
@@ -218,7 +332,7 @@ mod tests {
         assert!(magic
             .to_string()
             .contains("0x00001234, expected 0x4a43434e"));
-        for e in [stale, missing, magic] {
+        for e in [stale, waited, nan, far, touch, missing, magic] {
             assert!(!e.to_string().contains('\n'), "{e}");
         }
     }

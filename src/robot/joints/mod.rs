@@ -27,7 +27,7 @@ pub use camcal::CamcalShmWriter;
 pub use error::JointError;
 
 use crate::daemon::config::{JointBackendKind, JointsConfig};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// LoLA joint order (anchors.md §3.4): index `i` of [`JointSample::positions_rad`].
 pub const JOINT_NAMES: [&str; 25] = [
@@ -139,9 +139,15 @@ pub fn open(config: &JointsConfig) -> Result<Box<dyn JointSource>, JointError> {
     let name = config.shm_name.as_deref().unwrap_or(default_name);
     check_name(backend, name)?;
     Ok(match config.source {
-        JointBackendKind::NaoCamcal => Box::new(camcal::CamcalReader::open(name, max_age)?),
-        JointBackendKind::BhumanLbh => Box::new(bhuman_lbh::LbhReader::open(name, max_age)?),
-        JointBackendKind::Naodevils => Box::new(naodevils::NdReader::open(name, max_age)?),
+        JointBackendKind::NaoCamcal => {
+            Box::new(Reader::new(camcal::CamcalReader::open(name, max_age)?))
+        }
+        JointBackendKind::BhumanLbh => {
+            Box::new(Reader::new(bhuman_lbh::LbhReader::open(name, max_age)?))
+        }
+        JointBackendKind::Naodevils => {
+            Box::new(Reader::new(naodevils::NdReader::open(name, max_age)?))
+        }
     })
 }
 
@@ -166,11 +172,8 @@ fn check_name(backend: &'static str, name: &str) -> Result<(), JointError> {
     Ok(())
 }
 
-/// A stale or empty object that has also been unlinked was replaced by a restarted
-/// publisher (or removed): the reader reopens the name rather than report the dead object.
-/// Busy is not among them: a publisher caught mid-write is alive.
-/// What each layout's reader gives the common [`JointSource`]: one read, and opening its
-/// memory again by name.
+/// What each layout's reader gives the common [`Reader`]: one read, and opening its memory
+/// again by name.
 trait LayoutReader: Sized + Send {
     /// The backend's name in messages.
     const BACKEND: &'static str;
@@ -184,22 +187,61 @@ trait LayoutReader: Sized + Send {
     fn name(&self) -> &str;
 }
 
-impl<R: LayoutReader> JointSource for R {
+/// A layout's reader as a [`JointSource`]: follows a replaced object, refuses a sample with
+/// values no NAO reports, and says in a stale error how long reads have gone without a fresh
+/// sample (a caller that waits for one, as `joints` and `doctor` do, waits longer than the
+/// limit a sample is judged by).
+struct Reader<R> {
+    layout: R,
+    /// When the current run of failed reads began; `None` after a good read.
+    failing_since: Option<Instant>,
+}
+
+impl<R: LayoutReader> Reader<R> {
+    fn new(layout: R) -> Self {
+        Self {
+            layout,
+            failing_since: None,
+        }
+    }
+
+    fn read_checked(&mut self) -> Result<JointSample, JointError> {
+        let sample = match self.layout.read_once() {
+            // A stale or empty object that has also been unlinked was replaced by a restarted
+            // publisher (or removed): follow it instead of reporting the dead one's last
+            // sample as stale forever. Busy is not among them: a publisher caught mid-write
+            // is alive.
+            Err(e) if outlived_its_publisher(&e) && self.layout.replaced() => {
+                tracing::debug!(name = %self.layout.name(), "joint memory was replaced, reopening");
+                self.layout = self.layout.reopen()?;
+                self.layout.read_once()?
+            }
+            other => other?,
+        };
+        check_values(R::BACKEND, self.layout.name(), &sample)?;
+        Ok(sample)
+    }
+}
+
+impl<R: LayoutReader> JointSource for Reader<R> {
     fn backend(&self) -> &'static str {
         R::BACKEND
     }
 
     fn read(&mut self) -> Result<JointSample, JointError> {
-        match self.read_once() {
-            // A restarted publisher replaces the object; follow it instead of reporting the
-            // dead one's last sample as stale forever.
-            Err(e) if outlived_its_publisher(&e) && self.replaced() => {
-                tracing::debug!(name = %self.name(), "joint memory was replaced, reopening");
-                *self = self.reopen()?;
-                self.read_once()
+        let started = Instant::now();
+        let result = self.read_checked();
+        let Err(mut error) = result else {
+            self.failing_since = None;
+            return result;
+        };
+        let since = *self.failing_since.get_or_insert(started);
+        if let JointError::Stale { tried_ms, .. } = &mut error {
+            if since < started {
+                *tried_ms = Some(millis(since.elapsed()));
             }
-            other => other,
         }
+        Err(error)
     }
 }
 
@@ -208,6 +250,44 @@ fn outlived_its_publisher(error: &JointError) -> bool {
         error,
         JointError::Stale { .. } | JointError::NoSample { .. }
     )
+}
+
+/// No NAO joint reports more than this (rad): the widest ranges are the elbow and wrist yaws,
+/// ±2.09 rad, and the hands report 0 to 1. A value beyond a full turn is no joint angle.
+const MAX_JOINT_RAD: f32 = std::f32::consts::TAU;
+
+/// Torso roll and pitch (LoLA `Angles`) are angles of a direction: never beyond a half turn.
+const MAX_IMU_RAD: f32 = std::f32::consts::PI;
+
+/// Refuses a sample holding a value no robot reports: NaN or infinite anywhere the daemon
+/// reads, an angle beyond [`MAX_JOINT_RAD`] / [`MAX_IMU_RAD`]. The first such value is named.
+fn check_values(backend: &'static str, name: &str, sample: &JointSample) -> Result<(), JointError> {
+    let bad = |field: String, value: f32, bound_rad: Option<f32>| JointError::BadValue {
+        backend,
+        name: name.to_string(),
+        field,
+        value,
+        bound_rad,
+    };
+    let beyond = |value: f32, bound: f32| !value.is_finite() || value.abs() > bound;
+    for (field, &value) in JOINT_NAMES.iter().zip(&sample.positions_rad) {
+        if beyond(value, MAX_JOINT_RAD) {
+            return Err(bad(field.to_string(), value, Some(MAX_JOINT_RAD)));
+        }
+    }
+    if let Some(angles) = sample.imu_angles_rad {
+        for (field, value) in ["IMU roll", "IMU pitch"].into_iter().zip(angles) {
+            if beyond(value, MAX_IMU_RAD) {
+                return Err(bad(field.to_string(), value, Some(MAX_IMU_RAD)));
+            }
+        }
+    }
+    for (field, &value) in TOUCH_NAMES.iter().zip(&sample.touch) {
+        if !value.is_finite() {
+            return Err(bad(format!("touch {field}"), value, None));
+        }
+    }
+    Ok(())
 }
 
 /// The text of a fixed-size, NUL-padded id field; `None` when empty.
@@ -292,6 +372,35 @@ mod tests {
             backend_names(JointBackendKind::BhumanLbh),
             ("bhuman-lbh", "/bhuman_mem")
         );
+    }
+
+    #[test]
+    fn values_no_nao_reports_are_named_and_the_ranges_of_real_ones_pass() {
+        let check = |s: &JointSample| check_values("nao-camcal", "/x", s);
+        let mut s = sample();
+        s.positions_rad[23] = 1.0; // a hand, fully open
+        s.positions_rad[4] = -2.0857; // LElbowYaw at its limit
+        s.imu_angles_rad = Some([-3.1, 1.5]);
+        assert!(check(&s).is_ok());
+        let refused = |s: &JointSample| match check(s) {
+            Err(JointError::BadValue { field, .. }) => field,
+            other => panic!("{other:?}"),
+        };
+        let mut nan = s.clone();
+        nan.positions_rad[0] = f32::NAN;
+        assert_eq!(refused(&nan), "head_yaw");
+        let mut far = s.clone();
+        far.positions_rad[24] = -6.3;
+        assert_eq!(refused(&far), "r_hand");
+        let mut imu = s.clone();
+        imu.imu_angles_rad = Some([0.0, 3.2]);
+        assert_eq!(refused(&imu), "IMU pitch");
+        let mut touch = s.clone();
+        touch.touch[13] = f32::INFINITY;
+        assert_eq!(refused(&touch), "touch r_hand_right");
+        // Touch values are only required to be finite (LoLA reports 0 to 1).
+        touch.touch[13] = 7.0;
+        assert!(check(&touch).is_ok());
     }
 
     #[test]

@@ -12,7 +12,7 @@
 //! steady clock, but that start point is not in the memory, so it cannot be put on our
 //! CLOCK_MONOTONIC; it advances every cycle, so freshness is by change detection (`change.rs`).
 
-use super::camcal::{open_map, require_size};
+use super::camcal::open_map;
 use super::change::{read_fresh, ChangeClock, Look};
 use super::shm::{self, ShmMap, ABA_GUARD};
 use super::{id_from_bytes, JointError, JointSample};
@@ -30,7 +30,16 @@ const OFF_SENSOR_BUFFERS: usize = 48;
 const SENSOR_DATA_BYTES: usize = 648;
 const SENSOR_DATA_WORDS: usize = SENSOR_DATA_BYTES / 4;
 /// The bytes this reader touches: everything up to the end of the sensor triple buffer.
-pub(crate) const REQUIRED_SIZE: usize = OFF_SENSOR_BUFFERS + 3 * SENSOR_DATA_BYTES;
+const READ_END: usize = OFF_SENSOR_BUFFERS + 3 * SENSOR_DATA_BYTES;
+/// The whole NDData of 2022-2024 as naodevilsbase (built for x86_64) truncates the object to
+/// (docs/shm-naodevils.md): after the sensors, the actuators' flag byte padded to 4 and three
+/// 560-byte `ActuatorData`, `state` (4), `ndevilsStartTime` (8, at 3680), the atomic float
+/// `transitionToFramework` (4), padding to the struct's 8-byte alignment. The reader requires
+/// exactly this size: Nao Devils' 2019 release used another layout under the same name.
+pub(crate) const OBJECT_SIZE: usize =
+    ((READ_END + 1).next_multiple_of(4) + 3 * 560 + 4 + 8 + 4).next_multiple_of(8);
+/// What the size error calls this layout.
+const LAYOUT: &str = "Nao Devils 2022-2024's NDData (their 2019 release used another layout)";
 
 // Offsets inside SensorData (fields in alphabetical order, like LoLA's keys).
 const IN_ANGLE: usize = 12;
@@ -70,10 +79,9 @@ pub(crate) struct NdReader {
 }
 
 impl NdReader {
-    /// Maps the object and checks it holds at least the sensor triple buffer.
+    /// Maps the object if it is exactly one NDData.
     pub(crate) fn open(name: &str, max_age: Duration) -> Result<Self, JointError> {
-        let map = open_map(BACKEND, name)?;
-        require_size(BACKEND, name, &map, REQUIRED_SIZE)?;
+        let map = open_map(BACKEND, name, OBJECT_SIZE, LAYOUT)?;
         Ok(Self {
             name: name.to_string(),
             map,
@@ -186,6 +194,10 @@ mod tests {
         // touch 14, status 25 ints before the timestamp, which ends the struct.
         assert_eq!(IN_TIMESTAMP, IN_TOUCH + (14 + 25) * 4);
         assert_eq!(SENSOR_DATA_BYTES, IN_TIMESTAMP + 4);
-        assert_eq!(REQUIRED_SIZE, 1992);
+        assert_eq!(READ_END, 1992);
+        assert_eq!(
+            OBJECT_SIZE, 3696,
+            "docs/shm-naodevils.md, NDData's end on x86_64"
+        );
     }
 }

@@ -27,6 +27,12 @@ use std::time::{Duration, Instant};
 pub(crate) enum OpenFailure {
     /// No object of that name exists.
     NotFound,
+    /// The name is taken by something that is not a shared-memory object (`kind`: "a FIFO",
+    /// "a directory", "a symbolic link", ...): any local user can make one in `/dev/shm`, and
+    /// opening a FIFO would block for ever, so it is neither opened nor replaced.
+    NotShm(&'static str),
+    /// The object is not the size the layout has (its size in bytes).
+    Size(usize),
     /// The object exists but a system call failed (`action` names it).
     Os(&'static str, io::Error),
 }
@@ -43,30 +49,35 @@ pub(crate) struct ShmMap {
 unsafe impl Send for ShmMap {}
 
 impl ShmMap {
-    /// Maps an existing object read-only, as large as it currently is.
-    pub(crate) fn open_read_only(name: &str) -> Result<Self, OpenFailure> {
-        let c_name = c_name(name);
-        // SAFETY: c_name is a valid NUL-terminated string.
-        let raw = unsafe { libc::open(c_name.as_ptr(), libc::O_RDONLY | SHM_FLAGS, 0) };
-        if raw < 0 {
-            let err = io::Error::last_os_error();
-            return Err(match err.raw_os_error() {
-                Some(libc::ENOENT) => OpenFailure::NotFound,
-                _ => OpenFailure::Os("open", err),
-            });
+    /// Maps an existing object read-only if it is exactly `len` bytes (a layout's whole
+    /// struct: an object of another size is another layout, or another release of it).
+    pub(crate) fn open_read_only(name: &str, len: usize) -> Result<Self, OpenFailure> {
+        let fd = open_object(name)?;
+        let stat = fstat(&fd).map_err(|e| OpenFailure::Os("fstat", e))?;
+        let actual = usize::try_from(stat.st_size).unwrap_or(usize::MAX);
+        if actual != len {
+            return Err(OpenFailure::Size(actual));
         }
-        // SAFETY: raw is a fresh descriptor we own.
-        let fd = unsafe { OwnedFd::from_raw_fd(raw) };
-        let len = object_size(&fd).map_err(|e| OpenFailure::Os("fstat", e))?;
         Self::map(fd, len, libc::PROT_READ).map_err(|e| OpenFailure::Os("mmap", e))
     }
 
-    /// Creates a fresh object of `len` zero bytes, replacing any object of that name (readers
-    /// still mapping the old one see it unlinked and reopen), and maps it read-write.
-    pub(crate) fn create(name: &str, len: usize) -> io::Result<Self> {
+    /// Creates a fresh object of `len` zero bytes, replacing an old shared-memory object of
+    /// that name (readers still mapping the old one see it unlinked and reopen), and maps it
+    /// read-write. A name taken by anything else (a planted FIFO or symlink) is refused and
+    /// left alone; `O_CREAT | O_EXCL` never follows a symlink planted in between.
+    pub(crate) fn create(name: &str, len: usize) -> Result<Self, OpenFailure> {
         let c_name = c_name(name);
-        // SAFETY: c_name is a valid NUL-terminated string; ENOENT is fine here.
-        unsafe { libc::unlink(c_name.as_ptr()) };
+        match lstat(&c_name) {
+            Ok(stat) => {
+                if let Some(kind) = not_regular(stat.st_mode) {
+                    return Err(OpenFailure::NotShm(kind));
+                }
+                // SAFETY: c_name is a valid NUL-terminated string; ENOENT is fine here.
+                unsafe { libc::unlink(c_name.as_ptr()) };
+            }
+            Err(e) if e.raw_os_error() == Some(libc::ENOENT) => {}
+            Err(e) => return Err(OpenFailure::Os("lstat", e)),
+        }
         // SAFETY: as above.
         let raw = unsafe {
             libc::open(
@@ -76,7 +87,7 @@ impl ShmMap {
             )
         };
         if raw < 0 {
-            return Err(io::Error::last_os_error());
+            return Err(OpenFailure::Os("creating", io::Error::last_os_error()));
         }
         // SAFETY: raw is a fresh descriptor we own.
         let fd = unsafe { OwnedFd::from_raw_fd(raw) };
@@ -85,14 +96,15 @@ impl ShmMap {
             let err = io::Error::last_os_error();
             // SAFETY: as above.
             unsafe { libc::unlink(c_name.as_ptr()) };
-            return Err(err);
+            return Err(OpenFailure::Os("ftruncate", err));
         }
         Self::map(fd, len, libc::PROT_READ | libc::PROT_WRITE)
+            .map_err(|e| OpenFailure::Os("mmap", e))
     }
 
     fn map(fd: OwnedFd, len: usize, prot: libc::c_int) -> io::Result<Self> {
         if len == 0 {
-            // mmap refuses length 0; an empty object is reported as too small by the caller.
+            // mmap refuses length 0 (no layout is empty; only a test would ask).
             return Ok(Self {
                 ptr: std::ptr::null_mut(),
                 len,
@@ -121,6 +133,7 @@ impl ShmMap {
     }
 
     /// Size of the mapping in bytes (the object's size when it was opened).
+    #[cfg(test)]
     pub(crate) fn len(&self) -> usize {
         self.len
     }
@@ -128,19 +141,16 @@ impl ShmMap {
     /// True once the object was unlinked (its publisher replaced or removed it): reading on
     /// would only ever see the last sample of a dead object.
     pub(crate) fn is_unlinked(&self) -> bool {
-        // SAFETY: fstat into a zeroed stat buffer on a descriptor we own.
-        let mut stat: libc::stat = unsafe { std::mem::zeroed() };
-        let ok = unsafe { libc::fstat(self.fd.as_raw_fd(), &mut stat) } == 0;
-        ok && stat.st_nlink == 0
+        fstat(&self.fd).is_ok_and(|stat| stat.st_nlink == 0)
     }
 
     /// True if `name` still refers to this very object (same inode), so unlinking it removes
     /// ours and not a successor's.
     pub(crate) fn is_named(&self, name: &str) -> bool {
-        let Ok(other) = Self::open_read_only(name) else {
+        let Ok(other) = open_object(name) else {
             return false;
         };
-        match (inode(&self.fd), inode(&other.fd)) {
+        match (inode(&self.fd), inode(&other)) {
             (Some(a), Some(b)) => a == b,
             _ => false,
         }
@@ -217,20 +227,80 @@ fn c_name(name: &str) -> CString {
     CString::new(format!("/dev/shm/{}", name.trim_start_matches('/'))).unwrap_or_default()
 }
 
-fn object_size(fd: &OwnedFd) -> io::Result<usize> {
+/// Opens the object `name` read-only, without blocking and without following a symlink,
+/// and only if it is a regular file (what a shared-memory object is): a FIFO would block
+/// `open` for ever, a directory or device is no memory. `lstat` first, so a device node is
+/// not even opened; `fstat` after, so one swapped in meanwhile is still refused.
+fn open_object(name: &str) -> Result<OwnedFd, OpenFailure> {
+    let c_name = c_name(name);
+    match lstat(&c_name) {
+        Ok(stat) => {
+            if let Some(kind) = not_regular(stat.st_mode) {
+                return Err(OpenFailure::NotShm(kind));
+            }
+        }
+        Err(e) if e.raw_os_error() == Some(libc::ENOENT) => return Err(OpenFailure::NotFound),
+        Err(e) => return Err(OpenFailure::Os("lstat", e)),
+    }
+    // SAFETY: c_name is a valid NUL-terminated string.
+    let raw = unsafe {
+        libc::open(
+            c_name.as_ptr(),
+            libc::O_RDONLY | libc::O_NONBLOCK | SHM_FLAGS,
+            0,
+        )
+    };
+    if raw < 0 {
+        let err = io::Error::last_os_error();
+        return Err(match err.raw_os_error() {
+            Some(libc::ENOENT) => OpenFailure::NotFound,
+            Some(libc::ELOOP) => OpenFailure::NotShm("a symbolic link"),
+            _ => OpenFailure::Os("open", err),
+        });
+    }
+    // SAFETY: raw is a fresh descriptor we own.
+    let fd = unsafe { OwnedFd::from_raw_fd(raw) };
+    let stat = fstat(&fd).map_err(|e| OpenFailure::Os("fstat", e))?;
+    match not_regular(stat.st_mode) {
+        Some(kind) => Err(OpenFailure::NotShm(kind)),
+        None => Ok(fd),
+    }
+}
+
+/// What a file that is not a regular file is, in words; `None` for a regular file.
+fn not_regular(mode: libc::mode_t) -> Option<&'static str> {
+    match mode & libc::S_IFMT {
+        libc::S_IFREG => None,
+        libc::S_IFIFO => Some("a FIFO"),
+        libc::S_IFDIR => Some("a directory"),
+        libc::S_IFLNK => Some("a symbolic link"),
+        libc::S_IFCHR => Some("a character device"),
+        libc::S_IFBLK => Some("a block device"),
+        libc::S_IFSOCK => Some("a socket"),
+        _ => Some("not a regular file"),
+    }
+}
+
+fn lstat(path: &CString) -> io::Result<libc::stat> {
+    // SAFETY: lstat into a zeroed stat buffer; path is NUL-terminated.
+    let mut stat: libc::stat = unsafe { std::mem::zeroed() };
+    if unsafe { libc::lstat(path.as_ptr(), &mut stat) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(stat)
+}
+
+fn fstat(fd: &OwnedFd) -> io::Result<libc::stat> {
     // SAFETY: fstat into a zeroed stat buffer on a valid descriptor.
     let mut stat: libc::stat = unsafe { std::mem::zeroed() };
     if unsafe { libc::fstat(fd.as_raw_fd(), &mut stat) } != 0 {
         return Err(io::Error::last_os_error());
     }
-    Ok(usize::try_from(stat.st_size).unwrap_or(0))
+    Ok(stat)
 }
 
-fn inode(fd: &OwnedFd) -> Option<(u64, u64)> {
-    // SAFETY: as in object_size.
-    let mut stat: libc::stat = unsafe { std::mem::zeroed() };
-    (unsafe { libc::fstat(fd.as_raw_fd(), &mut stat) } == 0)
-        .then_some((stat.st_dev as u64, stat.st_ino as u64))
+fn inode(fd: &OwnedFd) -> Option<(libc::dev_t, libc::ino_t)> {
+    fstat(fd).ok().map(|stat| (stat.st_dev, stat.st_ino))
 }
 
 /// How long a consistent copy may take before it is retried. Both foreign layouts can only
@@ -278,7 +348,13 @@ mod tests {
         let name = unique("basic");
         let writer = ShmMap::create(&name, 64).expect("create");
         writer.store_u32(8, 0xDEAD_BEEF, Ordering::Release);
-        let reader = ShmMap::open_read_only(&name).map_err(|_| ()).expect("open");
+        assert!(matches!(
+            ShmMap::open_read_only(&name, 60),
+            Err(OpenFailure::Size(64))
+        ));
+        let reader = ShmMap::open_read_only(&name, 64)
+            .map_err(|_| ())
+            .expect("open");
         assert_eq!(reader.len(), 64);
         assert_eq!(reader.load_u32(8, Ordering::Acquire), 0xDEAD_BEEF);
         assert_eq!(reader.load_u8(8, Ordering::Relaxed), 0xEF, "little-endian");
@@ -292,9 +368,45 @@ mod tests {
     #[test]
     fn a_missing_object_is_not_found() {
         assert!(matches!(
-            ShmMap::open_read_only(&unique("missing")),
+            ShmMap::open_read_only(&unique("missing"), 64),
             Err(OpenFailure::NotFound)
         ));
+    }
+
+    /// Catches: a FIFO blocking `open` for ever (this test would hang), a directory mapped,
+    /// a symlink followed, and the creator replacing or following what it did not make.
+    #[test]
+    fn names_that_are_not_shared_memory_are_refused_by_reader_and_creator_alike() {
+        let dir = unique("dir");
+        let fifo = unique("fifo");
+        let link = unique("link");
+        let path = |name: &str| format!("/dev/shm{name}");
+        std::fs::create_dir(path(&dir)).unwrap();
+        let c = CString::new(path(&fifo)).unwrap();
+        // SAFETY: valid path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let target = tempfile::NamedTempFile::new().unwrap();
+        std::os::unix::fs::symlink(target.path(), path(&link)).unwrap();
+        for (name, kind) in [
+            (&dir, "a directory"),
+            (&fifo, "a FIFO"),
+            (&link, "a symbolic link"),
+        ] {
+            match ShmMap::open_read_only(name, 64) {
+                Err(OpenFailure::NotShm(k)) => assert_eq!(k, kind),
+                other => panic!("{name}: {:?}", other.map(|m| m.len())),
+            }
+            match ShmMap::create(name, 64) {
+                Err(OpenFailure::NotShm(k)) => assert_eq!(k, kind),
+                other => panic!("{name}: {:?}", other.map(|m| m.len())),
+            }
+            let meta = std::fs::symlink_metadata(path(name)).expect("left in place");
+            assert!(!meta.is_file(), "{name} was replaced");
+        }
+        assert_eq!(std::fs::metadata(target.path()).unwrap().len(), 0);
+        std::fs::remove_dir(path(&dir)).unwrap();
+        std::fs::remove_file(path(&fifo)).unwrap();
+        std::fs::remove_file(path(&link)).unwrap();
     }
 
     #[test]
