@@ -98,6 +98,7 @@ fn cases_tagged(tag: &str) -> Vec<Case> {
     let dir = Planted::new(&unique(&format!("{tag}_dir")), What::Directory);
     let old = Planted::new(&unique(&format!("{tag}_lbh2017")), What::Sized(5160));
     let nan = Planted::new(&unique(&format!("{tag}_nan")), What::NanPublisher);
+    let stale = Planted::new(&unique(&format!("{tag}_stale")), What::StaleSample);
     let mut cases = vec![
         Case {
             name: "a joint memory name that is a FIFO (open blocked for ever)",
@@ -138,6 +139,16 @@ fn cases_tagged(tag: &str) -> Vec<Case> {
                 "backend nao-camcal",
             ],
         },
+        Case {
+            name: "a memory whose one sample is 5 s old (the CLI waits twice the limit)",
+            joints_table: joints_table("nao-camcal", &stale.shm_name),
+            planted: stale,
+            needles: &[
+                "is stale",
+                "over the 100 ms of [joints] max_age_ms",
+                "ms of reading",
+            ],
+        },
     ];
     if unsafe { libc::geteuid() } == 0 {
         let device = Planted::new(&unique(&format!("{tag}_chr")), What::CharDevice);
@@ -168,6 +179,8 @@ enum What {
     Sized(u64),
     /// Our layout, published at 83 Hz with a NaN head yaw and fresh timestamps.
     NanPublisher,
+    /// Our layout holding one good sample published 5 s ago by a writer that stays.
+    StaleSample,
 }
 
 /// A name planted in /dev/shm; removed (and its publisher stopped) on drop.
@@ -176,6 +189,7 @@ struct Planted {
     path: PathBuf,
     what: What,
     publisher: Mutex<Option<(Arc<AtomicBool>, JoinHandle<()>)>>,
+    writer: Mutex<Option<CamcalShmWriter>>,
 }
 
 impl Planted {
@@ -185,6 +199,7 @@ impl Planted {
             path: PathBuf::from(format!("/dev/shm{shm_name}")),
             what,
             publisher: Mutex::new(None),
+            writer: Mutex::new(None),
         })
     }
 
@@ -207,6 +222,18 @@ impl Planted {
                 file.set_len(len).unwrap();
             }
             What::NanPublisher => self.start_nan_publisher(),
+            What::StaleSample => {
+                let mut writer = CamcalShmWriter::create(&self.shm_name).expect("create");
+                writer.publish(&JointSample {
+                    timestamp: monotonic_now().saturating_sub(Duration::from_secs(5)),
+                    positions_rad: [0.0; 25],
+                    imu_angles_rad: None,
+                    touch: [0.0; 14],
+                    head_id: None,
+                    body_id: None,
+                });
+                *self.writer.lock().unwrap() = Some(writer);
+            }
         }
     }
 
@@ -249,7 +276,7 @@ impl Planted {
             What::Directory => t.is_dir(),
             What::CharDevice => t.is_char_device(),
             What::Sized(len) => t.is_file() && meta.len() == len,
-            What::NanPublisher => t.is_file(),
+            What::NanPublisher | What::StaleSample => t.is_file(),
         };
         kept.then_some(())
             .ok_or_else(|| format!("{} was replaced", self.path.display()))
@@ -260,6 +287,7 @@ impl Planted {
             stop.store(true, Ordering::Relaxed);
             let _ = handle.join();
         }
+        drop(self.writer.lock().unwrap().take());
         if std::fs::remove_file(&self.path).is_err() {
             let _ = std::fs::remove_dir(&self.path);
         }
