@@ -5,8 +5,19 @@
 //! memory the framework already publishes, read-only:
 //! - `nao-camcal` (`/nao_camcal`): our own seqlocked layout, docs/shm-abi.md and
 //!   include/nao_camcal_shm.h; `CamcalShmWriter` publishes it (the simulated robot does).
-//! - `bhuman-lbh` (`/bhuman_mem`): libbhuman's LBHData, docs/shm-bhuman-lbh.md.
-//! - `naodevils` (`/ndevils_mem`): naodevilsbase's NDData, docs/shm-naodevils.md.
+//! - `bhuman-lbh` (`/bhuman_mem`): libbhuman's LBHData of B-Human CodeRelease 2018, 3596
+//!   bytes, docs/shm-bhuman-lbh.md. B-Human has published no shared memory since
+//!   CodeRelease 2019; older releases used another layout under the same name.
+//! - `naodevils` (`/ndevils_mem`): naodevilsbase's NDData of Nao Devils 2022-2024 (x86_64),
+//!   3696 bytes, docs/shm-naodevils.md. Their 2019 release used another layout under the
+//!   same name.
+//!
+//! What every reader refuses before it decodes anything: a name that is not a shared-memory
+//! object (a FIFO, directory, symlink or device that any local user can put into `/dev/shm`;
+//! opened without blocking and never followed), and an object of any other size than its
+//! layout's whole struct (an older release's layout under the same name would otherwise be
+//! misread). After decoding, a sample holding NaN, an infinity, a joint beyond 2π rad or a
+//! torso angle beyond π rad is a bad sample (`JointError::BadValue`), not a pose.
 //!
 //! Every sample is put on this machine's CLOCK_MONOTONIC ([`monotonic_now`]) and refused
 //! when older than `[joints] max_age_ms`. Our layout carries a monotonic timestamp; the two
