@@ -5,9 +5,12 @@
 use nao_camcal::calibration::{BodyCorrection, Calibration, OffsetSigma, Quality};
 use nao_camcal::daemon::config::{OutputConfig, OutputFormat};
 use nao_camcal::geometry::Offset;
-use nao_camcal::store::{self, bhuman::upper_correction_deg, CalibrationRecord, StoreError};
+use nao_camcal::store::{
+    self, bhuman::upper_correction_deg, CalibrationRecord, StoreError, WriteStep,
+};
 use std::collections::BTreeMap;
 use std::fs;
+use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -164,6 +167,12 @@ fn a_write_creates_the_file_keeps_the_previous_as_backup_and_appends_history() {
     assert_eq!(entries[0]["offsets"]["yaw_deg"], 0.9);
     assert_eq!(entries[1]["offsets"]["yaw_deg"], -0.5);
     let e = &entries[1];
+    // Issue 22 #15: each line names its file's bytes, and says the file got in place.
+    assert_eq!(e["state"], "written");
+    assert_eq!(
+        e["sha256"],
+        store::sha256_hex(&fs::read(&out.path).unwrap())
+    );
     assert_eq!(e["time"], "2025-07-14T09:30:12Z");
     assert_eq!(e["head_id"], "HEAD-7");
     assert!(e["body_id"].is_null());
@@ -237,18 +246,26 @@ fn failed_writes_leave_the_old_file_untouched_and_write_no_history() {
         .to_string();
     assert!(e.starts_with("cannot write offsets: the history "), "{e}");
     assert!(
-        e.contains("cannot be opened: No such file or directory"),
+        e.ends_with("missing does not exist: create it, or set [output] history"),
         "{e}"
     );
     assert_eq!(snapshot(), before);
 
-    // The backup cannot be put in place (a directory is in its way).
+    // A directory in the backup's way: refused before anything is written (issue 22 #3:
+    // it was found only when the old file was already being copied).
     fs::create_dir(dir.path().join("offsets.bak")).unwrap();
     fs::write(dir.path().join("offsets.bak").join("x"), "").unwrap();
     let e = store::write_calibration(&out, &record(5.0, None))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("renaming the backup into place failed"), "{e}");
+    assert_eq!(
+        e,
+        format!(
+            "cannot write offsets: the backup {}/offsets.bak is a directory, not a regular \
+             file: move it away, or set [output] backup = false",
+            dir.path().display()
+        )
+    );
     assert_eq!(snapshot(), before);
     assert!(temporaries(dir.path()).is_empty());
     fs::remove_dir_all(dir.path().join("offsets.bak")).unwrap();
@@ -393,7 +410,9 @@ fn an_unreadable_bhuman_file_is_not_replaced() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("the existing file's entries cannot be read (expected '}' before the end)"),
+        e.contains(
+            "the existing file's entries cannot be read (line 1: expected '}' before the end)"
+        ),
         "{e}"
     );
     assert!(
@@ -404,6 +423,31 @@ fn an_unreadable_bhuman_file_is_not_replaced() {
         fs::read_to_string(&out.path).unwrap(),
         "cameraRotationCorrections = {\n"
     );
+    assert!(!store::history_path(&out).exists());
+}
+
+/// Issue 22 #2: `1e308rad` was read as an infinite angle and written back as `infdeg`, which
+/// every later calibration then refused to read. Now the file is refused, with its line.
+#[test]
+fn a_bhuman_file_with_an_angle_beyond_any_correction_is_refused_with_its_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = output(dir.path(), OutputFormat::Bhuman);
+    let text = "cameraRotationCorrections = {\n  upper = {x = 0deg; y = 0deg; z = 0deg;};\n  \
+                lower = {x = 1e308rad; y = -2.5deg; z = 0deg;};\n};\n\
+                bodyRotationCorrection = {x = 0deg; y = 0deg;};\n";
+    fs::write(&out.path, text).unwrap();
+    let e = store::write_calibration(&out, &record(0.9, None))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(
+            "(line 3: cameraRotationCorrections.lower.x = 1e308rad: expected a finite angle \
+             within ±180deg, like 1.5deg); fix it or move it away"
+        ),
+        "{e}"
+    );
+    assert!(e.chars().count() < 300, "{e}");
+    assert_eq!(fs::read_to_string(&out.path).unwrap(), text);
     assert!(!store::history_path(&out).exists());
 }
 
@@ -596,6 +640,7 @@ fn kill_writers_repeatedly(format: OutputFormat, kills: u64) {
         } else {
             sequence_of(&store::backup_path(&out.path), format);
         }
+        file_has_its_line(&out).unwrap_or_else(|e| panic!("round {round}: {e}"));
         previous = Some(now);
     }
     // Killed writers may leave temporaries and at most one torn history line each; the
@@ -626,4 +671,138 @@ fn killed_writers_never_leave_a_torn_file() {
 #[test]
 fn killed_bhuman_writers_never_leave_a_torn_file_nor_lose_the_lower_camera() {
     kill_writers_repeatedly(OutputFormat::Bhuman, 25);
+}
+
+/// Issue 22 #15: the offsets file on disk has a history line with its SHA-256 (what
+/// `sha256sum` prints) that is not aborted.
+fn file_has_its_line(out: &OutputConfig) -> Result<(), String> {
+    let digest = store::sha256_hex(&fs::read(&out.path).map_err(|e| e.to_string())?);
+    let lines = history_lines(&store::history_path(out));
+    let line = lines
+        .iter()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["sha256"] == digest.as_str());
+    match line {
+        Some(v) if v["state"] != "aborted" => Ok(()),
+        Some(_) => Err(format!(
+            "the file on disk has only an aborted line: {lines:?}"
+        )),
+        None => Err(format!(
+            "the file on disk ({digest}) has no history line: {lines:?}"
+        )),
+    }
+}
+
+fn states(out: &OutputConfig) -> Vec<String> {
+    history_lines(&store::history_path(out))
+        .iter()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v["state"].as_str().unwrap().to_string()
+        })
+        .collect()
+}
+
+const CHILD_STEP: &str = "NAO_CAMCAL_STORE_CHILD_STEP";
+const STOPPED: &str = "nao-camcal store child: stopped, kill me";
+
+fn step_named(name: &str) -> WriteStep {
+    match name {
+        "pending" => WriteStep::Pending,
+        "backed-up" => WriteStep::BackedUp,
+        "replaced" => WriteStep::Replaced,
+        _ => WriteStep::Settled,
+    }
+}
+
+/// Not a test by itself: the writer that
+/// [`a_writer_killed_at_each_step_leaves_no_calibration_without_its_line`] starts, which
+/// stops after the step it is told and waits there to be killed.
+#[test]
+#[ignore = "run as a child process by the SIGKILL tests"]
+fn child_stops_after_a_step() {
+    let Ok(dir) = std::env::var(CHILD_DIR) else {
+        return;
+    };
+    let format = match std::env::var(CHILD_FORMAT).unwrap().as_str() {
+        "bhuman" => OutputFormat::Bhuman,
+        _ => OutputFormat::Toml,
+    };
+    let step = step_named(&std::env::var(CHILD_STEP).unwrap());
+    let out = output(Path::new(&dir), format);
+    let _ = store::write_calibration_observed(&out, &record(2.0, None), |s| {
+        if s == step {
+            println!("{STOPPED}");
+            std::io::stdout().flush().unwrap();
+            loop {
+                std::thread::sleep(Duration::from_secs(1));
+            }
+        }
+    });
+}
+
+/// Issue 22 #15: a writer killed (SIGKILL, a real child process) right after each step of a
+/// write, e.g. after the offsets' rename and before its history line is settled, never
+/// leaves a calibration on disk without its history line; the next write settles the
+/// killed one's line by what is on disk (written if its file got in place, else aborted).
+#[test]
+fn a_writer_killed_at_each_step_leaves_no_calibration_without_its_line() {
+    let exe = std::env::current_exe().unwrap();
+    for format in [OutputFormat::Toml, OutputFormat::Bhuman] {
+        for (step, then) in [
+            ("pending", "aborted"),
+            ("backed-up", "aborted"),
+            ("replaced", "written"),
+            ("settled", "written"),
+        ] {
+            let dir = tempfile::tempdir().unwrap();
+            let out = output(dir.path(), format);
+            store::write_calibration(&out, &record(1.0, None)).unwrap();
+            let mut child = Command::new(&exe)
+                .args([
+                    "child_stops_after_a_step",
+                    "--exact",
+                    "--ignored",
+                    "--nocapture",
+                ])
+                .env(CHILD_DIR, dir.path())
+                .env(
+                    CHILD_FORMAT,
+                    if format == OutputFormat::Bhuman {
+                        "bhuman"
+                    } else {
+                        "toml"
+                    },
+                )
+                .env(CHILD_STEP, step)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap();
+            let stdout = BufReader::new(child.stdout.take().unwrap());
+            let stopped = stdout.lines().any(|l| l.is_ok_and(|l| l == STOPPED));
+            child.kill().unwrap(); // SIGKILL
+            child.wait().unwrap();
+            assert!(
+                stopped,
+                "{format:?} {step}: the child never reached the step"
+            );
+
+            let case = format!("{format:?} killed after {step}");
+            file_has_its_line(&out).unwrap_or_else(|e| panic!("{case}: {e}"));
+            let last = if step == "settled" {
+                "written"
+            } else {
+                "pending"
+            };
+            assert_eq!(states(&out), ["written", last], "{case}");
+            if step_named(step) != WriteStep::Settled {
+                assert!(temporaries(dir.path()).len() <= 1, "{case}");
+            }
+            store::write_calibration(&out, &record(3.0, None)).unwrap();
+            assert_eq!(states(&out), ["written", then, "written"], "{case}");
+            file_has_its_line(&out).unwrap_or_else(|e| panic!("{case}: {e}"));
+            assert!(temporaries(dir.path()).is_empty(), "{case}");
+        }
+    }
 }

@@ -255,18 +255,15 @@ pub fn doctor(args: &DoctorArgs) -> ExitCode {
     }
 }
 
-/// Whether a file can be created next to the offsets file (and removed again).
+/// Whether the offsets file may be written: the store's own check (a regular file or none,
+/// links followed, its directory there), so that `doctor` and a write never disagree; then
+/// whether a file can be created next to it (and removed again).
 fn check_writable(path: &Path) -> Result<(), String> {
+    crate::store::check_target(path).map_err(|e| format!("{e} (or set [output] path)"))?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    if !dir.is_dir() {
-        return Err(format!(
-            "directory {} does not exist: create it or set [output] path",
-            dir.display()
-        ));
-    }
     let probe = dir.join(format!(".nao-camcal-doctor-{}", std::process::id()));
     std::fs::write(&probe, b"")
         .and_then(|()| std::fs::remove_file(&probe))

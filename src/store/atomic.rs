@@ -1,39 +1,39 @@
 //! Atomic replacement of a file, with the previous one kept as a backup.
 //!
-//! A temporary file in the target's directory (same file system, so the rename is atomic) is
-//! written and fsynced; the old file is hard-linked (or, where links fail, copied and fsynced)
-//! to a second temporary name that is renamed over `<path>.bak`; then the new file is renamed
-//! over the target and the directory fsynced so both renames survive a power cut. Whoever
-//! reads the target, or the backup, at any moment sees a whole file: the old one or the new
-//! one. On any error the temporaries are removed and the target is untouched.
+//! [`Staged::new`] writes the new content to a temporary file in the target's directory
+//! (same file system, so the rename is atomic), with the mode and (where the process may)
+//! the owner of the file it will replace, and fsyncs it. [`Staged::back_up`] hard-links the
+//! old file (or, where links fail, copies it with its mode and fsyncs the copy) to a second
+//! temporary that is renamed over `<path>.bak`. [`Staged::commit`] renames the new file over
+//! the target and fsyncs the directory so both renames survive a power cut. Whoever reads
+//! the target, or the backup, at any moment sees a whole file: the old one or the new one.
+//! On any error the temporaries are removed and the target is untouched.
+//!
+//! Which file is replaced, and that it may be (a regular file or none; links are followed
+//! and kept): see the `target` module.
 //!
 //! A writer killed mid-way leaves only a temporary behind; the next write removes temporaries
 //! whose process is gone.
 
+use super::target::{resolve, resolve_in_directory, Role, Target};
 use super::StoreError;
 use std::ffi::OsString;
 use std::fs::{self, File, OpenOptions};
 use std::io::Write;
+use std::os::unix::fs::{MetadataExt, OpenOptionsExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
 
-/// Fails early when `path` cannot be a file to write: its directory is missing.
+/// Fails early when `path` cannot be an offsets file to write: its directory is missing, or
+/// it (or what its links name) is not a regular file.
 pub fn check_target(path: &Path) -> Result<(), StoreError> {
-    let dir = directory_of(path);
-    if dir.is_dir() {
-        Ok(())
-    } else {
-        Err(StoreError::NoDirectory {
-            path: path.to_path_buf(),
-            dir: dir.to_path_buf(),
-        })
-    }
+    resolve_in_directory(path, Role::Offsets).map(|_| ())
 }
 
 /// Replaces `path` with `contents` atomically; on error `path` is untouched and no
 /// temporary file remains.
 pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<(), StoreError> {
-    replace_with(path, None, |file| file.write_all(contents)).map(|_| ())
+    Staged::new(path, contents)?.commit()
 }
 
 /// The backup of `path`: `<path>.bak`.
@@ -55,94 +55,145 @@ pub(super) fn directory_of(path: &Path) -> &Path {
     }
 }
 
-/// Replaces `path` with what `write` puts in a new file; with `backup`, the file it replaces
-/// (if any) becomes that backup first. Returns whether a backup was made.
-pub(super) fn replace_with(
-    path: &Path,
-    backup: Option<&Path>,
-    write: impl FnOnce(&mut File) -> std::io::Result<()>,
-) -> Result<bool, StoreError> {
-    check_target(path)?;
-    let dir = directory_of(path);
-    remove_stale_temporaries(path);
-    let io = |step: &'static str| {
-        move |cause| StoreError::Io {
-            path: path.to_path_buf(),
-            step,
-            cause,
-        }
-    };
-    let temp = temp_path(path);
-    let mut file = OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&temp)
-        .map_err(io("creating the temporary file"))?;
-    let written = write(&mut file)
-        .map_err(io("writing the temporary file"))
-        .and_then(|()| file.sync_all().map_err(io("syncing the temporary file")))
-        .and_then(|()| {
-            drop(file);
-            match backup {
-                Some(backup) => keep_backup(path, backup),
-                None => Ok(false),
+/// A new file written beside the one it will replace, not yet in place.
+///
+/// Nothing is cleaned up on drop: a writer that stops between two steps leaves what a
+/// killed one would, and the callers remove the temporary with [`Staged::discard`] on errors.
+#[derive(Debug)]
+pub(super) struct Staged {
+    /// The configured path, for errors.
+    path: PathBuf,
+    /// The file replaced (links followed), and what it was.
+    target: Target,
+    temp: PathBuf,
+}
+
+impl Staged {
+    /// Writes `contents` to a temporary beside the file `path` names, fsynced.
+    pub(super) fn new(path: &Path, contents: &[u8]) -> Result<Self, StoreError> {
+        let target = resolve_in_directory(path, Role::Offsets)?;
+        remove_stale_temporaries(&target.path);
+        let temp = temp_path(&target.path);
+        let mode = target.existing.as_ref().map(|m| m.mode() & 0o7777);
+        let mut file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            // Never more open than the old file, not even for a moment.
+            .mode(mode.map_or(0o666, |m| m & 0o777))
+            .open(&temp)
+            .map_err(io(path, "creating the temporary file"))?;
+        let written = keep_owner_and_mode(&file, target.existing.as_ref())
+            .map_err(io(path, "giving the temporary file the old file's mode"))
+            .and_then(|()| {
+                file.write_all(contents)
+                    .map_err(io(path, "writing the temporary file"))
+            })
+            .and_then(|()| {
+                file.sync_all()
+                    .map_err(io(path, "syncing the temporary file"))
+            });
+        match written {
+            Ok(()) => Ok(Self {
+                path: path.to_path_buf(),
+                target,
+                temp,
+            }),
+            Err(e) => {
+                // Best effort: the error that matters is the one above.
+                let _ = fs::remove_file(&temp);
+                Err(e)
             }
-        })
-        .and_then(|backed_up| {
-            fs::rename(&temp, path).map_err(io("renaming the temporary file over it"))?;
-            Ok(backed_up)
-        });
-    let backed_up = match written {
-        Ok(b) => b,
-        Err(e) => {
-            // Best effort: the error that matters is the one above.
+        }
+    }
+
+    /// Makes the file to be replaced, if there is one, the new `backup` (links followed),
+    /// atomically. Returns whether there was one.
+    pub(super) fn back_up(&self, backup: &Path) -> Result<bool, StoreError> {
+        let Some(old) = &self.target.existing else {
+            return Ok(false);
+        };
+        let backup = resolve_in_directory(backup, Role::Backup)?;
+        remove_stale_temporaries(&backup.path);
+        let path = self.path.as_path();
+        let temp = temp_path(&backup.path);
+        let linked = fs::hard_link(&self.target.path, &temp)
+            .or_else(|_| copy_synced(&self.target.path, &temp, old));
+        let renamed = linked
+            .map_err(io(path, "copying the old file to the backup"))
+            .and_then(|()| {
+                fs::rename(&temp, &backup.path).map_err(io(path, "renaming the backup into place"))
+            });
+        if let Err(e) = renamed {
             let _ = fs::remove_file(&temp);
             return Err(e);
         }
-    };
-    // The new file is in place; make the renames durable.
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(io("syncing the directory"))?;
-    Ok(backed_up)
-}
-
-/// Makes the current `path`, if there is one, the new `backup`, atomically.
-fn keep_backup(path: &Path, backup: &Path) -> Result<bool, StoreError> {
-    let io = |step: &'static str| {
-        move |cause| StoreError::Io {
-            path: path.to_path_buf(),
-            step,
-            cause,
+        // When a writer was killed between making the backup and renaming its new file in,
+        // the backup and the file are one inode; rename(2) then succeeds doing nothing and
+        // leaves our link behind.
+        if fs::symlink_metadata(&temp).is_ok() {
+            let _ = fs::remove_file(&temp);
         }
-    };
-    match fs::symlink_metadata(path) {
-        Ok(_) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
-        Err(e) => return Err(io("reading the old file")(e)),
+        Ok(true)
     }
-    let temp = temp_path(backup);
-    let linked = fs::hard_link(path, &temp).or_else(|_| copy_synced(path, &temp));
-    let renamed = linked
-        .map_err(io("copying the old file to the backup"))
-        .and_then(|()| fs::rename(&temp, backup).map_err(io("renaming the backup into place")));
-    if let Err(e) = renamed {
-        let _ = fs::remove_file(&temp);
-        return Err(e);
+
+    /// Puts the new file in place and makes the renames durable. When only the directory's
+    /// fsync fails, the new file is in place (and the error says "syncing the directory").
+    pub(super) fn commit(self) -> Result<(), StoreError> {
+        let path = self.path.as_path();
+        // The target may have changed kind since it was staged: look again just before.
+        let renamed = resolve(path, Role::Offsets).and_then(|_| {
+            fs::rename(&self.temp, &self.target.path)
+                .map_err(io(path, "renaming the temporary file over it"))
+        });
+        if let Err(e) = renamed {
+            let _ = fs::remove_file(&self.temp);
+            return Err(e);
+        }
+        File::open(directory_of(&self.target.path))
+            .and_then(|d| d.sync_all())
+            .map_err(io(path, "syncing the directory"))
     }
-    // When a writer was killed between making the backup and renaming its new file in, the
-    // backup and the file are one inode; rename(2) then succeeds doing nothing and leaves
-    // our link behind.
-    if fs::symlink_metadata(&temp).is_ok() {
-        let _ = fs::remove_file(&temp);
+
+    /// Removes the temporary: the write is given up.
+    pub(super) fn discard(self) {
+        let _ = fs::remove_file(&self.temp);
     }
-    Ok(true)
 }
 
-/// For file systems without hard links: a copy, on disk before it is renamed.
-fn copy_synced(from: &Path, to: &Path) -> std::io::Result<()> {
+/// The error of a failed `step` in writing `path`.
+fn io<'p>(path: &'p Path, step: &'static str) -> impl FnOnce(std::io::Error) -> StoreError + 'p {
+    move |cause| StoreError::Io {
+        path: path.to_path_buf(),
+        step,
+        cause,
+    }
+}
+
+/// Gives `file` the owner (where the process may change it) and the mode of `old`.
+fn keep_owner_and_mode(file: &File, old: Option<&fs::Metadata>) -> std::io::Result<()> {
+    let Some(old) = old else {
+        return Ok(());
+    };
+    // Owner first: changing it may clear set-id bits. Without the right to give a file away
+    // (not root, another owner) the new file stays ours, as any editor's would.
+    match std::os::unix::fs::fchown(file, Some(old.uid()), Some(old.gid())) {
+        Ok(()) => {}
+        Err(e) if e.raw_os_error() == Some(libc::EPERM) => {}
+        Err(e) => return Err(e),
+    }
+    file.set_permissions(fs::Permissions::from_mode(old.mode() & 0o7777))
+}
+
+/// For file systems without hard links: a copy with the old file's owner and mode, on disk
+/// before it is renamed.
+fn copy_synced(from: &Path, to: &Path, old: &fs::Metadata) -> std::io::Result<()> {
     let mut source = File::open(from)?;
-    let mut target = OpenOptions::new().write(true).create_new(true).open(to)?;
+    let mut target = OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(old.mode() & 0o777)
+        .open(to)?;
+    keep_owner_and_mode(&target, Some(old))?;
     std::io::copy(&mut source, &mut target)?;
     target.sync_all()
 }
@@ -196,6 +247,19 @@ fn process_runs(pid: libc::pid_t) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::symlink;
+
+    /// Stages `contents` for `path`, backs the old file up to `backup`, commits.
+    fn replace(path: &Path, backup: &Path, contents: &str) -> Result<bool, StoreError> {
+        let staged = Staged::new(path, contents.as_bytes())?;
+        match staged.back_up(backup) {
+            Ok(backed_up) => staged.commit().map(|()| backed_up),
+            Err(e) => {
+                staged.discard();
+                Err(e)
+            }
+        }
+    }
 
     /// A killed writer can leave the backup and the file as one inode; the next backup must
     /// not leave its temporary link behind (rename of two links to one file does nothing).
@@ -206,7 +270,9 @@ mod tests {
         let backup = dir.path().join("offsets.toml.bak");
         fs::write(&path, "old\n").unwrap();
         fs::hard_link(&path, &backup).unwrap();
-        assert!(keep_backup(&path, &backup).unwrap());
+        let staged = Staged::new(&path, b"new").unwrap();
+        assert!(staged.back_up(&backup).unwrap());
+        staged.discard();
         assert!(
             leftovers(dir.path()).is_empty(),
             "{:?}",
@@ -233,26 +299,15 @@ mod tests {
     }
 
     #[test]
-    fn a_failed_write_leaves_the_old_file_and_its_backup_intact() {
+    fn a_failed_backup_leaves_the_old_file_and_its_backup_intact() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("offsets.toml");
-        let backup = backup_path(&path);
         fs::write(&path, "old = true\n").unwrap();
-        fs::write(&backup, "older = true\n").unwrap();
-        let e = replace_with(&path, Some(&backup), |f| {
-            f.write_all(b"half")?;
-            Err(std::io::Error::other("disk full"))
-        })
-        .unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            format!(
-                "cannot write offsets to {}: writing the temporary file failed: disk full",
-                path.display()
-            )
-        );
+        // A backup in a folder that does not exist cannot be made.
+        let backup = dir.path().join("gone").join("offsets.toml.bak");
+        let e = replace(&path, &backup, "new").unwrap_err();
+        assert!(matches!(e, StoreError::NoDirectory { .. }), "{e}");
         assert_eq!(fs::read_to_string(&path).unwrap(), "old = true\n");
-        assert_eq!(fs::read_to_string(&backup).unwrap(), "older = true\n");
         assert!(leftovers(dir.path()).is_empty());
     }
 
@@ -261,13 +316,49 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("offsets.toml");
         let backup = backup_path(&path);
-        assert!(!replace_with(&path, Some(&backup), |f| f.write_all(b"1")).unwrap());
+        assert!(!replace(&path, &backup, "1").unwrap());
         assert!(!backup.exists(), "nothing to back up on the first write");
-        assert!(replace_with(&path, Some(&backup), |f| f.write_all(b"2")).unwrap());
-        assert!(replace_with(&path, Some(&backup), |f| f.write_all(b"3")).unwrap());
+        assert!(replace(&path, &backup, "2").unwrap());
+        assert!(replace(&path, &backup, "3").unwrap());
         assert_eq!(fs::read_to_string(&path).unwrap(), "3");
         assert_eq!(fs::read_to_string(&backup).unwrap(), "2");
         assert!(leftovers(dir.path()).is_empty());
+    }
+
+    #[test]
+    fn the_new_file_and_a_copied_backup_keep_the_old_mode() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("offsets.toml");
+        fs::write(&path, "old").unwrap();
+        fs::set_permissions(&path, fs::Permissions::from_mode(0o600)).unwrap();
+        let old = fs::metadata(&path).unwrap();
+        write_atomically(&path, b"new").unwrap();
+        let mode = |p: &Path| fs::metadata(p).unwrap().mode() & 0o7777;
+        assert_eq!(mode(&path), 0o600);
+        assert_eq!(fs::metadata(&path).unwrap().uid(), old.uid());
+        let copy = dir.path().join("copy");
+        copy_synced(&path, &copy, &fs::metadata(&path).unwrap()).unwrap();
+        assert_eq!(mode(&copy), 0o600);
+        assert_eq!(fs::read_to_string(&copy).unwrap(), "new");
+    }
+
+    #[test]
+    fn a_link_is_kept_and_the_file_it_names_replaced_in_its_own_directory() {
+        let dir = tempfile::tempdir().unwrap();
+        fs::create_dir(dir.path().join("framework")).unwrap();
+        let real = dir.path().join("framework/cameraCalibration.cfg");
+        fs::write(&real, "old").unwrap();
+        let link = dir.path().join("offsets.cfg");
+        symlink("framework/cameraCalibration.cfg", &link).unwrap();
+        let backup = backup_path(&link);
+        assert!(replace(&link, &backup, "new").unwrap());
+        assert!(fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(fs::read_to_string(&real).unwrap(), "new");
+        assert_eq!(fs::read_to_string(&backup).unwrap(), "old");
+        assert!(leftovers(&dir.path().join("framework")).is_empty());
     }
 
     #[test]

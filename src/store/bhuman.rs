@@ -18,6 +18,29 @@
 use super::record::CalibrationRecord;
 use crate::geometry::{EulerZyx, Offset};
 
+/// Largest correction angle read or written (deg): anything larger is no correction, and
+/// B-Human reads its angles as `float`, where 1e308 is infinite.
+pub const MAX_ANGLE_DEG: f64 = 180.0;
+
+/// Why a file in B-Human's syntax was not read, or a calibration not written as one.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}{problem}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
+pub struct BhumanError {
+    /// 1-based line of the problem, when it has one.
+    pub line: Option<usize>,
+    /// What was expected and found.
+    pub problem: String,
+}
+
+impl BhumanError {
+    fn at(line: usize, problem: impl Into<String>) -> Self {
+        Self {
+            line: Some(line),
+            problem: problem.into(),
+        }
+    }
+}
+
 /// The three corrections of the file, in degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BhumanCalibration {
@@ -46,34 +69,63 @@ impl BhumanCalibration {
         }
     }
 
-    /// The file's text.
-    pub fn to_cfg(&self) -> String {
+    /// The file's text. Refuses a value that is not finite or beyond ±[`MAX_ANGLE_DEG`]:
+    /// written, it would make the next read (ours and B-Human's) fail.
+    pub fn to_cfg(&self) -> Result<String, BhumanError> {
+        let entries = [
+            ("cameraRotationCorrections.upper", &self.upper_deg[..]),
+            ("cameraRotationCorrections.lower", &self.lower_deg[..]),
+            ("bodyRotationCorrection", &self.body_deg[..]),
+        ];
+        for (record, values) in entries {
+            for (key, value) in ["x", "y", "z"].iter().zip(values) {
+                if !in_range(*value) {
+                    return Err(BhumanError {
+                        line: None,
+                        problem: format!(
+                            "{record}.{key} would be {value}deg: a B-Human file holds finite \
+                             angles within ±{MAX_ANGLE_DEG}deg only"
+                        ),
+                    });
+                }
+            }
+        }
         let [ux, uy, uz] = self.upper_deg.map(angle);
         let [lx, ly, lz] = self.lower_deg.map(angle);
         let [bx, by] = self.body_deg.map(angle);
-        format!(
+        Ok(format!(
             "cameraRotationCorrections = {{\n  upper = {{x = {ux}; y = {uy}; z = {uz};}};\n  \
              lower = {{x = {lx}; y = {ly}; z = {lz};}};\n}};\n\
              bodyRotationCorrection = {{x = {bx}; y = {by};}};\n"
-        )
+        ))
     }
 
     /// Reads a file in B-Human's syntax; angles may carry `deg` or `rad` (no unit: radians,
-    /// as B-Human reads them). Comments (`//`, `/* */`) and other keys are allowed.
-    pub fn parse(text: &str) -> Result<Self, String> {
+    /// as B-Human reads them). Comments (`//`, `/* */`) and other keys are allowed. An angle
+    /// that is not finite or beyond ±[`MAX_ANGLE_DEG`] is refused with its line.
+    pub fn parse(text: &str) -> Result<Self, BhumanError> {
         let root = syntax::parse(text)?;
-        let angles = |path: &[&str], keys: &[&str]| -> Result<Vec<f64>, String> {
-            let record =
-                syntax::lookup(&root, path).ok_or_else(|| format!("no {}", path.join(".")))?;
+        let angles = |path: &[&str], keys: &[&str]| -> Result<Vec<f64>, BhumanError> {
+            let name = path.join(".");
+            let missing = |what: String, like: &str| BhumanError {
+                line: None,
+                problem: format!("no {what}: add it, like {like}"),
+            };
+            let record = syntax::lookup(&root, path)
+                .ok_or_else(|| missing(name.clone(), "x = 0deg; in braces"))?;
             keys.iter()
                 .map(|k| {
-                    let value = syntax::lookup(record, &[k])
+                    let (value, line) = syntax::lookup(record, &[k])
                         .and_then(syntax::Value::literal)
-                        .ok_or_else(|| format!("no {}.{k}", path.join(".")))?;
+                        .ok_or_else(|| missing(format!("{name}.{k}"), &format!("{k} = 0deg;")))?;
                     angle_deg(value).ok_or_else(|| {
-                        format!(
-                            "{}.{k} = {value}: expected an angle like 1.5deg",
-                            path.join(".")
+                        BhumanError::at(
+                            line,
+                            format!(
+                                "{name}.{k} = {}: expected a finite angle within \
+                                 ±{MAX_ANGLE_DEG}deg, like 1.5deg",
+                                shown(value)
+                            ),
                         )
                     })
                 })
@@ -87,6 +139,18 @@ impl BhumanCalibration {
             lower_deg: [lower[0], lower[1], lower[2]],
             body_deg: [body[0], body[1]],
         })
+    }
+}
+
+fn in_range(deg: f64) -> bool {
+    deg.is_finite() && deg.abs() <= MAX_ANGLE_DEG
+}
+
+/// A token as an error shows it: at most 40 characters.
+fn shown(token: &str) -> String {
+    match token.char_indices().nth(40) {
+        Some((cut, _)) => format!("{}…", &token[..cut]),
+        None => token.to_string(),
     }
 }
 
@@ -122,22 +186,29 @@ fn angle_deg(literal: &str) -> Option<f64> {
     } else {
         (literal, 180.0 / std::f64::consts::PI)
     };
+    // Checked after the conversion: 1e308rad is a finite number but no finite angle in deg.
     number
         .trim()
         .parse::<f64>()
         .ok()
-        .filter(|v| v.is_finite())
         .map(|v| v * to_deg)
+        .filter(|deg| in_range(*deg))
 }
 
 /// B-Human's config syntax: `name = value;` entries, values being `{ entries }` records,
 /// `[a, b]` lists or single tokens.
 mod syntax {
+    use super::BhumanError;
+
+    /// Deepest nesting of records and lists read; B-Human's files nest two deep, and the
+    /// parser recurses once per level (a file of a million `{` must not overflow the stack).
+    const MAX_DEPTH: usize = 32;
+
     /// One value.
     #[derive(Debug, Clone, PartialEq)]
     pub enum Value {
-        /// A token: a number with its unit, a name, a quoted string.
-        Literal(String),
+        /// A token (a number with its unit, a name, a quoted string) and its line.
+        Literal(String, usize),
         /// `{ name = value; ... }`.
         Record(Vec<(String, Value)>),
         /// `[value, ...]`.
@@ -145,9 +216,9 @@ mod syntax {
     }
 
     impl Value {
-        pub fn literal(&self) -> Option<&str> {
+        pub fn literal(&self) -> Option<(&str, usize)> {
             match self {
-                Value::Literal(s) => Some(s),
+                Value::Literal(s, line) => Some((s, *line)),
                 _ => None,
             }
         }
@@ -165,129 +236,191 @@ mod syntax {
     }
 
     /// The whole file as one record.
-    pub fn parse(text: &str) -> Result<Value, String> {
-        let tokens = tokens(text)?;
-        let mut p = Parser { tokens, at: 0 };
-        let entries = p.entries(None)?;
+    pub fn parse(text: &str) -> Result<Value, BhumanError> {
+        let (tokens, last_line) = tokens(text)?;
+        let mut p = Parser {
+            tokens,
+            at: 0,
+            last_line,
+        };
+        let entries = p.entries(None, 0)?;
         Ok(Value::Record(entries))
     }
 
+    struct Token {
+        text: String,
+        line: usize,
+    }
+
     struct Parser {
-        tokens: Vec<String>,
+        tokens: Vec<Token>,
         at: usize,
+        /// The file's last line, for errors at its end.
+        last_line: usize,
     }
 
     impl Parser {
         fn peek(&self) -> Option<&str> {
-            self.tokens.get(self.at).map(String::as_str)
+            self.tokens.get(self.at).map(|t| t.text.as_str())
         }
 
-        fn next(&mut self) -> Result<String, String> {
+        /// The line of the next token (or of the end).
+        fn line(&self) -> usize {
+            self.tokens.get(self.at).map_or(self.last_line, |t| t.line)
+        }
+
+        fn error(&self, problem: impl Into<String>) -> BhumanError {
+            BhumanError::at(self.line(), problem)
+        }
+
+        fn next(&mut self) -> Result<(String, usize), BhumanError> {
             let t = self
                 .tokens
                 .get(self.at)
-                .cloned()
-                .ok_or("unexpected end of file")?;
+                .map(|t| (t.text.clone(), t.line))
+                .ok_or_else(|| self.error("unexpected end of file"))?;
             self.at += 1;
             Ok(t)
         }
 
-        fn expect(&mut self, want: &str) -> Result<(), String> {
+        fn expect(&mut self, want: &str) -> Result<(), BhumanError> {
+            let line = self.line();
             match self.next()? {
-                t if t == want => Ok(()),
-                t => Err(format!("expected '{want}', found '{t}'")),
+                (t, _) if t == want => Ok(()),
+                (t, _) => Err(BhumanError::at(
+                    line,
+                    format!("expected '{want}', found '{}'", super::shown(&t)),
+                )),
             }
         }
 
+        fn nested(&self, depth: usize) -> Result<usize, BhumanError> {
+            if depth >= MAX_DEPTH {
+                return Err(self.error(format!("nested more than {MAX_DEPTH} deep")));
+            }
+            Ok(depth + 1)
+        }
+
         /// `name = value;` until `close` (or the end of the file).
-        fn entries(&mut self, close: Option<&str>) -> Result<Vec<(String, Value)>, String> {
+        fn entries(
+            &mut self,
+            close: Option<&str>,
+            depth: usize,
+        ) -> Result<Vec<(String, Value)>, BhumanError> {
             let mut entries = Vec::new();
             loop {
                 match (self.peek(), close) {
                     (None, None) => return Ok(entries),
-                    (None, Some(c)) => return Err(format!("expected '{c}' before the end")),
+                    (None, Some(c)) => {
+                        return Err(self.error(format!("expected '{c}' before the end")))
+                    }
                     (Some(t), Some(c)) if t == c => {
                         self.at += 1;
                         return Ok(entries);
                     }
                     _ => {}
                 }
-                let name = self.next()?;
+                let (name, line) = self.next()?;
                 if !name.chars().all(|c| c.is_alphanumeric() || c == '_') {
-                    return Err(format!("expected a name, found '{name}'"));
+                    return Err(BhumanError::at(
+                        line,
+                        format!("expected a name, found '{}'", super::shown(&name)),
+                    ));
                 }
                 self.expect("=")?;
-                let value = self.value()?;
+                let value = self.value(depth)?;
                 self.expect(";")?;
                 entries.push((name, value));
             }
         }
 
-        fn value(&mut self) -> Result<Value, String> {
-            match self.next()?.as_str() {
-                "{" => Ok(Value::Record(self.entries(Some("}"))?)),
+        fn value(&mut self, depth: usize) -> Result<Value, BhumanError> {
+            let (token, line) = self.next()?;
+            match token.as_str() {
+                "{" => Ok(Value::Record(self.entries(Some("}"), self.nested(depth)?)?)),
                 "[" => {
+                    let depth = self.nested(depth)?;
                     let mut items = Vec::new();
                     if self.peek() == Some("]") {
                         self.at += 1;
                         return Ok(Value::List(items));
                     }
                     loop {
-                        items.push(self.value()?);
-                        match self.next()?.as_str() {
+                        items.push(self.value(depth)?);
+                        let line = self.line();
+                        match self.next()?.0.as_str() {
                             "," if self.peek() == Some("]") => {
                                 self.at += 1;
                                 return Ok(Value::List(items));
                             }
                             "," => {}
                             "]" => return Ok(Value::List(items)),
-                            t => return Err(format!("expected ',' or ']', found '{t}'")),
+                            t => {
+                                return Err(BhumanError::at(
+                                    line,
+                                    format!("expected ',' or ']', found '{}'", super::shown(t)),
+                                ))
+                            }
                         }
                     }
                 }
-                t @ ("}" | "]" | "=" | ";" | ",") => Err(format!("expected a value, found '{t}'")),
-                t => Ok(Value::Literal(t.to_string())),
+                t @ ("}" | "]" | "=" | ";" | ",") => Err(BhumanError::at(
+                    line,
+                    format!("expected a value, found '{t}'"),
+                )),
+                _ => Ok(Value::Literal(token, line)),
             }
         }
     }
 
-    fn tokens(text: &str) -> Result<Vec<String>, String> {
+    /// The tokens with their lines, and the line of the last token.
+    fn tokens(text: &str) -> Result<(Vec<Token>, usize), BhumanError> {
         let mut out = Vec::new();
+        let mut line = 1;
         let mut chars = text.chars().peekable();
+        let mut push = |text: String, line: usize| out.push(Token { text, line });
         while let Some(c) = chars.next() {
             match c {
+                '\n' => line += 1,
                 c if c.is_whitespace() => {}
                 '/' if chars.peek() == Some(&'/') => {
                     for c in chars.by_ref() {
                         if c == '\n' {
+                            line += 1;
                             break;
                         }
                     }
                 }
                 '/' if chars.peek() == Some(&'*') => {
+                    let start = line;
                     chars.next();
                     let mut last = ' ';
                     loop {
                         match chars.next() {
                             Some('/') if last == '*' => break,
-                            Some(c) => last = c,
-                            None => return Err("unterminated /* comment".into()),
+                            Some(c) => {
+                                line += usize::from(c == '\n');
+                                last = c;
+                            }
+                            None => return Err(BhumanError::at(start, "unterminated /* comment")),
                         }
                     }
                 }
-                '{' | '}' | '[' | ']' | '=' | ';' | ',' => out.push(c.to_string()),
+                '{' | '}' | '[' | ']' | '=' | ';' | ',' => push(c.to_string(), line),
                 '"' => {
+                    let start = line;
                     let mut s = String::from('"');
                     loop {
                         match chars.next() {
                             Some('\\') => s.extend(chars.next()),
                             Some('"') => break,
                             Some(c) => s.push(c),
-                            None => return Err("unterminated string".into()),
+                            None => return Err(BhumanError::at(start, "unterminated string")),
                         }
                     }
+                    line += s.matches('\n').count();
                     s.push('"');
-                    out.push(s);
+                    push(s, start);
                 }
                 c => {
                     let mut s = String::from(c);
@@ -298,11 +431,13 @@ mod syntax {
                         s.push(n);
                         chars.next();
                     }
-                    out.push(s);
+                    push(s, line);
                 }
             }
         }
-        Ok(out)
+        // Errors at the end point at the last line that holds something.
+        let last_line = out.last().map_or(1, |t| t.line);
+        Ok((out, last_line))
     }
 }
 
@@ -369,7 +504,7 @@ mod tests {
             lower_deg: [-0.0000001, -3.0, 0.125],
             body_deg: [0.5, -0.75],
         };
-        let text = c.to_cfg();
+        let text = c.to_cfg().unwrap();
         assert!(
             text.contains("lower = {x = 0deg; y = -3deg; z = 0.125deg;};"),
             "{text}"
@@ -385,9 +520,75 @@ mod tests {
         assert!((parsed.upper_deg[1] - (-0.061f64).to_degrees()).abs() < 1e-12);
         let e = BhumanCalibration::parse("cameraRotationCorrections = {upper = {x = 1deg;};};")
             .unwrap_err();
-        assert_eq!(e, "no cameraRotationCorrections.upper.y");
-        let e =
-            BhumanCalibration::parse("bodyRotationCorrection = {x = 0deg; y = 0deg;}").unwrap_err();
-        assert_eq!(e, "unexpected end of file");
+        assert_eq!(
+            e.to_string(),
+            "no cameraRotationCorrections.upper.y: add it, like y = 0deg;"
+        );
+        let e = BhumanCalibration::parse("bodyRotationCorrection = {x = 0deg;\n y = 0deg;}")
+            .unwrap_err();
+        assert_eq!(e.to_string(), "line 2: unexpected end of file");
+    }
+
+    const GOOD: &str =
+        "cameraRotationCorrections = {\n  upper = {x = 0deg; y = 0deg; z = 0deg;};\n  \
+                        lower = {x = 1.25deg; y = -2.5deg; z = 0deg;};\n};\n\
+                        bodyRotationCorrection = {x = 0deg; y = 0deg;};\n";
+
+    /// Issue 22: `1e308rad` is finite but 1.7e310 degrees is not; it was read as infinity
+    /// and written back as `infdeg`, which no later read accepted.
+    #[test]
+    fn angles_that_are_no_finite_correction_are_refused_with_their_line() {
+        for (bad, shown) in [
+            ("1e308rad", "1e308rad"),
+            ("1e400deg", "1e400deg"),
+            ("NaN", "NaN"),
+            ("-inf", "-inf"),
+            ("infdeg", "infdeg"),
+            ("181deg", "181deg"),
+            ("4rad", "4rad"),
+        ] {
+            let text = GOOD.replace("x = 1.25deg", &format!("x = {bad}"));
+            let e = BhumanCalibration::parse(&text).unwrap_err();
+            assert_eq!(e.line, Some(3), "{bad}: {e}");
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "line 3: cameraRotationCorrections.lower.x = {shown}: expected a finite \
+                     angle within ±180deg, like 1.5deg"
+                )
+            );
+        }
+        assert!(BhumanCalibration::parse(&GOOD.replace("1.25deg", "-180deg")).is_ok());
+    }
+
+    #[test]
+    fn a_calibration_that_is_no_finite_correction_is_not_written() {
+        let good = BhumanCalibration::parse(GOOD).unwrap();
+        for bad in [f64::NAN, f64::INFINITY, 1e308, -180.5] {
+            let mut c = good;
+            c.body_deg[1] = bad;
+            let e = c.to_cfg().unwrap_err();
+            assert!(
+                e.problem.starts_with("bodyRotationCorrection.y would be "),
+                "{e}"
+            );
+        }
+        // The extremes that are allowed round-trip exactly.
+        let mut c = good;
+        c.upper_deg = [180.0, -180.0, 1e-7];
+        let back = BhumanCalibration::parse(&c.to_cfg().unwrap()).unwrap();
+        assert_eq!(back.upper_deg, [180.0, -180.0, 0.0]);
+    }
+
+    #[test]
+    fn nesting_is_bounded_not_a_stack_overflow() {
+        let deep = format!("a = {};", "{b = ".repeat(100_000));
+        let e = BhumanCalibration::parse(&deep).unwrap_err();
+        assert!(e.problem.contains("nested more than 32 deep"), "{e}");
+        let deep = format!("a = {};", "[".repeat(100_000));
+        assert!(BhumanCalibration::parse(&deep)
+            .unwrap_err()
+            .problem
+            .contains("nested"));
     }
 }

@@ -1,10 +1,23 @@
 //! Where calibrations go: the offsets file, written atomically so that a robot or a team's
 //! tooling reading it sees either the old file or the new one, never a torn one, and a failed
-//! write leaves the old calibration untouched; its backup; and an append-only history.
+//! write leaves the old calibration untouched; its backup; and a history with a line for
+//! every calibration that ever reached the disk.
 //!
 //! - [`write_offsets`]: the CLI's `--out`, our TOML only.
 //! - [`write_calibration`]: the daemon's, as `[output]` says: our TOML or B-Human's
 //!   `cameraCalibration.cfg`, the previous file kept as `<path>.bak`, one history line.
+//! - [`check_target`], [`check_output`], [`check_output_kinds`]: the refusals a write would
+//!   make, made before any work (by `calibrate`, `doctor` and the config's validation).
+//! - [`settle_history`]: what the next write does first, for a start-up.
+//!
+//! What is replaced: only a regular file, or nothing. Links are followed (at most 40) and
+//! kept: the file a link names is replaced in its own directory. A directory, device node,
+//! FIFO or socket in the way of the offsets file, its backup or its history is refused
+//! ([`StoreError::NotAFile`]). The new file and a copied backup keep the replaced file's
+//! mode and, where the process may set it, its owner.
+//!
+//! No calibration on disk without its history line: the line is appended (pending) before
+//! the offsets file is replaced and settled after (history.rs, record.rs).
 //!
 //! Formats and their mapping: docs/output-formats.md.
 
@@ -13,13 +26,20 @@ pub mod bhuman;
 mod history;
 mod offsets_toml;
 mod record;
+mod sha256;
+mod target;
 mod time;
 
 pub use atomic::{backup_path, check_target, write_atomically};
-pub use bhuman::BhumanCalibration;
-pub use history::HistoryEntry;
+pub use bhuman::{BhumanCalibration, BhumanError};
+pub use history::{HistoryEntry, LineState, Settled};
 pub use offsets_toml::{OffsetsFile, PlacementRecord};
-pub use record::{history_path, write_calibration, CalibrationRecord, WrittenFiles};
+pub use record::{
+    check_output, check_output_kinds, history_path, settle_history, write_calibration,
+    write_calibration_observed, CalibrationRecord, WriteStep, WrittenFiles,
+};
+pub use sha256::sha256_hex;
+pub use target::{NotAFile, Role, MAX_LINKS};
 pub use time::rfc3339_utc;
 
 use crate::calibration::Calibration;
@@ -30,16 +50,21 @@ use std::time::SystemTime;
 /// [`StoreError::History`] says the offsets were written.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
-    /// The target's directory does not exist.
-    #[error("cannot write offsets to {path}: directory {dir} does not exist")]
+    /// The offsets file, its backup or its history is not a regular file.
+    #[error("cannot write offsets: {0}")]
+    NotAFile(NotAFile),
+    /// The directory of the offsets file, its backup or its history does not exist.
+    #[error("{}", no_directory_message(*role, path, dir))]
     NoDirectory {
-        /// The offsets file.
+        /// Which of our files it is.
+        role: Role,
+        /// The file.
         path: PathBuf,
         /// Its directory.
         dir: PathBuf,
     },
     /// A file system step failed.
-    #[error("cannot write offsets to {path}: {step} failed: {cause}")]
+    #[error("cannot write offsets to {}: {step} failed: {cause}", path.display())]
     Io {
         /// The offsets file.
         path: PathBuf,
@@ -54,8 +79,9 @@ pub enum StoreError {
     /// The file to replace is in B-Human's format but unreadable; its lower-camera entry
     /// would be lost.
     #[error(
-        "cannot write offsets to {path}: the existing file's entries cannot be read ({problem}); \
-         fix it or move it away to start from zero"
+        "cannot write offsets to {}: the existing file's entries cannot be read ({problem}); \
+         fix it or move it away to start from zero",
+        path.display()
     )]
     Existing {
         /// The offsets file.
@@ -63,12 +89,14 @@ pub enum StoreError {
         /// What is wrong with it.
         problem: String,
     },
-    /// The history could not be opened (nothing was written) or appended to (the offsets
-    /// were).
-    #[error("{}", history_message(history, *offsets_written, cause))]
+    /// The history could not be opened or appended to (nothing was written), or its line
+    /// not settled (the offsets were written; the next write settles it).
+    #[error("{}", history_message(history, step, *offsets_written, cause))]
     History {
         /// The history file.
         history: PathBuf,
+        /// What was being done: "opening", "appending to", "settling".
+        step: &'static str,
         /// Whether the offsets file had already been replaced.
         offsets_written: bool,
         /// The operating system's reason.
@@ -76,15 +104,39 @@ pub enum StoreError {
     },
 }
 
-fn history_message(history: &Path, offsets_written: bool, cause: &std::io::Error) -> String {
+fn no_directory_message(role: Role, path: &Path, dir: &Path) -> String {
+    let (path, dir) = (path.display(), dir.display());
+    match role {
+        Role::Offsets => format!(
+            "cannot write offsets to {path}: directory {dir} does not exist: create it, or \
+             name a file in another one"
+        ),
+        Role::Backup => format!(
+            "cannot write offsets: the backup {path} cannot be made: directory {dir} does not \
+             exist: create it"
+        ),
+        Role::History => format!(
+            "cannot write offsets: the history {path} cannot be made: directory {dir} does \
+             not exist: create it, or set [output] history"
+        ),
+    }
+}
+
+fn history_message(
+    history: &Path,
+    step: &str,
+    offsets_written: bool,
+    cause: &std::io::Error,
+) -> String {
     if offsets_written {
         format!(
-            "offsets written, but appending to the history {} failed: {cause}",
+            "offsets written, but {step} the history {} failed: {cause}; its line stays \
+             pending until the next write settles it",
             history.display()
         )
     } else {
         format!(
-            "cannot write offsets: the history {} cannot be opened: {cause}",
+            "cannot write offsets: {step} the history {} failed: {cause}",
             history.display()
         )
     }

@@ -1,14 +1,22 @@
 //! What the daemon writes after an accepted calibration: the offsets file in the configured
-//! format (replaced atomically, the previous one kept as `<path>.bak`) and one line of
-//! history. A failure before the offsets are replaced changes nothing and adds no history.
+//! format (replaced atomically, the previous one kept as `<path>.bak`) and its history line.
+//!
+//! The order, so that no calibration is ever on disk without its history line (history.rs):
+//! every path is checked (a regular file or none); the new file's text is made (reading a
+//! B-Human file being replaced); the history's pending lines are settled; the new file is
+//! staged; its line is appended as pending ([`WriteStep::Pending`]); the old
+//! file becomes the backup ([`WriteStep::BackedUp`]); the new file is renamed in
+//! ([`WriteStep::Replaced`]); the line is settled as written ([`WriteStep::Settled`]). A
+//! failure before the rename leaves the offsets and the backup as they were, and the line,
+//! if appended, is settled as aborted.
 
-use super::atomic::{backup_path, replace_with, with_suffix};
+use super::atomic::{backup_path, with_suffix, Staged};
 use super::bhuman::BhumanCalibration;
-use super::history::{History, HistoryEntry};
+use super::history::{History, HistoryEntry, Settled, MAX_OFFSETS_BYTES};
+use super::target::{read_regular, resolve, resolve_in_directory, NotAFile, Role};
 use super::{OffsetsFile, StoreError};
 use crate::calibration::Calibration;
 use crate::daemon::config::{OutputConfig, OutputFormat};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
@@ -46,24 +54,118 @@ pub fn history_path(output: &OutputConfig) -> PathBuf {
         .unwrap_or_else(|| with_suffix(&output.path, ".history"))
 }
 
+/// The moments of a write, in order. A writer killed after any of them leaves offsets
+/// and history consistent (see the module doc); tests/store.rs kills one at each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WriteStep {
+    /// The history line is on disk, pending; the offsets are the old ones.
+    Pending,
+    /// The old offsets file is also the backup (with backups on and an old file).
+    BackedUp,
+    /// The new offsets file is in place and the directory synced.
+    Replaced,
+    /// The line is settled as written.
+    Settled,
+}
+
+/// Refuses, before any work, an `[output]` whose offsets file, backup (when on) or history
+/// is something other than a regular file (links followed), without looking at whether the
+/// directories exist: what the config's validation checks (the config may be checked on
+/// another machine than the robot).
+pub fn check_output_kinds(output: &OutputConfig) -> Result<(), NotAFile> {
+    let not_a_file = |e| match e {
+        StoreError::NotAFile(e) => Err(e),
+        // Cannot look (a component is a file, no permission): the write will say why.
+        _ => Ok(()),
+    };
+    let mut paths = vec![(output.path.clone(), Role::Offsets)];
+    if output.backup {
+        paths.push((backup_path(&output.path), Role::Backup));
+    }
+    paths.push((history_path(output), Role::History));
+    for (path, role) in paths {
+        resolve(&path, role).map(|_| ()).or_else(not_a_file)?;
+    }
+    Ok(())
+}
+
+/// [`check_output_kinds`], and every directory the files go in exists: what `doctor`
+/// checks and every write checks first.
+pub fn check_output(output: &OutputConfig) -> Result<(), StoreError> {
+    resolve_in_directory(&output.path, Role::Offsets)?;
+    if output.backup {
+        resolve_in_directory(&backup_path(&output.path), Role::Backup)?;
+    }
+    resolve_in_directory(&history_path(output), Role::History)?;
+    Ok(())
+}
+
+/// Settles the history's pending lines left by a writer that was killed (history.rs), as the
+/// next write does first: for a start-up, so that the history reads right before that.
+pub fn settle_history(output: &OutputConfig) -> Result<Settled, StoreError> {
+    let path = history_path(output);
+    match std::fs::symlink_metadata(&path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Settled::default()),
+        _ => History::open(&path)?.settle(false),
+    }
+}
+
 /// Writes `record` as `output` says: offsets file, backup, history line.
 pub fn write_calibration(
     output: &OutputConfig,
     record: &CalibrationRecord,
 ) -> Result<WrittenFiles, StoreError> {
+    write_calibration_observed(output, record, |_| {})
+}
+
+/// [`write_calibration`], calling `after` once each step is done. Public for the kill tests
+/// (tests/store.rs stops a writer at a chosen step and kills it there); the daemon passes
+/// nothing.
+pub fn write_calibration_observed(
+    output: &OutputConfig,
+    record: &CalibrationRecord,
+    mut after: impl FnMut(WriteStep),
+) -> Result<WrittenFiles, StoreError> {
     let path = output.path.as_path();
-    super::check_target(path)?;
+    check_output(output)?;
     let text = match output.format {
         OutputFormat::Toml => OffsetsFile::of_record(record).to_toml()?,
-        OutputFormat::Bhuman => {
-            BhumanCalibration::of_record(record, read_bhuman(path)?.as_ref()).to_cfg()
-        }
+        OutputFormat::Bhuman => BhumanCalibration::of_record(record, read_bhuman(path)?.as_ref())
+            .to_cfg()
+            .map_err(|problem| StoreError::Format(problem.to_string()))?,
     };
     let history_file = history_path(output);
-    let history = History::open(&history_file)?;
+    let mut history = History::open(&history_file)?;
+    history.settle(false)?;
+    let staged = Staged::new(path, text.as_bytes())?;
+    let entry = HistoryEntry::new(record, path, output.format, text.as_bytes());
+    if let Err(e) = history.append(&entry) {
+        staged.discard();
+        return Err(e);
+    }
+    after(WriteStep::Pending);
     let backup = output.backup.then(|| backup_path(path));
-    let backed_up = replace_with(path, backup.as_deref(), |f| f.write_all(text.as_bytes()))?;
-    history.append(&HistoryEntry::new(record, path, output.format))?;
+    let backed_up = match backup.as_deref().map(|b| staged.back_up(b)) {
+        Some(Err(e)) => {
+            staged.discard();
+            // Best effort: the line is then aborted, else the next write settles it.
+            let _ = history.settle(false);
+            return Err(e);
+        }
+        Some(Ok(true)) => {
+            after(WriteStep::BackedUp);
+            true
+        }
+        _ => false,
+    };
+    if let Err(e) = staged.commit() {
+        // The file may be in place (only the directory's sync failed): settling tells.
+        let _ = history.settle(false);
+        return Err(e);
+    }
+    after(WriteStep::Replaced);
+    history.settle(true)?;
+    after(WriteStep::Settled);
     tracing::debug!(file = %path.display(), history = %history_file.display(), "offsets written");
     Ok(WrittenFiles {
         offsets: path.to_path_buf(),
@@ -74,9 +176,9 @@ pub fn write_calibration(
 
 /// The B-Human file being replaced, if there is one.
 fn read_bhuman(path: &Path) -> Result<Option<BhumanCalibration>, StoreError> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(text) => text,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+    let bytes = match read_regular(path, MAX_OFFSETS_BYTES) {
+        Ok(Some(bytes)) => bytes,
+        Ok(None) => return Ok(None),
         Err(cause) => {
             return Err(StoreError::Io {
                 path: path.to_path_buf(),
@@ -85,10 +187,169 @@ fn read_bhuman(path: &Path) -> Result<Option<BhumanCalibration>, StoreError> {
             })
         }
     };
+    let existing = |problem: String| StoreError::Existing {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let text = String::from_utf8(bytes).map_err(|_| existing("it is not UTF-8 text".into()))?;
     BhumanCalibration::parse(&text)
         .map(Some)
-        .map_err(|problem| StoreError::Existing {
-            path: path.to_path_buf(),
-            problem,
+        .map_err(|e| existing(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibration::{OffsetSigma, Quality};
+    use crate::geometry::Offset;
+    use std::panic::{catch_unwind, AssertUnwindSafe};
+    use std::time::{Duration, UNIX_EPOCH};
+
+    fn record(yaw_deg: f64) -> CalibrationRecord {
+        let sigma = OffsetSigma {
+            yaw_deg: 0.02,
+            pitch_deg: 0.01,
+            roll_deg: 0.03,
+            translation_mm: [0.0; 3],
+        };
+        CalibrationRecord {
+            calibration: Calibration {
+                offset: Offset {
+                    yaw_deg,
+                    ..Offset::ZERO
+                },
+                sigma,
+                sigma_frames: sigma,
+                placement_mm: None,
+                placement_sigma_mm: None,
+                placement_heading_deg: None,
+                placement_heading_sigma_deg: None,
+                placement_height_mm: None,
+                body: None,
+                quality: Quality {
+                    reprojection_rms_px: 0.3,
+                    points: 40,
+                    views_used: 2,
+                },
+                views: Vec::new(),
+            },
+            head_id: None,
+            body_id: None,
+            at: UNIX_EPOCH + Duration::from_secs(1_752_485_412),
+            source: "sim".into(),
+        }
+    }
+
+    /// Each line's state and sha256.
+    fn lines(output: &OutputConfig) -> Vec<(String, String)> {
+        std::fs::read_to_string(history_path(output))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                (
+                    v["state"].as_str().unwrap().into(),
+                    v["sha256"].as_str().unwrap().into(),
+                )
+            })
+            .collect()
+    }
+
+    /// The invariant: the offsets file on disk has a line with its sha256 that is not
+    /// aborted.
+    fn file_has_its_line(output: &OutputConfig) -> Result<(), String> {
+        let digest = super::super::sha256_hex(&std::fs::read(&output.path).unwrap());
+        let lines = lines(output);
+        match lines.iter().find(|(_, d)| *d == digest) {
+            Some((state, _)) if state != "aborted" => Ok(()),
+            found => Err(format!(
+                "no line for the file on disk: {found:?} in {lines:?}"
+            )),
+        }
+    }
+
+    /// A writer stopped after each step (by a panic in the observer: like a kill, nothing
+    /// is cleaned up) never leaves a calibration without its line, and the next write
+    /// settles the stopped one's line by what is on disk.
+    #[test]
+    fn a_writer_stopped_after_any_step_leaves_no_calibration_without_its_line() {
+        use WriteStep::*;
+        for format in [OutputFormat::Toml, OutputFormat::Bhuman] {
+            for (stop, then) in [
+                (Pending, "aborted"),
+                (BackedUp, "aborted"),
+                (Replaced, "written"),
+                (Settled, "written"),
+            ] {
+                let dir = tempfile::tempdir().unwrap();
+                let out = OutputConfig {
+                    path: dir.path().join("offsets"),
+                    format,
+                    backup: true,
+                    history: None,
+                };
+                write_calibration(&out, &record(0.1)).unwrap();
+                let stopped = catch_unwind(AssertUnwindSafe(|| {
+                    write_calibration_observed(&out, &record(0.2), |s| {
+                        if s == stop {
+                            panic!("stopped after {s:?} (a simulated kill)");
+                        }
+                    })
+                }));
+                assert!(
+                    stopped.is_err(),
+                    "{format:?} {stop:?}: the observer was not called"
+                );
+                file_has_its_line(&out).unwrap_or_else(|e| panic!("{format:?} {stop:?}: {e}"));
+                let last = if stop == Settled {
+                    "written"
+                } else {
+                    "pending"
+                };
+                assert_eq!(lines(&out)[1].0, last, "{format:?} {stop:?}");
+
+                // A start-up settles it (the TOML cases), or else the next write does.
+                if format == OutputFormat::Toml {
+                    let settled = settle_history(&out).unwrap();
+                    let pending = usize::from(stop != Settled);
+                    let written = usize::from(then == "written") * pending;
+                    assert_eq!(
+                        (settled.written, settled.aborted),
+                        (written, pending - written)
+                    );
+                }
+                write_calibration(&out, &record(0.3)).unwrap();
+                file_has_its_line(&out).unwrap();
+                let states: Vec<String> = lines(&out).into_iter().map(|(s, _)| s).collect();
+                assert_eq!(states, ["written", then, "written"], "{format:?} {stop:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_failed_write_leaves_its_line_aborted_and_the_old_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = OutputConfig {
+            path: dir.path().join("offsets.toml"),
+            format: OutputFormat::Toml,
+            backup: false,
+            history: None,
+        };
+        write_calibration(&out, &record(0.1)).unwrap();
+        let old = std::fs::read(&out.path).unwrap();
+        // A directory swapped in after the checks: the rename fails.
+        let e = write_calibration_observed(&out, &record(0.2), |s| {
+            if s == WriteStep::Pending {
+                std::fs::remove_file(&out.path).unwrap();
+                std::fs::create_dir(&out.path).unwrap();
+            }
         })
+        .unwrap_err();
+        assert!(matches!(e, StoreError::NotAFile(_)), "{e}");
+        std::fs::remove_dir(&out.path).unwrap();
+        std::fs::write(&out.path, &old).unwrap();
+        let states: Vec<String> = lines(&out).into_iter().map(|(s, _)| s).collect();
+        assert_eq!(states, ["written", "aborted"]);
+        file_has_its_line(&out).unwrap();
+    }
 }

@@ -387,7 +387,19 @@ fn output(o: &OutputConfig) -> Checked {
             ));
         }
     }
-    Ok(())
+    // Only a regular file (or none) is replaced: a directory, device, FIFO or socket at the
+    // offsets file, its backup or its history is refused now, not at the first write.
+    crate::store::check_output_kinds(o).map_err(|e| {
+        problem(
+            T,
+            e.role.key(),
+            format!(
+                "expected a regular file (or none), found {} at {}",
+                e.found(),
+                e.path.display()
+            ),
+        )
+    })
 }
 
 fn positive(table: &'static str, key: &'static str, value: f64, expected: &str) -> Checked {
