@@ -41,7 +41,8 @@ impl Role {
         }
     }
 
-    fn fix(self) -> &'static str {
+    /// What to change, said after the refusal.
+    pub fn fix(self) -> &'static str {
         match self {
             Role::Offsets => "name a regular file (or a new one), or move it away",
             Role::Backup => "move it away, or set [output] backup = false",

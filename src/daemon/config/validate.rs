@@ -394,9 +394,10 @@ fn output(o: &OutputConfig) -> Checked {
             T,
             e.role.key(),
             format!(
-                "expected a regular file (or none), found {} at {}",
+                "expected a regular file (or none), found {} at {}: {}",
                 e.found(),
-                e.path.display()
+                e.path.display(),
+                e.role.fix()
             ),
         )
     })
