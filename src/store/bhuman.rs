@@ -146,12 +146,14 @@ fn in_range(deg: f64) -> bool {
     deg.is_finite() && deg.abs() <= MAX_ANGLE_DEG
 }
 
-/// A token as an error shows it: at most 40 characters.
+/// A token as an error shows it: at most 40 characters, control characters escaped (a
+/// quoted string may hold a line break; the error is one line).
 fn shown(token: &str) -> String {
-    match token.char_indices().nth(40) {
-        Some((cut, _)) => format!("{}…", &token[..cut]),
-        None => token.to_string(),
-    }
+    let (head, cut) = match token.char_indices().nth(40) {
+        Some((cut, _)) => (&token[..cut], "…"),
+        None => (token, ""),
+    };
+    format!("{}{cut}", head.escape_debug())
 }
 
 /// B-Human's (x, y, z) upper-camera correction (deg) that turns the camera as `offset` does:
