@@ -311,3 +311,164 @@ fn parse_journal_record(mut data: &[u8]) -> Vec<(String, String)> {
     }
     fields
 }
+
+// ---- the real binary ---------------------------------------------------------------------
+
+const BIN: &str = env!("CARGO_BIN_EXE_nao-camcal");
+
+/// A `nao-camcal run` child on a config of its own in `dir` (no joint memory, no camera: it
+/// starts and waits for triggers), its stderr in a file.
+struct Daemon {
+    child: std::process::Child,
+    socket: PathBuf,
+    log: PathBuf,
+}
+
+fn daemon_config(dir: &Path) -> PathBuf {
+    let config = dir.join("nao-camcal.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[joints]\nshm_name = \"/nao_camcal_signals_absent_{}\"\n[trigger]\ngesture = false\nsignal = false\nsocket_path = \"{}\"\n[output]\npath = \"{}\"\n",
+            std::process::id(),
+            dir.join("trigger.sock").display(),
+            dir.join("offsets.toml").display()
+        ),
+    )
+    .unwrap();
+    config
+}
+
+impl Daemon {
+    /// Starts the daemon on `config`, logging to `log`; does not wait.
+    fn spawn(config: &Path, log: &Path) -> Self {
+        let child = Command::new(BIN)
+            .args(["run", "--config"])
+            .arg(config)
+            .env_remove("RUST_LOG")
+            .env_remove("NOTIFY_SOCKET")
+            .env_remove("WATCHDOG_USEC")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .expect("start nao-camcal run");
+        let dir = config.parent().unwrap();
+        Self {
+            child,
+            socket: dir.join("trigger.sock"),
+            log: log.to_path_buf(),
+        }
+    }
+
+    /// Starts the daemon and waits for its ready line.
+    fn start(dir: &Path) -> Self {
+        let daemon = Self::spawn(&daemon_config(dir), &dir.join("run.log"));
+        daemon.wait_for_log("nao-camcal ready");
+        daemon
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Waits (up to 10 s) until the log holds `text`.
+    fn wait_for_log(&self, text: &str) {
+        let until = std::time::Instant::now() + Duration::from_secs(10);
+        while !self.log().contains(text) {
+            assert!(
+                std::time::Instant::now() < until,
+                "no {text:?} in the log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn signal(&self, signal: libc::c_int) {
+        // SAFETY: kill on our own child's pid.
+        assert_eq!(unsafe { libc::kill(self.child.id() as i32, signal) }, 0);
+    }
+
+    /// Waits up to `limit` for the exit; kills and fails past it.
+    fn wait_exit(&mut self, limit: Duration) -> std::process::ExitStatus {
+        let until = std::time::Instant::now() + limit;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            if std::time::Instant::now() >= until {
+                let _ = self.child.kill();
+                panic!("the daemon did not exit within {limit:?}:\n{}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// SIGHUP (a closed ssh session, `kill -HUP`) stops the daemon as SIGTERM does: one log line
+/// saying the config is not reloaded and how to apply a new one, exit 0, the socket removed.
+/// Without a handler it died of the signal (rc 129), silently, its socket left behind.
+#[test]
+fn sighup_logs_one_line_and_exits_cleanly_without_its_socket() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut daemon = Daemon::start(dir.path());
+    assert!(daemon.socket.exists(), "the daemon listens");
+    daemon.signal(libc::SIGHUP);
+    let status = daemon.wait_exit(Duration::from_secs(5));
+    let log = daemon.log();
+    assert_eq!(status.code(), Some(0), "{status}:\n{log}");
+    let line = log
+        .lines()
+        .find(|l| l.contains("SIGHUP"))
+        .unwrap_or_else(|| panic!("no SIGHUP line in the log:\n{log}"));
+    assert!(line.contains("systemctl restart nao-camcal"), "{line}");
+    assert!(!daemon.socket.exists(), "the socket file is removed");
+    assert!(!log.contains("panicked"), "{log}");
+    let ready = log
+        .lines()
+        .find(|l| l.contains("nao-camcal ready"))
+        .unwrap();
+    assert!(
+        !ready.contains("gesture") && ready.contains(&daemon.socket.display().to_string()),
+        "the ready line names the socket, and no gesture when it is off: {ready}"
+    );
+}
+
+/// A `nao-camcal trigger` that gave up while the daemon could not run (stopped here with
+/// SIGSTOP, as a swapping robot stalls it) left its request in the socket: once the daemon
+/// runs again that request must not start a calibration, and the next client still gets
+/// `accepted` at once.
+#[test]
+fn a_trigger_whose_client_gave_up_starts_no_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let daemon = Daemon::start(dir.path());
+    daemon.signal(libc::SIGSTOP);
+    {
+        let mut client = std::os::unix::net::UnixStream::connect(&daemon.socket).unwrap();
+        std::io::Write::write_all(&mut client, b"calibrate\n").unwrap();
+        // The client gives up and goes.
+    }
+    daemon.signal(libc::SIGCONT);
+    daemon.wait_for_log("withdrawn");
+    let log = daemon.log();
+    assert!(
+        !log.contains("calibration triggered"),
+        "a calibration started for a client that was gone:\n{log}"
+    );
+    let out = Command::new(BIN)
+        .args(["trigger", "--config"])
+        .arg(dir.path().join("nao-camcal.toml"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", daemon.log());
+    daemon.wait_for_log("calibration triggered by socket");
+}

@@ -4,7 +4,7 @@
 //! loop keeps the systemd watchdog fed. The camera is opened only while a calibration runs,
 //! so the team framework has it the rest of the time.
 
-use super::config::DaemonConfig;
+use super::config::{DaemonConfig, TriggerConfig};
 use super::gesture::{GestureDetector, GestureEvent};
 use super::notify::{watchdog_interval, Notifier};
 use super::session::{JointHistory, Offer, ViewCollector};
@@ -518,20 +518,20 @@ fn tune_allocator() {
     }
 }
 
-/// Runs the service until SIGTERM/SIGINT (or the limits); returns the calibrations' outcomes.
+/// Runs the service until SIGTERM, SIGINT or SIGHUP (or the limits); returns the calibrations'
+/// outcomes.
 pub async fn serve(
     context: Context,
     notifier: Notifier,
     limits: RunLimits,
 ) -> Result<Vec<Outcome>, String> {
     tune_allocator();
+    // First: a stop signal from here on ends the service cleanly, never kills it.
+    let mut signals = StopSignals::new()?;
     let context = Arc::new(context);
     let config = &context.config;
     let (sender, mut events) = trigger::channel(config.calibration.max_views);
     let listeners = trigger::listen(&config.trigger, &sender).map_err(|e| e.to_string())?;
-    if let Some(path) = listeners.socket_path() {
-        info!(socket = %path.display(), "trigger socket: nao-camcal trigger (or systemctl kill -s USR1 nao-camcal)");
-    }
     let joints = Arc::new(Joints::new(config));
     let stop = Arc::new(AtomicBool::new(false));
     let poller = {
@@ -561,24 +561,14 @@ pub async fn serve(
             }
         })
     });
-    use tokio::signal::unix::{signal, SignalKind};
-    let signals =
-        signal(SignalKind::terminate()).and_then(|t| Ok((t, signal(SignalKind::interrupt())?)));
-    let (mut terminate, mut interrupt) = match signals {
-        Ok(s) => s,
-        Err(e) => {
-            stop.store(true, Ordering::Relaxed);
-            let _ = poller.join();
-            return Err(format!("cannot watch SIGTERM and SIGINT: {e}"));
-        }
-    };
     let _ = notifier.ready();
     let _ = notifier.status("idle: waiting for a trigger");
     info!(
         camera = %crate::robot::camera::source_name(&config.camera),
         joints = %describe_joints(config),
         output = %config.output.path.display(),
-        "nao-camcal ready: waiting for the calibration gesture (front head button, then chest button held 1 s)"
+        "{}",
+        ready_line(&config.trigger, listeners.socket_path())
     );
     let mut outcomes = Vec::new();
     loop {
@@ -587,8 +577,7 @@ pub async fn serve(
         }
         let event = tokio::select! {
             e = events.recv() => match e { Some(e) => e, None => break },
-            _ = terminate.recv() => { info!("SIGTERM: stopping"); break }
-            _ = interrupt.recv() => { info!("SIGINT: stopping"); break }
+            signal = signals.recv() => { info!("{signal}: stopping{}", signal.note()); break }
         };
         let (task_context, task_joints, task_notifier, task_stop) = (
             context.clone(),
@@ -613,8 +602,12 @@ pub async fn serve(
         let mut stopping = false;
         let joined = tokio::select! {
             r = &mut task => r,
-            _ = terminate.recv() => { stopping = true; info!("SIGTERM: stopping the calibration"); stop.store(true, Ordering::Relaxed); (&mut task).await }
-            _ = interrupt.recv() => { stopping = true; info!("SIGINT: stopping the calibration"); stop.store(true, Ordering::Relaxed); (&mut task).await }
+            signal = signals.recv() => {
+                stopping = true;
+                info!("{signal}: stopping the calibration{}", signal.note());
+                stop.store(true, Ordering::Relaxed);
+                (&mut task).await
+            }
         };
         let outcome =
             joined.unwrap_or_else(|e| Outcome::Failed(format!("the calibration panicked: {e}")));
@@ -642,6 +635,100 @@ pub async fn serve(
     Ok(outcomes)
 }
 
+/// The signals that stop the service (and the simulated robot). SIGHUP stops it as SIGTERM
+/// does, with a log line, rather than reloading the config: a reload would have to rebuild
+/// the joint thread, the trigger sources and the lock under a running calibration, while a
+/// restart (`systemctl restart nao-camcal`) does the same from a clean start and shows a
+/// broken new config as the unit's failure. Without a handler SIGHUP (a closed ssh session,
+/// `kill -HUP`) killed the process silently and left its socket behind.
+pub struct StopSignals {
+    terminate: tokio::signal::unix::Signal,
+    interrupt: tokio::signal::unix::Signal,
+    hangup: tokio::signal::unix::Signal,
+}
+
+/// Which stop signal arrived.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopSignal {
+    /// `SIGTERM` (`systemctl stop`).
+    Terminate,
+    /// `SIGINT` (Ctrl-C).
+    Interrupt,
+    /// `SIGHUP` (the terminal closed, `kill -HUP`).
+    Hangup,
+}
+
+impl std::fmt::Display for StopSignal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Terminate => "SIGTERM",
+            Self::Interrupt => "SIGINT",
+            Self::Hangup => "SIGHUP",
+        })
+    }
+}
+
+impl StopSignal {
+    /// What the log line adds: a SIGHUP sender may have expected a reload.
+    pub fn note(self) -> &'static str {
+        match self {
+            Self::Hangup => {
+                " (the config is not reloaded: apply a changed one with systemctl restart nao-camcal)"
+            }
+            _ => "",
+        }
+    }
+}
+
+impl StopSignals {
+    /// Installs the handlers (inside a tokio runtime); from here on these signals no longer
+    /// kill the process.
+    pub fn new() -> Result<Self, String> {
+        use tokio::signal::unix::{signal, SignalKind};
+        let install = |kind: SignalKind, name: &str| {
+            signal(kind).map_err(|e| format!("cannot handle {name}: {e}"))
+        };
+        Ok(Self {
+            terminate: install(SignalKind::terminate(), "SIGTERM")?,
+            interrupt: install(SignalKind::interrupt(), "SIGINT")?,
+            hangup: install(SignalKind::hangup(), "SIGHUP")?,
+        })
+    }
+
+    /// The next stop signal.
+    pub async fn recv(&mut self) -> StopSignal {
+        tokio::select! {
+            _ = self.terminate.recv() => StopSignal::Terminate,
+            _ = self.interrupt.recv() => StopSignal::Interrupt,
+            _ = self.hangup.recv() => StopSignal::Hangup,
+        }
+    }
+}
+
+/// The ready line: what starts a calibration with this config, and nothing else.
+fn ready_line(trigger: &TriggerConfig, socket: Option<&std::path::Path>) -> String {
+    let mut ways = Vec::new();
+    if trigger.gesture {
+        ways.push(format!(
+            "the gesture (front head button, then chest button held {} s)",
+            trigger.chest_hold_ms as f64 / 1000.0
+        ));
+    }
+    if trigger.signal {
+        ways.push("SIGUSR1 (systemctl kill -s USR1 nao-camcal)".to_string());
+    }
+    if let Some(path) = socket.filter(|_| trigger.socket) {
+        ways.push(format!("nao-camcal trigger (socket {})", path.display()));
+    }
+    match ways.len() {
+        0 => "nao-camcal ready: no trigger is on".to_string(),
+        _ => format!(
+            "nao-camcal ready: a calibration starts on {}",
+            ways.join(" or ")
+        ),
+    }
+}
+
 /// The newest joint sample of a source, waiting up to `patience` for a fresh one.
 pub fn read_fresh(
     source: &mut dyn JointSource,
@@ -659,3 +746,44 @@ pub fn read_fresh(
 
 #[allow(dead_code)]
 fn _assert_sink_object_safe(_: &mut dyn DebugSink) {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ready_line_names_only_the_triggers_that_are_on() {
+        let all = TriggerConfig {
+            chest_hold_ms: 1500,
+            ..TriggerConfig::default()
+        };
+        let socket = std::path::Path::new("/run/nao-camcal/trigger.sock");
+        assert_eq!(
+            ready_line(&all, Some(socket)),
+            "nao-camcal ready: a calibration starts on the gesture (front head button, then \
+             chest button held 1.5 s) or SIGUSR1 (systemctl kill -s USR1 nao-camcal) or \
+             nao-camcal trigger (socket /run/nao-camcal/trigger.sock)"
+        );
+        let socket_only = TriggerConfig {
+            gesture: false,
+            signal: false,
+            ..TriggerConfig::default()
+        };
+        assert_eq!(
+            ready_line(&socket_only, Some(socket)),
+            "nao-camcal ready: a calibration starts on nao-camcal trigger (socket \
+             /run/nao-camcal/trigger.sock)"
+        );
+        let no_gesture = TriggerConfig {
+            gesture: false,
+            socket: false,
+            ..TriggerConfig::default()
+        };
+        let line = ready_line(&no_gesture, None);
+        assert!(!line.contains("gesture"), "{line}");
+        assert!(
+            line.ends_with("on SIGUSR1 (systemctl kill -s USR1 nao-camcal)"),
+            "{line}"
+        );
+    }
+}

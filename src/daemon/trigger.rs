@@ -174,30 +174,67 @@ pub fn channel(max_views: usize) -> (TriggerSender, mpsc::Receiver<TriggerEvent>
 impl TriggerSender {
     /// Starts a calibration unless one is running; logs the decision either way.
     pub fn fire(&self, source: TriggerSource) -> Result<(), Refusal> {
-        let outcome = self
+        self.reserve(source).map(Reserved::send)
+    }
+
+    /// Claims the state and a slot in the channel for a trigger from `source` without sending
+    /// it yet: the socket answers its client first and sends only when the answer was
+    /// delivered, so a request whose client has gone starts nothing. Refusals are logged.
+    pub fn reserve(&self, source: TriggerSource) -> Result<Reserved<'_>, Refusal> {
+        let reserved = self
             .state
             .try_claim()
             .map_err(Refusal::Busy)
             .and_then(|claim| {
-                // A failed send returns the event, whose claim frees the state when dropped.
-                self.events
-                    .try_send(TriggerEvent { source, claim })
-                    .map_err(|_| Refusal::Stopped)
+                // A closed channel drops the claim here, which frees the state.
+                let permit = self.events.try_reserve().map_err(|_| Refusal::Stopped)?;
+                Ok(Reserved {
+                    source,
+                    claim,
+                    permit,
+                })
             });
-        match &outcome {
-            Ok(()) => tracing::info!(%source, "calibration triggered by {source}"),
-            Err(refusal) => tracing::info!(
+        if let Err(refusal) = &reserved {
+            tracing::info!(
                 %source,
                 reason = %refusal,
                 "trigger by {source} refused: {refusal}"
-            ),
+            );
         }
-        outcome
+        reserved
     }
 
     /// The state the sources consult (for the service's status line).
     pub fn state(&self) -> &Arc<CalibrationState> {
         &self.state
+    }
+}
+
+/// An accepted trigger that holds the state and its channel slot but has not reached the
+/// service: [`Reserved::send`] starts the calibration, dropping it (or
+/// [`Reserved::withdraw`]) leaves the service idle.
+#[derive(Debug)]
+pub struct Reserved<'a> {
+    source: TriggerSource,
+    claim: CalibrationClaim,
+    permit: mpsc::Permit<'a, TriggerEvent>,
+}
+
+impl Reserved<'_> {
+    /// Sends the trigger to the service loop (cannot fail: the slot is held).
+    pub fn send(self) {
+        let source = self.source;
+        self.permit.send(TriggerEvent {
+            source,
+            claim: self.claim,
+        });
+        tracing::info!(%source, "calibration triggered by {source}");
+    }
+
+    /// Gives the trigger up, saying why; the service stays idle.
+    pub fn withdraw(self, why: &str) {
+        let source = self.source;
+        tracing::info!(%source, reason = why, "trigger by {source} withdrawn: {why}");
     }
 }
 

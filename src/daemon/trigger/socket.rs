@@ -161,27 +161,61 @@ pub(super) async fn serve(listener: UnixListener, sender: TriggerSender) {
     }
 }
 
-/// Reads one request line and writes its reply.
+/// Reads one request line and writes its reply. An accepted `calibrate` is sent to the service
+/// only after `accepted` reached the client: a client that gave up waiting (its process
+/// ended, e.g. `nao-camcal trigger` after its 10 s, while this daemon was stopped or starved)
+/// has closed its end, the write fails with EPIPE, and the request starts nothing.
 async fn answer(mut stream: UnixStream, sender: &TriggerSender) -> io::Result<()> {
-    let (read, mut write) = stream.split();
-    let mut line = String::new();
-    let mut reader = tokio::io::BufReader::new(read).take(MAX_LINE);
-    tokio::time::timeout(LINE_TIMEOUT, reader.read_line(&mut line))
+    let mut request = Vec::new();
+    let mut reader = tokio::io::BufReader::new(&mut stream).take(MAX_LINE);
+    tokio::time::timeout(LINE_TIMEOUT, reader.read_until(b'\n', &mut request))
         .await
         .map_err(|_| io::Error::new(ErrorKind::TimedOut, "no request line"))??;
-    let reply = reply_to(line.trim(), sender);
-    write.write_all(reply.as_bytes()).await?;
-    write.shutdown().await
-}
-
-/// The reply line to one request.
-fn reply_to(request: &str, sender: &TriggerSender) -> String {
-    match request {
-        CALIBRATE => match sender.fire(TriggerSource::Socket) {
-            Ok(()) => "accepted\n".to_string(),
+    drop(reader);
+    let reply = match parse_request(&request) {
+        Ok(()) => match sender.reserve(TriggerSource::Socket) {
+            Ok(reserved) => {
+                match write_reply(&mut stream, "accepted\n").await {
+                    Ok(()) => reserved.send(),
+                    Err(e) => {
+                        reserved.withdraw(&format!("the client left before the answer ({e})"));
+                        return Err(e);
+                    }
+                }
+                return Ok(());
+            }
             Err(refusal) => format!("refused: {refusal}\n"),
         },
-        other => format!("error: unknown command {other:?}: the only command is {CALIBRATE:?}\n"),
+        Err(error_line) => error_line,
+    };
+    write_reply(&mut stream, &reply).await
+}
+
+async fn write_reply(stream: &mut UnixStream, reply: &str) -> io::Result<()> {
+    stream.write_all(reply.as_bytes()).await?;
+    stream.shutdown().await
+}
+
+/// Longest part of an unknown request echoed in the error line (characters).
+const MAX_ECHO: usize = 40;
+
+/// `Ok` for the one command; the error line to send back otherwise (a request that is not
+/// UTF-8 gets one too, not silence).
+fn parse_request(request: &[u8]) -> Result<(), String> {
+    let Ok(text) = std::str::from_utf8(request) else {
+        return Err(format!(
+            "error: the request is not UTF-8 text: the only command is {CALIBRATE:?}\n"
+        ));
+    };
+    match text.trim() {
+        CALIBRATE => Ok(()),
+        other => {
+            let echo: String = other.chars().take(MAX_ECHO).collect();
+            let cut = if echo.len() < other.len() { "..." } else { "" };
+            Err(format!(
+                "error: unknown command {echo:?}{cut}: the only command is {CALIBRATE:?}\n"
+            ))
+        }
     }
 }
 
@@ -344,14 +378,79 @@ mod tests {
 
     #[test]
     fn unknown_commands_get_an_error_line_and_start_nothing() {
-        let (sender, mut events) = super::super::channel(10);
-        let reply = reply_to("calibrat", &sender);
         assert_eq!(
-            reply,
-            "error: unknown command \"calibrat\": the only command is \"calibrate\"\n"
+            parse_request(b"calibrat\n"),
+            Err("error: unknown command \"calibrat\": the only command is \"calibrate\"\n".into())
         );
-        assert!(events.try_recv().is_err());
-        assert_eq!(reply_to("calibrate", &sender), "accepted\n");
+        assert_eq!(parse_request(b"calibrate\n"), Ok(()));
+        assert_eq!(parse_request(b" calibrate\r\n"), Ok(()));
+        let long = parse_request(&[b'x'; 200]).unwrap_err();
+        assert!(long.len() < 120 && long.contains("\"...:"), "{long}");
+    }
+
+    #[test]
+    fn a_request_that_is_not_utf8_gets_an_error_line() {
+        assert_eq!(
+            parse_request(b"\xff\xfecalibrate\n"),
+            Err("error: the request is not UTF-8 text: the only command is \"calibrate\"\n".into())
+        );
+    }
+
+    /// Runs `answer` on the server end of a connected pair after `client` has done its part.
+    fn answered(client: impl FnOnce(&mut std::os::unix::net::UnixStream)) -> (Vec<u8>, bool) {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        let (mut ours, theirs) = std::os::unix::net::UnixStream::pair().unwrap();
+        client(&mut ours);
+        let (sender, mut events) = super::super::channel(10);
+        rt.block_on(async {
+            theirs.set_nonblocking(true).unwrap();
+            let server = UnixStream::from_std(theirs).unwrap();
+            let _ = answer(server, &sender).await;
+        });
+        let event = events.try_recv().ok();
+        let started = event.is_some();
+        let mut reply = Vec::new();
+        ours.set_read_timeout(Some(Duration::from_secs(1))).unwrap();
+        let _ = ours.read_to_end(&mut reply);
+        assert_eq!(
+            sender.state().running().is_some(),
+            started,
+            "the state is claimed only with an event"
+        );
+        (reply, started)
+    }
+
+    #[test]
+    fn a_waiting_client_is_answered_and_the_calibration_starts() {
+        let (reply, started) = answered(|c| c.write_all(b"calibrate\n").unwrap());
+        assert_eq!(reply, b"accepted\n");
+        assert!(started);
+    }
+
+    #[test]
+    fn a_non_utf8_request_is_answered_with_an_error_line() {
+        let (reply, started) = answered(|c| c.write_all(b"\xc3\x28\n").unwrap());
+        let reply = String::from_utf8(reply).unwrap();
+        assert!(
+            reply.starts_with("error: ") && reply.contains("not UTF-8"),
+            "{reply}"
+        );
+        assert!(!started);
+    }
+
+    /// The client sent its request and left (it timed out while the daemon did not run): the
+    /// request must not start a calibration when the daemon gets to it.
+    #[test]
+    fn a_request_whose_client_has_gone_starts_nothing() {
+        let (_, started) = answered(|c| {
+            c.write_all(b"calibrate\n").unwrap();
+            // What closing its socket does to the daemon's end (the reply cannot arrive).
+            c.shutdown(std::net::Shutdown::Both).unwrap();
+        });
+        assert!(!started, "a calibration started for a client that was gone");
     }
 
     #[test]
