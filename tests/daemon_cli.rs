@@ -135,3 +135,151 @@ fn doctor_lists_each_check_with_pass_or_fail_and_the_fix() {
         line("unit").contains("systemd/nao-camcal.service") || line("unit").starts_with("pass")
     );
 }
+
+/// A `nao-camcal sim` child, stdout and stderr in files of `dir`.
+struct Sim {
+    child: std::process::Child,
+    stdout: std::path::PathBuf,
+    stderr: std::path::PathBuf,
+}
+
+impl Sim {
+    fn spawn(config: &Path, dir: &Path, tag: &str) -> Self {
+        let (stdout, stderr) = (
+            dir.join(format!("{tag}.out")),
+            dir.join(format!("{tag}.err")),
+        );
+        let child = Command::new(BIN)
+            .args(["sim", "--no-gesture", "--config"])
+            .arg(config)
+            .env_remove("RUST_LOG")
+            .stdin(std::process::Stdio::null())
+            .stdout(std::fs::File::create(&stdout).unwrap())
+            .stderr(std::fs::File::create(&stderr).unwrap())
+            .spawn()
+            .unwrap();
+        Self {
+            child,
+            stdout,
+            stderr,
+        }
+    }
+
+    /// Waits (up to 10 s) for its "simulated robot:" line.
+    fn wait_running(&self) {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while !std::fs::read_to_string(&self.stdout)
+            .unwrap_or_default()
+            .contains("simulated robot:")
+        {
+            assert!(
+                std::time::Instant::now() < until,
+                "the sim did not start: {}",
+                std::fs::read_to_string(&self.stderr).unwrap_or_default()
+            );
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+    }
+
+    fn wait_exit(&mut self, limit: std::time::Duration) -> std::process::ExitStatus {
+        let until = std::time::Instant::now() + limit;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(
+                std::time::Instant::now() < until,
+                "no exit within {limit:?}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+    }
+
+    fn signal(&self, signal: libc::c_int) {
+        // SAFETY: kill on our own child's pid.
+        assert_eq!(unsafe { libc::kill(self.child.id() as i32, signal) }, 0);
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Two simulated robots on one config: the second is refused within 5 s with one error line
+/// naming the lock and the first's pid, and the first keeps its joint memory and frame
+/// socket (it used to lose both, replaced and then deleted by the second). After the first
+/// is SIGKILLed a new one starts: the locks die with their process.
+#[test]
+fn a_second_sim_on_one_config_is_refused_and_the_first_keeps_its_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = format!("nao_camcal_cli_two_sims_{}", std::process::id());
+    let socket = dir.path().join("frames.sock");
+    let config = dir.path().join("c.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[camera]\nsim_socket = \"{}\"\n[joints]\nshm_name = \"/{name}\"\n",
+            socket.display()
+        ),
+    )
+    .unwrap();
+    let shm = Path::new("/dev/shm").join(&name);
+    let first = Sim::spawn(&config, dir.path(), "first");
+    first.wait_running();
+    let identity = |p: &Path| {
+        use std::os::unix::fs::MetadataExt;
+        std::fs::symlink_metadata(p)
+            .map(|m| (m.dev(), m.ino()))
+            .ok()
+    };
+    let (shm_before, socket_before) = (identity(&shm), identity(&socket));
+    assert!(shm_before.is_some() && socket_before.is_some());
+
+    let mut second = Sim::spawn(&config, dir.path(), "second");
+    let status = second.wait_exit(std::time::Duration::from_secs(5));
+    assert_eq!(status.code(), Some(1));
+    let err = std::fs::read_to_string(&second.stderr).unwrap();
+    let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error: ")).collect();
+    assert_eq!(errors.len(), 1, "{err}");
+    assert!(
+        errors[0].contains(&format!("/dev/shm/{name}.lock"))
+            && errors[0].contains(&format!("pid {}", first.child.id()))
+            && errors[0].len() < 300,
+        "{}",
+        errors[0]
+    );
+    assert_eq!(identity(&shm), shm_before, "the first one's memory is kept");
+    assert_eq!(
+        identity(&socket),
+        socket_before,
+        "the first one's socket is kept"
+    );
+    let joints = run(
+        &["joints", "--config", config.to_str().unwrap()],
+        dir.path(),
+    );
+    assert_eq!(joints.status.code(), Some(0), "{}", stderr(&joints));
+
+    first.signal(libc::SIGKILL);
+    drop(first);
+    let mut third = Sim::spawn(&config, dir.path(), "third");
+    third.wait_running();
+    let joints = run(
+        &["joints", "--config", config.to_str().unwrap()],
+        dir.path(),
+    );
+    assert_eq!(joints.status.code(), Some(0), "{}", stderr(&joints));
+    third.signal(libc::SIGTERM);
+    assert_eq!(
+        third.wait_exit(std::time::Duration::from_secs(5)).code(),
+        Some(0)
+    );
+    assert!(
+        !shm.exists() && !socket.exists(),
+        "a clean exit removes both"
+    );
+    assert!(!Path::new(&format!("/dev/shm/{name}.lock")).exists());
+}

@@ -35,8 +35,11 @@ async fn client(path: &Path) -> Result<String, TriggerError> {
 /// or whose events never reach the channel.
 #[tokio::test]
 async fn sigusr1_sends_a_signal_trigger() {
+    let dir = tempfile::tempdir().unwrap();
     let config = TriggerConfig {
         socket: false,
+        // The daemon's lock goes beside the socket path even when the socket is off.
+        socket_path: Some(dir.path().join("trigger.sock")),
         ..TriggerConfig::default()
     };
     let (sender, mut events) = trigger::channel(10);
@@ -88,7 +91,7 @@ async fn socket_trigger_is_accepted_refused_while_running_and_gone_after_stop() 
 }
 
 /// A crashed daemon leaves its socket file behind; the next start must replace it, while a
-/// second daemon next to a live one must not steal its socket.
+/// second daemon next to a live one must not steal its socket: its lock refuses it.
 #[tokio::test]
 async fn stale_socket_is_replaced_and_live_one_is_kept() {
     let dir = tempfile::tempdir().unwrap();
@@ -98,12 +101,14 @@ async fn stale_socket_is_replaced_and_live_one_is_kept() {
     let (sender, _events) = trigger::channel(10);
     let first = trigger::listen(&socket_only(&path), &sender).expect("stale file replaced");
     let err = trigger::listen(&socket_only(&path), &sender).unwrap_err();
+    assert!(matches!(err, TriggerError::Locked(_)), "{err}");
     assert!(
-        matches!(err, TriggerError::AlreadyListening { .. }),
-        "{err}"
+        err.to_string().contains("trigger.sock.lock"),
+        "names the lock: {err}"
     );
     assert!(path.exists(), "the live socket is kept");
     drop(first);
+    assert!(!dir.path().join("trigger.sock.lock").exists());
 }
 
 /// `from_env` and `watchdog_interval` read process-global variables, so they are all set
@@ -471,4 +476,45 @@ fn a_trigger_whose_client_gave_up_starts_no_calibration() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", daemon.log());
     daemon.wait_for_log("calibration triggered by socket");
+}
+
+/// Two daemons on one config: the second stops within 5 s with one error line naming the lock
+/// file and the first one's pid; the first keeps its socket and still answers. After the
+/// first is SIGKILLed (socket and lock file left behind), a new one starts: no stale lock.
+#[test]
+fn a_second_daemon_on_one_config_is_refused_and_a_killed_ones_lock_is_not_stale() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = Daemon::start(dir.path());
+    let config = dir.path().join("nao-camcal.toml");
+    let mut second = Daemon::spawn(&config, &dir.path().join("second.log"));
+    let status = second.wait_exit(Duration::from_secs(5));
+    assert_eq!(status.code(), Some(1), "{}", second.log());
+    let log = second.log();
+    let errors: Vec<&str> = log.lines().filter(|l| l.starts_with("error: ")).collect();
+    assert_eq!(errors.len(), 1, "{log}");
+    let lock = dir.path().join("trigger.sock.lock");
+    assert!(
+        errors[0].contains(&lock.display().to_string())
+            && errors[0].contains(&format!("pid {}", first.child.id()))
+            && errors[0].len() < 300,
+        "{}",
+        errors[0]
+    );
+    assert!(first.socket.exists(), "the first one's socket is kept");
+    let out = Command::new(BIN)
+        .args(["trigger", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "the first still answers");
+    first.wait_for_log("calibration triggered by socket");
+
+    first.signal(libc::SIGKILL);
+    first.wait_exit(Duration::from_secs(5));
+    assert!(first.socket.exists() && lock.exists(), "a kill leaves both");
+    let mut third = Daemon::spawn(&config, &dir.path().join("third.log"));
+    third.wait_for_log("nao-camcal ready");
+    third.signal(libc::SIGTERM);
+    assert_eq!(third.wait_exit(Duration::from_secs(5)).code(), Some(0));
+    assert!(!lock.exists(), "a clean exit removes the lock file");
 }

@@ -14,8 +14,10 @@
 //! [`TriggerSender::fire`]`(TriggerSource::Gesture)` on
 //! [`crate::daemon::gesture::GestureEvent::Triggered`].
 
+mod lock;
 mod socket;
 
+pub use lock::{lock_path_beside, InstanceLock, LockError};
 pub use socket::{client_socket_path, send_trigger, socket_path};
 
 use crate::daemon::config::TriggerConfig;
@@ -326,6 +328,9 @@ pub enum TriggerError {
         /// The system's reason.
         source: std::io::Error,
     },
+    /// Another daemon with this socket path runs (or the lock beside it cannot be taken).
+    #[error(transparent)]
+    Locked(#[from] LockError),
     /// The SIGUSR1 handler could not be installed.
     #[error("cannot handle SIGUSR1: {source}: set [trigger] signal = false")]
     Signal {
@@ -339,17 +344,24 @@ pub enum TriggerError {
 pub struct TriggerListeners {
     tasks: Vec<JoinHandle<()>>,
     socket: Option<socket::SocketFile>,
+    /// Held for the service's life; last, so the socket file goes before the lock.
+    _lock: InstanceLock,
 }
 
 /// Starts the sources `config` enables other than the gesture (which the service feeds):
 /// the `SIGUSR1` handler and the trigger socket. Must run inside a tokio runtime.
+///
+/// First it takes the daemon's lock, `<socket path>.lock` (also when the socket is off): two
+/// daemons with one config would both calibrate on one trigger and write one output.
 pub fn listen(
     config: &TriggerConfig,
     sender: &TriggerSender,
 ) -> Result<TriggerListeners, TriggerError> {
+    let lock = socket::lock(&socket_path(config))?;
     let mut listeners = TriggerListeners {
         tasks: Vec::new(),
         socket: None,
+        _lock: lock,
     };
     if config.signal {
         let mut usr1 = signal(SignalKind::user_defined1())

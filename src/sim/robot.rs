@@ -13,6 +13,7 @@ use super::rng::Rng;
 use super::v4l2_output::{yuyv_from_luma, V4l2Output, YuyvFrame};
 use crate::daemon::config::DaemonConfig;
 use crate::daemon::config::{FlipMode, JointBackendKind};
+use crate::daemon::trigger::{lock_path_beside, InstanceLock};
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, Offset, World};
 use crate::kinematics::{BodyState, CameraName, LegJoints, Placement, TorsoSplit};
@@ -294,6 +295,8 @@ pub struct SimRobot {
     frames: Option<Frames>,
     /// The hidden truth.
     pub truth: SimTruth,
+    /// The locks on the joint memory and the frame socket, released after the cleanup.
+    _locks: Vec<InstanceLock>,
 }
 
 impl SimRobot {
@@ -321,7 +324,10 @@ impl SimRobot {
                 .1
                 .to_string()
         });
-        // The output node is opened first: a wrong node fails before anything is created.
+        // A second simulator on one config must not take over the first one's memory and
+        // socket (and delete them when it ends): each is locked before anything is made.
+        let locks = lock_resources(config, &shm_name, sink)?;
+        // The output node is opened next: a wrong node fails before anything is created.
         let output = match sink {
             FrameSink::Socket => None,
             FrameSink::V4l2Output(device) => Some(V4l2Output::open(
@@ -398,6 +404,7 @@ impl SimRobot {
             publisher: Some(publisher),
             frames: Some(frames),
             truth,
+            _locks: locks,
         })
     }
 
@@ -445,7 +452,42 @@ impl Drop for SimRobot {
 /// the output thread, few enough that a new frame is shown soon (3 frame periods).
 const OUTPUT_BUFFERS: u32 = 4;
 
-/// A fresh listening socket at `socket` (an old one left behind is removed).
+/// Locks the joint memory (`/dev/shm/<name>.lock`, where the memory itself lives) and, when
+/// frames go to the socket, the socket (`<socket>.lock`). A name the memory cannot have is
+/// left to the writer, which refuses it with its own message.
+fn lock_resources(
+    config: &DaemonConfig,
+    shm_name: &str,
+    sink: &FrameSink,
+) -> Result<Vec<InstanceLock>, String> {
+    let mut locks = Vec::new();
+    let plain = shm_name
+        .strip_prefix('/')
+        .filter(|n| !n.is_empty() && n.len() <= 200 && !n.contains(['/', '\0']));
+    if let Some(name) = plain {
+        let path = Path::new("/dev/shm").join(format!("{name}.lock"));
+        let what = format!("the joint memory {shm_name}");
+        let fix = "stop that nao-camcal sim first or give this one another [joints] shm_name";
+        locks.push(InstanceLock::acquire(&path, &what, fix).map_err(|e| e.to_string())?);
+    }
+    if let FrameSink::Socket = sink {
+        let socket = &config.camera.sim_socket;
+        if let Some(dir) = socket.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        }
+        let what = format!("the frame socket {}", socket.display());
+        let fix = "stop that nao-camcal sim first or give this one another [camera] sim_socket";
+        locks.push(
+            InstanceLock::acquire(&lock_path_beside(socket), &what, fix)
+                .map_err(|e| e.to_string())?,
+        );
+    }
+    Ok(locks)
+}
+
+/// A fresh listening socket at `socket` (an old one left behind is removed: the lock says no
+/// simulator serves it).
 fn bind_frame_socket(socket: &Path) -> Result<UnixListener, String> {
     if let Some(dir) = socket.parent() {
         std::fs::create_dir_all(dir)

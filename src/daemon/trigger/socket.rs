@@ -120,6 +120,21 @@ impl Drop for SocketFile {
     }
 }
 
+/// Makes the socket's directory and takes the daemon's lock beside the socket.
+pub(super) fn lock(path: &Path) -> Result<super::InstanceLock, TriggerError> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        make_directory(dir)?;
+    }
+    let what = format!("the trigger socket {}", path.display());
+    let fix =
+        "stop it first (systemctl stop nao-camcal) or give this one another [trigger] socket_path";
+    Ok(super::InstanceLock::acquire(
+        &super::lock_path_beside(path),
+        &what,
+        fix,
+    )?)
+}
+
 /// Makes the directory, clears a stale socket, binds and restricts the socket to its owner.
 pub(super) fn bind(path: &Path) -> Result<(SocketFile, UnixListener), TriggerError> {
     let bind_error = |source| TriggerError::Bind {
