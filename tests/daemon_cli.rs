@@ -211,7 +211,7 @@ impl Drop for Sim {
 /// Two simulated robots on one config: the second is refused within 5 s with one error line
 /// naming the lock and the first's pid, and the first keeps its joint memory and frame
 /// socket (it used to lose both, replaced and then deleted by the second). After the first
-/// is SIGKILLed a new one starts: the locks die with their process.
+/// is SIGKILLed a new one starts: the locks die with their process; a SIGHUP ends it cleanly.
 #[test]
 fn a_second_sim_on_one_config_is_refused_and_the_first_keeps_its_memory() {
     let dir = tempfile::tempdir().unwrap();
@@ -272,7 +272,8 @@ fn a_second_sim_on_one_config_is_refused_and_the_first_keeps_its_memory() {
         dir.path(),
     );
     assert_eq!(joints.status.code(), Some(0), "{}", stderr(&joints));
-    third.signal(libc::SIGTERM);
+    // SIGHUP (a closed terminal) ends it cleanly too, memory and socket removed.
+    third.signal(libc::SIGHUP);
     assert_eq!(
         third.wait_exit(std::time::Duration::from_secs(5)).code(),
         Some(0)
@@ -282,4 +283,46 @@ fn a_second_sim_on_one_config_is_refused_and_the_first_keeps_its_memory() {
         "a clean exit removes both"
     );
     assert!(!Path::new(&format!("/dev/shm/{name}.lock")).exists());
+}
+
+/// A time flag of `sim` out of range is one error line naming the flag, before anything is
+/// made; `--duration-s 1e300` used to panic converting to a Duration after the memory and
+/// socket were up (and left them behind).
+#[test]
+fn sim_time_flags_out_of_range_are_refused_before_anything_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = format!("nao_camcal_cli_sim_flags_{}", std::process::id());
+    let config = dir.path().join("c.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[camera]\nsim_socket = \"{}\"\n[joints]\nshm_name = \"/{name}\"\n",
+            dir.path().join("frames.sock").display()
+        ),
+    )
+    .unwrap();
+    for (flag, value) in [
+        ("--duration-s", "1e300"),
+        ("--duration-s", "inf"),
+        ("--duration-s", "NaN"),
+        ("--duration-s", "0"),
+        ("--repeat-s", "-5"),
+        ("--repeat-s", "1e300"),
+    ] {
+        let out = run(
+            &[
+                "sim",
+                "--config",
+                config.to_str().unwrap(),
+                &format!("{flag}={value}"),
+            ],
+            dir.path(),
+        );
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.starts_with("error: ") && err.contains(flag), "{err}");
+        assert!(err.len() < 300 && !err.contains("panicked"), "{err}");
+        assert!(!Path::new("/dev/shm").join(&name).exists(), "nothing made");
+    }
 }

@@ -341,6 +341,18 @@ fn parse_pose(text: &str) -> Result<[f64; 2], String> {
     }
 }
 
+/// Longest `--duration-s` or `--repeat-s`: a year.
+const SIM_MAX_SECONDS: f64 = 365.0 * 86_400.0;
+
+/// Why a time flag of `sim` is out of range, if it is.
+fn sim_seconds_problem(flag: &str, seconds: f64) -> Option<String> {
+    (!(seconds > 0.0 && seconds <= SIM_MAX_SECONDS)).then(|| {
+        format!(
+            "{flag} {seconds:?}: expected a time > 0 s and at most {SIM_MAX_SECONDS} s (a year)"
+        )
+    })
+}
+
 /// Runs the simulated robot.
 pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
     crate::cli::init_logging(verbose.max(1));
@@ -357,6 +369,15 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         Ok(p) => p,
         Err(e) => return fail(2, e),
     };
+    // Checked before anything starts (`from_secs_f64` panics past its range).
+    for (flag, value) in [
+        ("--duration-s", args.duration_s),
+        ("--repeat-s", args.repeat_s),
+    ] {
+        if let Some(e) = value.and_then(|s| sim_seconds_problem(flag, s)) {
+            return fail(2, e);
+        }
+    }
     if !(args.hold_s.is_finite() && args.hold_s >= 0.0) {
         return fail(
             2,
@@ -409,14 +430,11 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         truth.offset.roll_deg
     );
     // Until the duration or a signal, then clean up: the memory and the socket go away.
-    let duration = args.duration_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
+    let duration = args.duration_s.map(Duration::from_secs_f64);
     let waited = runtime().map(|rt| {
         rt.block_on(async {
-            use tokio::signal::unix::{signal, SignalKind};
-            let (Ok(mut term), Ok(mut int)) = (
-                signal(SignalKind::terminate()),
-                signal(SignalKind::interrupt()),
-            ) else {
+            // SIGHUP too: unhandled, it killed the simulator and left its memory behind.
+            let Ok(mut signals) = super::service::StopSignals::new() else {
                 return;
             };
             let sleep =
@@ -429,8 +447,7 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
             };
             tokio::select! {
                 _ = sleep => {}
-                _ = term.recv() => {}
-                _ = int.recv() => {}
+                _ = signals.recv() => {}
                 _ = output_lost => {}
             }
         })

@@ -105,7 +105,7 @@ impl Joints {
 
     /// Waits up to `patience` for the memory to be readable; the problem if it stays not.
     fn wait_readable(&self, patience: Duration) -> Option<String> {
-        let until = Instant::now() + patience;
+        let until = deadline_after(patience);
         loop {
             let problem = self.problem();
             if problem.is_none() || Instant::now() >= until {
@@ -129,6 +129,23 @@ impl Joints {
     fn set_problem(&self, problem: Option<String>) {
         *self.problem.lock().unwrap_or_else(|e| e.into_inner()) = problem;
     }
+}
+
+/// `now + d`, or a century from now when `d` does not fit (a duration from the config is
+/// range-checked there; this only keeps an unchecked one from panicking here).
+fn deadline_after(d: Duration) -> Instant {
+    let now = Instant::now();
+    now.checked_add(d)
+        .unwrap_or_else(|| now + Duration::from_secs(100 * 365 * 86_400))
+}
+
+/// Seconds as a Duration without `from_secs_f64`'s panics: NaN and negative are 0, too
+/// long is the longest.
+fn seconds(s: f64) -> Duration {
+    if s.is_nan() || s <= 0.0 {
+        return Duration::ZERO;
+    }
+    Duration::try_from_secs_f64(s).unwrap_or(Duration::MAX)
 }
 
 fn monotonic_ms() -> u64 {
@@ -263,13 +280,13 @@ pub fn calibrate_once(
         max_views: config.calibration.max_views,
     };
     progress.status("calibrating: waiting for views");
-    let patience = Duration::from_millis(2 * config.joints.max_age_ms.max(50));
+    let patience = Duration::from_millis(config.joints.max_age_ms.max(50).saturating_mul(2));
     if let Some(problem) = joints.wait_readable(patience) {
         drop(camera);
         return Outcome::Failed(format!("cannot calibrate without head joints: {problem}"));
     }
     let started = monotonic_now();
-    let deadline = Instant::now() + Duration::from_secs_f64(config.calibration.collect_s);
+    let deadline = deadline_after(seconds(config.calibration.collect_s));
     let mut collector = ViewCollector::new(&config.calibration, &config.placement);
     let (mut frames, mut moving, mut stale, mut same_pose) = (0usize, 0usize, 0usize, 0usize);
     let mut last_camera_error: Option<String> = None;
@@ -734,7 +751,7 @@ pub fn read_fresh(
     source: &mut dyn JointSource,
     patience: Duration,
 ) -> Result<JointSample, joints::JointError> {
-    let until = Instant::now() + patience;
+    let until = deadline_after(patience);
     loop {
         match source.read() {
             Ok(s) => return Ok(s),
@@ -750,6 +767,16 @@ fn _assert_sink_object_safe(_: &mut dyn DebugSink) {}
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn out_of_range_seconds_and_deadlines_do_not_panic() {
+        assert_eq!(seconds(f64::NAN), Duration::ZERO);
+        assert_eq!(seconds(-1.0), Duration::ZERO);
+        assert_eq!(seconds(1e300), Duration::MAX);
+        assert_eq!(seconds(f64::INFINITY), Duration::MAX);
+        assert_eq!(seconds(1.5), Duration::from_millis(1500));
+        assert!(deadline_after(Duration::MAX) > Instant::now() + Duration::from_secs(86_400));
+    }
 
     #[test]
     fn the_ready_line_names_only_the_triggers_that_are_on() {
