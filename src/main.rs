@@ -45,17 +45,35 @@ enum Command {
     },
 }
 
+/// Gives SIGPIPE back its default action, which Rust's start-up sets to "ignore": a command
+/// whose reader went away (`nao-camcal lines X.png | head -0`) then ends at its next write as
+/// `cat` or `grep` do, killed by SIGPIPE without a word (the shell shows 141 = 128 + 13, and
+/// `set -o pipefail` sees it), instead of a panic in `println!` ("failed printing to stdout:
+/// Broken pipe"). Only for the commands that print and end: `run`, `sim` and `demo` serve
+/// sockets whose peers come and go, where a write to a gone peer must stay an EPIPE error,
+/// not the end of the service. (The trigger client sends with MSG_NOSIGNAL for the same
+/// reason.)
+fn end_quietly_on_a_closed_stdout() {
+    // SAFETY: setting a signal's disposition to its default has no preconditions; no handler
+    // of ours is installed for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return usage_error(e),
     };
     // The service and the demo log one line per step (to the journal when there is one).
-    if !matches!(
+    let service = matches!(
         cli.command,
         Command::Run(_) | Command::Demo(_) | Command::Sim(_)
-    ) {
+    );
+    if !service {
         init_logging(cli.verbose);
+        end_quietly_on_a_closed_stdout();
     }
     match cli.command {
         Command::Calibrate(args) => run_calibrate(&args),

@@ -326,3 +326,69 @@ fn sim_time_flags_out_of_range_are_refused_before_anything_starts() {
         assert!(!Path::new("/dev/shm").join(&name).exists(), "nothing made");
     }
 }
+
+/// Runs the binary with a stdout whose reader has gone (the read end of its pipe closed
+/// before the child writes), as `nao-camcal ... | head -0` does.
+fn run_with_closed_stdout(args: &[&str], home: &Path) -> (std::process::ExitStatus, String) {
+    use std::os::fd::{FromRawFd, OwnedFd};
+    let mut fds = [0; 2];
+    // SAFETY: pipe2 fills two descriptors we then own.
+    assert_eq!(unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) }, 0);
+    // SAFETY: both descriptors are fresh and owned here only.
+    let (read, write) = unsafe { (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1])) };
+    drop(read);
+    let out = Command::new(BIN)
+        .args(args)
+        .env("HOME", home)
+        .env_remove("RUST_LOG")
+        .stdout(std::process::Stdio::from(write))
+        .output()
+        .unwrap();
+    (out.status, stderr(&out))
+}
+
+/// A closed stdout ends a printing command as it ends `cat`: killed by SIGPIPE (the shell's
+/// 141), nothing on stderr. It used to panic: "failed printing to stdout: Broken pipe".
+#[test]
+fn printing_commands_end_quietly_when_stdout_is_closed() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let sample = concat!(env!("CARGO_MANIFEST_DIR"), "/samples/penalty-area");
+    let mut config = DaemonConfig::default();
+    config.camera.source = FrameSourceKind::Sim;
+    config.camera.sim_socket = dir.path().join("frames.sock");
+    let name = format!("/nao_camcal_cli_pipe_{}", std::process::id());
+    config.joints.shm_name = Some(name.clone());
+    let world = SimWorld::new(&config, SimTruth::draw(1), 1).unwrap();
+    let robot = SimRobot::start(&config, world, HeadScript::still_at(0.0, 18.0), 1).unwrap();
+    let path = dir.path().join("c.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[joints]\nshm_name = \"{name}\"\n[output]\npath = \"{}\"\n",
+            dir.path().join("offsets.toml").display()
+        ),
+    )
+    .unwrap();
+    let config_arg = path.to_str().unwrap();
+    let frame = format!("{sample}/frame.png");
+    let scene = format!("{sample}/scene.toml");
+    for args in [
+        vec!["lines", frame.as_str()],
+        vec!["calibrate", scene.as_str()],
+        vec!["joints", "--config", config_arg],
+        vec!["doctor", "--config", config_arg],
+    ] {
+        let (status, err) = run_with_closed_stdout(&args, dir.path());
+        assert!(
+            !err.contains("panicked") && !err.contains("Broken pipe"),
+            "{args:?}: {err}"
+        );
+        assert_eq!(
+            status.signal(),
+            Some(libc::SIGPIPE),
+            "{args:?}: {status} {err}"
+        );
+    }
+    robot.stop();
+}

@@ -390,6 +390,25 @@ impl Daemon {
         }
     }
 
+    /// Waits (up to 10 s) until every thread is stopped: SIGSTOP arrives asynchronously.
+    fn wait_stopped(&self) {
+        let tasks = PathBuf::from(format!("/proc/{}/task", self.child.id()));
+        let stopped = || {
+            std::fs::read_dir(&tasks).unwrap().all(|t| {
+                let stat =
+                    std::fs::read_to_string(t.unwrap().path().join("stat")).unwrap_or_default();
+                // The state follows the parenthesised command name.
+                stat.rsplit_once(") ")
+                    .is_some_and(|(_, rest)| rest.starts_with('T'))
+            })
+        };
+        let until = std::time::Instant::now() + Duration::from_secs(10);
+        while !stopped() {
+            assert!(std::time::Instant::now() < until, "the daemon did not stop");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     fn signal(&self, signal: libc::c_int) {
         // SAFETY: kill on our own child's pid.
         assert_eq!(unsafe { libc::kill(self.child.id() as i32, signal) }, 0);
@@ -456,6 +475,7 @@ fn a_trigger_whose_client_gave_up_starts_no_calibration() {
     let dir = tempfile::tempdir().unwrap();
     let daemon = Daemon::start(dir.path());
     daemon.signal(libc::SIGSTOP);
+    daemon.wait_stopped();
     {
         let mut client = std::os::unix::net::UnixStream::connect(&daemon.socket).unwrap();
         std::io::Write::write_all(&mut client, b"calibrate\n").unwrap();

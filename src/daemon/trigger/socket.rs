@@ -12,7 +12,7 @@
 use super::{TriggerError, TriggerSender, TriggerSource};
 use crate::daemon::config::TriggerConfig;
 use std::ffi::OsStr;
-use std::io::{self, BufRead, BufReader, ErrorKind, Read, Write};
+use std::io::{self, BufRead, BufReader, ErrorKind, Read};
 use std::os::unix::fs::{DirBuilderExt, FileTypeExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -73,14 +73,12 @@ pub fn send_trigger(path: &Path) -> Result<String, TriggerError> {
             source,
         },
     };
-    let mut stream = std::os::unix::net::UnixStream::connect(path).map_err(io_error)?;
+    let stream = std::os::unix::net::UnixStream::connect(path).map_err(io_error)?;
     stream
         .set_read_timeout(Some(LINE_TIMEOUT))
         .and_then(|()| stream.set_write_timeout(Some(LINE_TIMEOUT)))
         .map_err(io_error)?;
-    stream
-        .write_all(format!("{CALIBRATE}\n").as_bytes())
-        .map_err(io_error)?;
+    send_all(&stream, format!("{CALIBRATE}\n").as_bytes()).map_err(io_error)?;
     let mut reply = String::new();
     BufReader::new(&stream)
         .take(MAX_LINE)
@@ -93,6 +91,35 @@ pub fn send_trigger(path: &Path) -> Result<String, TriggerError> {
         });
     }
     Ok(reply.to_string())
+}
+
+/// Writes `bytes` with MSG_NOSIGNAL: a daemon that closed the connection is an EPIPE error
+/// here, even in the commands that give SIGPIPE its default action (see `main.rs`).
+fn send_all(stream: &std::os::unix::net::UnixStream, mut bytes: &[u8]) -> io::Result<()> {
+    use std::os::fd::AsRawFd;
+    while !bytes.is_empty() {
+        // SAFETY: send reads at most `bytes.len()` bytes from a live slice, on a descriptor
+        // the stream owns.
+        let sent = unsafe {
+            libc::send(
+                stream.as_raw_fd(),
+                bytes.as_ptr().cast(),
+                bytes.len(),
+                libc::MSG_NOSIGNAL,
+            )
+        };
+        match sent {
+            n if n > 0 => bytes = &bytes[n as usize..],
+            0 => return Err(ErrorKind::WriteZero.into()),
+            _ => {
+                let e = io::Error::last_os_error();
+                if e.kind() != ErrorKind::Interrupted {
+                    return Err(e);
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The bound socket's file, removed when the listeners stop (unless another daemon has
@@ -347,6 +374,7 @@ fn remove_stale(path: &Path) -> Result<(), TriggerError> {
 mod tests {
     use super::*;
     use std::ffi::OsString;
+    use std::io::Write;
 
     fn os(s: &str) -> OsString {
         OsString::from(s)
