@@ -3,6 +3,12 @@
 //! runs on a blocking thread — camera open, views, the core's fit, the files — while the
 //! loop keeps the systemd watchdog fed. The camera is opened only while a calibration runs,
 //! so the team framework has it the rest of the time.
+//!
+//! SIGTERM, SIGINT and SIGHUP stop it the same way (a running calibration is ended and
+//! nothing written, the joint thread joined, the trigger socket and its lock removed, exit
+//! 0). SIGHUP does not reload the config, and its log line says so: a changed config is
+//! applied by `systemctl restart nao-camcal`, which also shows a broken one as the unit's
+//! failure. See [`StopSignals`].
 
 use super::config::{DaemonConfig, TriggerConfig};
 use super::gesture::{GestureDetector, GestureEvent};

@@ -9,6 +9,11 @@
 //! calibration. The claim travels inside the event and frees the state when the service
 //! drops it, so a calibration that ends in any way (done, failed, panicked) frees it too.
 //!
+//! One daemon per config: [`listen`] first takes a lock ([`InstanceLock`], `flock(2)`) on
+//! `<socket path>.lock`, also when the socket is off, and a second daemon is refused with
+//! the first one's pid. The simulated robot locks its joint memory and frame socket the same
+//! way.
+//!
 //! The gesture is read by the service (it polls the joints); it feeds
 //! [`crate::daemon::gesture::GestureDetector`] and calls
 //! [`TriggerSender::fire`]`(TriggerSource::Gesture)` on

@@ -1,6 +1,9 @@
 //! The trigger socket: a Unix stream socket, mode 0600, speaking one line each way. The client
 //! sends `calibrate\n`; the daemon answers `accepted\n` or `refused: <reason>\n` (e.g.
-//! `refused: a calibration is running (view 3/10)`), then closes.
+//! `refused: a calibration is running (view 3/10)`), then closes. Anything else, a request
+//! that is not UTF-8 included, gets an `error: ...` line. An accepted request counts only
+//! once `accepted` reached its client: one whose client gave up (the client waits 10 s) and
+//! closed its end is withdrawn, with a log line, and starts nothing.
 //!
 //! Where it lives: `[trigger] socket_path`, else `$RUNTIME_DIRECTORY/trigger.sock` (systemd's
 //! `RuntimeDirectory=nao-camcal`: `/run/nao-camcal` for a system unit,
