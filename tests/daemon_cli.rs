@@ -308,14 +308,10 @@ fn sim_time_flags_out_of_range_are_refused_before_anything_starts() {
         ("--duration-s", "0"),
         ("--repeat-s", "-5"),
         ("--repeat-s", "1e300"),
+        ("--hold-s", "-1"),
     ] {
         let out = run(
-            &[
-                "sim",
-                "--config",
-                config.to_str().unwrap(),
-                &format!("{flag}={value}"),
-            ],
+            &["sim", "--config", config.to_str().unwrap(), flag, value],
             dir.path(),
         );
         let err = stderr(&out);

@@ -304,13 +304,13 @@ pub struct SimArgs {
     #[arg(long)]
     pub truth_out: Option<PathBuf>,
     /// Play the gesture and head motion again every this many seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub repeat_s: Option<f64>,
     /// Do not play the gesture (trigger with `nao-camcal trigger` instead).
     #[arg(long)]
     pub no_gesture: bool,
     /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration_s: Option<f64>,
     /// Write the frames to this V4L2 video output node (YUYV at the config's camera size,
     /// upside down unless `[camera] flip = "none"`) instead of serving them on the frame
@@ -318,7 +318,7 @@ pub struct SimArgs {
     #[arg(long, value_name = "DEVICE")]
     pub frames_to: Option<PathBuf>,
     /// How long the head holds each pose (s).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub hold_s: f64,
     /// A head pose as `YAW,PITCH` in degrees; repeat for several (default: five yaws over
     /// ±40° at pitch 18°).
