@@ -35,8 +35,11 @@ async fn client(path: &Path) -> Result<String, TriggerError> {
 /// or whose events never reach the channel.
 #[tokio::test]
 async fn sigusr1_sends_a_signal_trigger() {
+    let dir = tempfile::tempdir().unwrap();
     let config = TriggerConfig {
         socket: false,
+        // The daemon's lock goes beside the socket path even when the socket is off.
+        socket_path: Some(dir.path().join("trigger.sock")),
         ..TriggerConfig::default()
     };
     let (sender, mut events) = trigger::channel(10);
@@ -88,7 +91,7 @@ async fn socket_trigger_is_accepted_refused_while_running_and_gone_after_stop() 
 }
 
 /// A crashed daemon leaves its socket file behind; the next start must replace it, while a
-/// second daemon next to a live one must not steal its socket.
+/// second daemon next to a live one must not steal its socket: its lock refuses it.
 #[tokio::test]
 async fn stale_socket_is_replaced_and_live_one_is_kept() {
     let dir = tempfile::tempdir().unwrap();
@@ -98,12 +101,14 @@ async fn stale_socket_is_replaced_and_live_one_is_kept() {
     let (sender, _events) = trigger::channel(10);
     let first = trigger::listen(&socket_only(&path), &sender).expect("stale file replaced");
     let err = trigger::listen(&socket_only(&path), &sender).unwrap_err();
+    assert!(matches!(err, TriggerError::Locked(_)), "{err}");
     assert!(
-        matches!(err, TriggerError::AlreadyListening { .. }),
-        "{err}"
+        err.to_string().contains("trigger.sock.lock"),
+        "names the lock: {err}"
     );
     assert!(path.exists(), "the live socket is kept");
     drop(first);
+    assert!(!dir.path().join("trigger.sock.lock").exists());
 }
 
 /// `from_env` and `watchdog_interval` read process-global variables, so they are all set
@@ -310,4 +315,226 @@ fn parse_journal_record(mut data: &[u8]) -> Vec<(String, String)> {
         }
     }
     fields
+}
+
+// ---- the real binary ---------------------------------------------------------------------
+
+const BIN: &str = env!("CARGO_BIN_EXE_nao-camcal");
+
+/// A `nao-camcal run` child on a config of its own in `dir` (no joint memory, no camera: it
+/// starts and waits for triggers), its stderr in a file.
+struct Daemon {
+    child: std::process::Child,
+    socket: PathBuf,
+    log: PathBuf,
+}
+
+fn daemon_config(dir: &Path) -> PathBuf {
+    let config = dir.join("nao-camcal.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[joints]\nshm_name = \"/nao_camcal_signals_absent_{}\"\n[trigger]\ngesture = false\nsignal = false\nsocket_path = \"{}\"\n[output]\npath = \"{}\"\n",
+            std::process::id(),
+            dir.join("trigger.sock").display(),
+            dir.join("offsets.toml").display()
+        ),
+    )
+    .unwrap();
+    config
+}
+
+impl Daemon {
+    /// Starts the daemon on `config`, logging to `log`; does not wait.
+    fn spawn(config: &Path, log: &Path) -> Self {
+        let child = Command::new(BIN)
+            .args(["run", "--config"])
+            .arg(config)
+            .env_remove("RUST_LOG")
+            .env_remove("NOTIFY_SOCKET")
+            .env_remove("WATCHDOG_USEC")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .expect("start nao-camcal run");
+        let dir = config.parent().unwrap();
+        Self {
+            child,
+            socket: dir.join("trigger.sock"),
+            log: log.to_path_buf(),
+        }
+    }
+
+    /// Starts the daemon and waits for its ready line.
+    fn start(dir: &Path) -> Self {
+        let daemon = Self::spawn(&daemon_config(dir), &dir.join("run.log"));
+        daemon.wait_for_log("nao-camcal ready");
+        daemon
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Waits (up to 10 s) until the log holds `text`.
+    fn wait_for_log(&self, text: &str) {
+        let until = std::time::Instant::now() + Duration::from_secs(10);
+        while !self.log().contains(text) {
+            assert!(
+                std::time::Instant::now() < until,
+                "no {text:?} in the log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits (up to 10 s) until every thread is stopped: SIGSTOP arrives asynchronously.
+    fn wait_stopped(&self) {
+        let tasks = PathBuf::from(format!("/proc/{}/task", self.child.id()));
+        let stopped = || {
+            std::fs::read_dir(&tasks).unwrap().all(|t| {
+                let stat =
+                    std::fs::read_to_string(t.unwrap().path().join("stat")).unwrap_or_default();
+                // The state follows the parenthesised command name.
+                stat.rsplit_once(") ")
+                    .is_some_and(|(_, rest)| rest.starts_with('T'))
+            })
+        };
+        let until = std::time::Instant::now() + Duration::from_secs(10);
+        while !stopped() {
+            assert!(std::time::Instant::now() < until, "the daemon did not stop");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn signal(&self, signal: libc::c_int) {
+        // SAFETY: kill on our own child's pid.
+        assert_eq!(unsafe { libc::kill(self.child.id() as i32, signal) }, 0);
+    }
+
+    /// Waits up to `limit` for the exit; kills and fails past it.
+    fn wait_exit(&mut self, limit: Duration) -> std::process::ExitStatus {
+        let until = std::time::Instant::now() + limit;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            if std::time::Instant::now() >= until {
+                let _ = self.child.kill();
+                panic!("the daemon did not exit within {limit:?}:\n{}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// SIGHUP (a closed ssh session, `kill -HUP`) stops the daemon as SIGTERM does: one log line
+/// saying the config is not reloaded and how to apply a new one, exit 0, the socket removed.
+/// Without a handler it died of the signal (rc 129), silently, its socket left behind.
+#[test]
+fn sighup_logs_one_line_and_exits_cleanly_without_its_socket() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut daemon = Daemon::start(dir.path());
+    assert!(daemon.socket.exists(), "the daemon listens");
+    daemon.signal(libc::SIGHUP);
+    let status = daemon.wait_exit(Duration::from_secs(5));
+    let log = daemon.log();
+    assert_eq!(status.code(), Some(0), "{status}:\n{log}");
+    let line = log
+        .lines()
+        .find(|l| l.contains("SIGHUP"))
+        .unwrap_or_else(|| panic!("no SIGHUP line in the log:\n{log}"));
+    assert!(line.contains("systemctl restart nao-camcal"), "{line}");
+    assert!(!daemon.socket.exists(), "the socket file is removed");
+    assert!(!log.contains("panicked"), "{log}");
+    let ready = log
+        .lines()
+        .find(|l| l.contains("nao-camcal ready"))
+        .unwrap();
+    assert!(
+        !ready.contains("gesture") && ready.contains(&daemon.socket.display().to_string()),
+        "the ready line names the socket, and no gesture when it is off: {ready}"
+    );
+}
+
+/// A `nao-camcal trigger` that gave up while the daemon could not run (stopped here with
+/// SIGSTOP, as a swapping robot stalls it) left its request in the socket: once the daemon
+/// runs again that request must not start a calibration, and the next client still gets
+/// `accepted` at once.
+#[test]
+fn a_trigger_whose_client_gave_up_starts_no_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let daemon = Daemon::start(dir.path());
+    daemon.signal(libc::SIGSTOP);
+    daemon.wait_stopped();
+    {
+        let mut client = std::os::unix::net::UnixStream::connect(&daemon.socket).unwrap();
+        std::io::Write::write_all(&mut client, b"calibrate\n").unwrap();
+        // The client gives up and goes.
+    }
+    daemon.signal(libc::SIGCONT);
+    daemon.wait_for_log("withdrawn");
+    let log = daemon.log();
+    assert!(
+        !log.contains("calibration triggered"),
+        "a calibration started for a client that was gone:\n{log}"
+    );
+    let out = Command::new(BIN)
+        .args(["trigger", "--config"])
+        .arg(dir.path().join("nao-camcal.toml"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", daemon.log());
+    daemon.wait_for_log("calibration triggered by socket");
+}
+
+/// Two daemons on one config: the second stops within 5 s with one error line naming the lock
+/// file and the first one's pid; the first keeps its socket and still answers. After the
+/// first is SIGKILLed (socket and lock file left behind), a new one starts: no stale lock.
+#[test]
+fn a_second_daemon_on_one_config_is_refused_and_a_killed_ones_lock_is_not_stale() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = Daemon::start(dir.path());
+    let config = dir.path().join("nao-camcal.toml");
+    let mut second = Daemon::spawn(&config, &dir.path().join("second.log"));
+    let status = second.wait_exit(Duration::from_secs(5));
+    assert_eq!(status.code(), Some(1), "{}", second.log());
+    let log = second.log();
+    let errors: Vec<&str> = log.lines().filter(|l| l.starts_with("error: ")).collect();
+    assert_eq!(errors.len(), 1, "{log}");
+    let lock = dir.path().join("trigger.sock.lock");
+    assert!(
+        errors[0].contains(&lock.display().to_string())
+            && errors[0].contains(&format!("pid {}", first.child.id()))
+            && errors[0].len() < 300,
+        "{}",
+        errors[0]
+    );
+    assert!(first.socket.exists(), "the first one's socket is kept");
+    let out = Command::new(BIN)
+        .args(["trigger", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "the first still answers");
+    first.wait_for_log("calibration triggered by socket");
+
+    first.signal(libc::SIGKILL);
+    first.wait_exit(Duration::from_secs(5));
+    assert!(first.socket.exists() && lock.exists(), "a kill leaves both");
+    let mut third = Daemon::spawn(&config, &dir.path().join("third.log"));
+    third.wait_for_log("nao-camcal ready");
+    third.signal(libc::SIGTERM);
+    assert_eq!(third.wait_exit(Duration::from_secs(5)).code(), Some(0));
+    assert!(!lock.exists(), "a clean exit removes the lock file");
 }

@@ -301,13 +301,13 @@ pub struct SimArgs {
     #[arg(long)]
     pub truth_out: Option<PathBuf>,
     /// Play the gesture and head motion again every this many seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub repeat_s: Option<f64>,
     /// Do not play the gesture (trigger with `nao-camcal trigger` instead).
     #[arg(long)]
     pub no_gesture: bool,
     /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration_s: Option<f64>,
     /// Write the frames to this V4L2 video output node (YUYV at the config's camera size,
     /// upside down unless `[camera] flip = "none"`) instead of serving them on the frame
@@ -315,7 +315,7 @@ pub struct SimArgs {
     #[arg(long, value_name = "DEVICE")]
     pub frames_to: Option<PathBuf>,
     /// How long the head holds each pose (s).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub hold_s: f64,
     /// A head pose as `YAW,PITCH` in degrees; repeat for several (default: five yaws over
     /// ±40° at pitch 18°).
@@ -338,6 +338,18 @@ fn parse_pose(text: &str) -> Result<[f64; 2], String> {
     }
 }
 
+/// Longest `--duration-s` or `--repeat-s`: a year.
+const SIM_MAX_SECONDS: f64 = 365.0 * 86_400.0;
+
+/// Why a time flag of `sim` is out of range, if it is.
+fn sim_seconds_problem(flag: &str, seconds: f64) -> Option<String> {
+    (!(seconds > 0.0 && seconds <= SIM_MAX_SECONDS)).then(|| {
+        format!(
+            "{flag} {seconds:?}: expected a time > 0 s and at most {SIM_MAX_SECONDS} s (a year)"
+        )
+    })
+}
+
 /// Runs the simulated robot.
 pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
     crate::cli::init_logging(verbose.max(1));
@@ -354,6 +366,15 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         Ok(p) => p,
         Err(e) => return fail(2, e),
     };
+    // Checked before anything starts (`from_secs_f64` panics past its range).
+    for (flag, value) in [
+        ("--duration-s", args.duration_s),
+        ("--repeat-s", args.repeat_s),
+    ] {
+        if let Some(e) = value.and_then(|s| sim_seconds_problem(flag, s)) {
+            return fail(2, e);
+        }
+    }
     if !(args.hold_s.is_finite() && args.hold_s >= 0.0) {
         return fail(
             2,
@@ -406,14 +427,11 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
         truth.offset.roll_deg
     );
     // Until the duration or a signal, then clean up: the memory and the socket go away.
-    let duration = args.duration_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
+    let duration = args.duration_s.map(Duration::from_secs_f64);
     let waited = runtime().map(|rt| {
         rt.block_on(async {
-            use tokio::signal::unix::{signal, SignalKind};
-            let (Ok(mut term), Ok(mut int)) = (
-                signal(SignalKind::terminate()),
-                signal(SignalKind::interrupt()),
-            ) else {
+            // SIGHUP too: unhandled, it killed the simulator and left its memory behind.
+            let Ok(mut signals) = super::service::StopSignals::new() else {
                 return;
             };
             let sleep =
@@ -426,8 +444,7 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
             };
             tokio::select! {
                 _ = sleep => {}
-                _ = term.recv() => {}
-                _ = int.recv() => {}
+                _ = signals.recv() => {}
                 _ = output_lost => {}
             }
         })

@@ -9,13 +9,20 @@
 //! calibration. The claim travels inside the event and frees the state when the service
 //! drops it, so a calibration that ends in any way (done, failed, panicked) frees it too.
 //!
+//! One daemon per config: [`listen`] first takes a lock ([`InstanceLock`], `flock(2)`) on
+//! `<socket path>.lock`, also when the socket is off, and a second daemon is refused with
+//! the first one's pid. The simulated robot locks its joint memory and frame socket the same
+//! way.
+//!
 //! The gesture is read by the service (it polls the joints); it feeds
 //! [`crate::daemon::gesture::GestureDetector`] and calls
 //! [`TriggerSender::fire`]`(TriggerSource::Gesture)` on
 //! [`crate::daemon::gesture::GestureEvent::Triggered`].
 
+mod lock;
 mod socket;
 
+pub use lock::{lock_path_beside, InstanceLock, LockError};
 pub use socket::{client_socket_path, send_trigger, socket_path};
 
 use crate::daemon::config::TriggerConfig;
@@ -174,30 +181,67 @@ pub fn channel(max_views: usize) -> (TriggerSender, mpsc::Receiver<TriggerEvent>
 impl TriggerSender {
     /// Starts a calibration unless one is running; logs the decision either way.
     pub fn fire(&self, source: TriggerSource) -> Result<(), Refusal> {
-        let outcome = self
+        self.reserve(source).map(Reserved::send)
+    }
+
+    /// Claims the state and a slot in the channel for a trigger from `source` without sending
+    /// it yet: the socket answers its client first and sends only when the answer was
+    /// delivered, so a request whose client has gone starts nothing. Refusals are logged.
+    pub fn reserve(&self, source: TriggerSource) -> Result<Reserved<'_>, Refusal> {
+        let reserved = self
             .state
             .try_claim()
             .map_err(Refusal::Busy)
             .and_then(|claim| {
-                // A failed send returns the event, whose claim frees the state when dropped.
-                self.events
-                    .try_send(TriggerEvent { source, claim })
-                    .map_err(|_| Refusal::Stopped)
+                // A closed channel drops the claim here, which frees the state.
+                let permit = self.events.try_reserve().map_err(|_| Refusal::Stopped)?;
+                Ok(Reserved {
+                    source,
+                    claim,
+                    permit,
+                })
             });
-        match &outcome {
-            Ok(()) => tracing::info!(%source, "calibration triggered by {source}"),
-            Err(refusal) => tracing::info!(
+        if let Err(refusal) = &reserved {
+            tracing::info!(
                 %source,
                 reason = %refusal,
                 "trigger by {source} refused: {refusal}"
-            ),
+            );
         }
-        outcome
+        reserved
     }
 
     /// The state the sources consult (for the service's status line).
     pub fn state(&self) -> &Arc<CalibrationState> {
         &self.state
+    }
+}
+
+/// An accepted trigger that holds the state and its channel slot but has not reached the
+/// service: [`Reserved::send`] starts the calibration, dropping it (or
+/// [`Reserved::withdraw`]) leaves the service idle.
+#[derive(Debug)]
+pub struct Reserved<'a> {
+    source: TriggerSource,
+    claim: CalibrationClaim,
+    permit: mpsc::Permit<'a, TriggerEvent>,
+}
+
+impl Reserved<'_> {
+    /// Sends the trigger to the service loop (cannot fail: the slot is held).
+    pub fn send(self) {
+        let source = self.source;
+        self.permit.send(TriggerEvent {
+            source,
+            claim: self.claim,
+        });
+        tracing::info!(%source, "calibration triggered by {source}");
+    }
+
+    /// Gives the trigger up, saying why; the service stays idle.
+    pub fn withdraw(self, why: &str) {
+        let source = self.source;
+        tracing::info!(%source, reason = why, "trigger by {source} withdrawn: {why}");
     }
 }
 
@@ -289,6 +333,9 @@ pub enum TriggerError {
         /// The system's reason.
         source: std::io::Error,
     },
+    /// Another daemon with this socket path runs (or the lock beside it cannot be taken).
+    #[error(transparent)]
+    Locked(#[from] LockError),
     /// The SIGUSR1 handler could not be installed.
     #[error("cannot handle SIGUSR1: {source}: set [trigger] signal = false")]
     Signal {
@@ -302,17 +349,24 @@ pub enum TriggerError {
 pub struct TriggerListeners {
     tasks: Vec<JoinHandle<()>>,
     socket: Option<socket::SocketFile>,
+    /// Held for the service's life; last, so the socket file goes before the lock.
+    _lock: InstanceLock,
 }
 
 /// Starts the sources `config` enables other than the gesture (which the service feeds):
 /// the `SIGUSR1` handler and the trigger socket. Must run inside a tokio runtime.
+///
+/// First it takes the daemon's lock, `<socket path>.lock` (also when the socket is off): two
+/// daemons with one config would both calibrate on one trigger and write one output.
 pub fn listen(
     config: &TriggerConfig,
     sender: &TriggerSender,
 ) -> Result<TriggerListeners, TriggerError> {
+    let lock = socket::lock(&socket_path(config))?;
     let mut listeners = TriggerListeners {
         tasks: Vec::new(),
         socket: None,
+        _lock: lock,
     };
     if config.signal {
         let mut usr1 = signal(SignalKind::user_defined1())
