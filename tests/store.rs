@@ -678,8 +678,11 @@ fn killed_bhuman_writers_never_leave_a_torn_file_nor_lose_the_lower_camera() {
 fn file_has_its_line(out: &OutputConfig) -> Result<(), String> {
     let digest = store::sha256_hex(&fs::read(&out.path).map_err(|e| e.to_string())?);
     let lines = history_lines(&store::history_path(out));
+    // The newest line with the file's bytes describes it: the same bytes may have been
+    // written before by a writer killed before its rename (that line aborted).
     let line = lines
         .iter()
+        .rev()
         .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
         .find(|v| v["sha256"] == digest.as_str());
     match line {

@@ -171,7 +171,7 @@ pub fn joints(args: &JointsArgs) -> ExitCode {
 fn fresh_sample(config: &DaemonConfig) -> Result<(joints::JointSample, &'static str), String> {
     let mut source = joints::open(&config.joints).map_err(|e| e.to_string())?;
     let backend = source.backend();
-    let patience = Duration::from_millis(config.joints.max_age_ms.max(100) * 2);
+    let patience = Duration::from_millis(config.joints.max_age_ms.max(100).saturating_mul(2));
     read_fresh(source.as_mut(), patience)
         .map(|s| (s, backend))
         .map_err(|e| e.to_string())
@@ -230,7 +230,7 @@ pub fn doctor(args: &DoctorArgs) -> ExitCode {
         ),
         Err(e) => line(false, "joints", e),
     }
-    match check_writable(&config.output.path) {
+    match check_writable(&config.output) {
         Ok(()) => line(
             true,
             "output",
@@ -258,8 +258,9 @@ pub fn doctor(args: &DoctorArgs) -> ExitCode {
 /// Whether the offsets file may be written: the store's own check (a regular file or none,
 /// links followed, its directory there), so that `doctor` and a write never disagree; then
 /// whether a file can be created next to it (and removed again).
-fn check_writable(path: &Path) -> Result<(), String> {
-    crate::store::check_target(path).map_err(|e| format!("{e} (or set [output] path)"))?;
+fn check_writable(output: &config::OutputConfig) -> Result<(), String> {
+    let path = output.path.as_path();
+    crate::store::check_output(output).map_err(|e| format!("{e} (or set [output] path)"))?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),

@@ -420,7 +420,8 @@ pub fn calibrate_once(
                 files,
             }
         }
-        // The offsets are in place; only the history line is missing.
+        // The offsets are in place; their history line stays pending until the next write
+        // (or start) settles it.
         Err(
             e @ store::StoreError::History {
                 offsets_written: true,
@@ -555,6 +556,21 @@ pub async fn serve(
     let config = &context.config;
     let (sender, mut events) = trigger::channel(config.calibration.max_views);
     let listeners = trigger::listen(&config.trigger, &sender).map_err(|e| e.to_string())?;
+    // With the lock held (listen), a line a killed predecessor left pending is settled now,
+    // so that the history tells the truth before the first calibration (the write would
+    // settle it too).
+    match store::settle_history(&config.output) {
+        Ok(s) if s.written + s.aborted > 0 => info!(
+            written = s.written,
+            aborted = s.aborted,
+            "history: {} pending line(s) of a killed calibration settled ({} written, {} aborted)",
+            s.written + s.aborted,
+            s.written,
+            s.aborted
+        ),
+        Ok(_) => {}
+        Err(e) => warn!(error = %e, "history not settled: {e}"),
+    }
     let joints = Arc::new(Joints::new(config));
     let stop = Arc::new(AtomicBool::new(false));
     let poller = {

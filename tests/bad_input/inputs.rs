@@ -299,6 +299,26 @@ pub fn rows() -> Vec<Row> {
             "[calibration]\nmax_views = 10000\n",
             &["[calibration] max_views", "at most 20"],
         ),
+        // Item 9: the simulated robot's times panicked converting to a Duration, or were
+        // ignored when negative.
+        Row::new(
+            "sim --duration-s 1e300",
+            |sb| config(sb, ""),
+            &["sim", "--config", "config.toml", "--duration-s", "1e300"],
+            Expect::Refused {
+                code: Some(2),
+                needles: &["--duration-s", "a year"],
+            },
+        ),
+        Row::new(
+            "sim --repeat-s -5",
+            |sb| config(sb, ""),
+            &["sim", "--config", "config.toml", "--repeat-s", "-5"],
+            Expect::Refused {
+                code: Some(2),
+                needles: &["--repeat-s"],
+            },
+        ),
         // Found by the fuzz target (tests/fuzz/scene.rs): a table header cut inside a
         // character panicked; a header of spaces was echoed whole.
         calibrate_row(

@@ -38,6 +38,34 @@ use tracing::{debug, info};
 
 /// First four bytes of every frame header.
 pub const MAGIC: [u8; 4] = *b"NCF1";
+/// Sends the one-byte frame request with `MSG_NOSIGNAL`: a server gone mid-way is an
+/// error to report (doctor's FAIL line), not a SIGPIPE that kills a command that restored
+/// SIGPIPE's default action for its stdout.
+fn send_request(stream: &std::os::unix::net::UnixStream) -> io::Result<()> {
+    use std::os::fd::AsRawFd;
+    loop {
+        // SAFETY: the buffer is one valid byte; the descriptor is the stream's own.
+        let sent = unsafe {
+            libc::send(
+                stream.as_raw_fd(),
+                [REQUEST_FRAME].as_ptr().cast(),
+                1,
+                libc::MSG_NOSIGNAL,
+            )
+        };
+        match sent {
+            1 => return Ok(()),
+            0 => return Err(io::Error::from(io::ErrorKind::WriteZero)),
+            _ => {
+                let e = io::Error::last_os_error();
+                if e.kind() != io::ErrorKind::Interrupted {
+                    return Err(e);
+                }
+            }
+        }
+    }
+}
+
 /// The request for one frame.
 pub const REQUEST_FRAME: u8 = b'F';
 /// Bytes in a frame header.
@@ -118,7 +146,7 @@ impl SimFrameSource {
             },
         };
         let stream = self.connected()?;
-        stream.write_all(&[REQUEST_FRAME]).map_err(lost)?;
+        send_request(stream).map_err(lost)?;
         let mut header = [0; HEADER_LEN];
         stream.read_exact(&mut header).map_err(lost)?;
         let header = Header::parse(&header).map_err(|detail| CameraError::SimProtocol {
