@@ -147,6 +147,15 @@ pub const ECHO_CHARS: usize = 60;
 /// `text` as an error may echo it: at most [`ECHO_CHARS`] characters, the middle cut out
 /// ("abc…xyz (200000 characters)") so that both ends, which tell most, stay.
 pub fn echo(text: &str) -> String {
+    // A line break or a terminal escape in a name would break the one line (or the
+    // terminal): shown escaped, as `\n`.
+    let escaped: String;
+    let text = if text.chars().any(char::is_control) {
+        escaped = text.escape_debug().to_string();
+        escaped.as_str()
+    } else {
+        text
+    };
     let count = text.chars().count();
     if count <= ECHO_CHARS {
         return text.to_string();
@@ -280,6 +289,8 @@ mod tests {
         assert!(shown.ends_with("(100011 characters)"), "{shown}");
         // Multi-byte characters are cut at character boundaries.
         assert!(echo(&"ü".repeat(500)).starts_with("üü"));
+        assert_eq!(echo("a\nb.png"), "a\\nb.png");
+        assert_eq!(echo("über.png"), "über.png");
         let message = format!("unknown key `{}`, expected `a` or `b`", "k".repeat(5000));
         let shown = echo_words(&message);
         assert!(shown.starts_with("unknown key `kkk"), "{shown}");

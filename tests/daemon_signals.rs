@@ -538,3 +538,35 @@ fn a_second_daemon_on_one_config_is_refused_and_a_killed_ones_lock_is_not_stale(
     assert_eq!(third.wait_exit(Duration::from_secs(5)).code(), Some(0));
     assert!(!lock.exists(), "a clean exit removes the lock file");
 }
+
+/// Catches: two daemons whose sockets differ (a shell's XDG_RUNTIME_DIR beside the unit's
+/// RUNTIME_DIRECTORY) but whose output is one, both running and writing one file and one
+/// history (the second's start settled the first's pending line as aborted).
+#[test]
+fn a_second_daemon_on_one_output_is_refused_whatever_its_socket() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = Daemon::start(dir.path());
+    let other = dir.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("nao-camcal.toml")).unwrap();
+    let config = other.join("nao-camcal.toml");
+    let first_socket = dir.path().join("trigger.sock").display().to_string();
+    let second_socket = other.join("trigger.sock").display().to_string();
+    std::fs::write(&config, text.replace(&first_socket, &second_socket)).unwrap();
+    let mut second = Daemon::spawn(&config, &other.join("second.log"));
+    let status = second.wait_exit(Duration::from_secs(5));
+    assert_eq!(status.code(), Some(1), "{}", second.log());
+    let log = second.log();
+    let errors: Vec<&str> = log.lines().filter(|l| l.starts_with("error: ")).collect();
+    assert_eq!(errors.len(), 1, "{log}");
+    assert!(
+        errors[0].contains("offsets.toml.history.lock")
+            && errors[0].contains("[output] path")
+            && errors[0].contains(&format!("pid {}", first.child.id()))
+            && errors[0].chars().count() < 300,
+        "{}",
+        errors[0]
+    );
+    first.signal(libc::SIGTERM);
+    assert_eq!(first.wait_exit(Duration::from_secs(5)).code(), Some(0));
+}

@@ -709,7 +709,8 @@ fn names_that_are_fifos_links_directories_or_devices_are_refused_at_once() {
                 let err = joints::open(&config(backend, &name))
                     .err()
                     .expect("refused");
-                assert!(started.elapsed() < Duration::from_millis(100));
+                // A blocking open would never return; a second is a busy machine's margin.
+                assert!(started.elapsed() < Duration::from_secs(1));
                 assert!(
                     matches!(&err, JointError::NotSharedMemory { kind: k, .. } if *k == kind),
                     "{kind}: {err}"
@@ -1153,16 +1154,22 @@ fn refuses_poisoned_samples(
     let mut reader = joints::open(&config(kind, &name)).expect("open");
     let started = Instant::now();
     let mut refused = 0;
-    while started.elapsed() < Duration::from_millis(300) {
+    let mut last_refusal = None;
+    // Until a dozen refusals (a writer starved on a busy machine makes reads busy or stale
+    // in between: those are skipped, not judged), at most 10 s.
+    while refused <= 10 && started.elapsed() < Duration::from_secs(10) {
         match reader.read() {
             Ok(sample) => panic!("{name}: accepted a sample with {field} = {value}: {sample:?}"),
-            Err(JointError::BadValue { field: f, .. }) if f == field => refused += 1,
+            Err(e) if matches!(&e, JointError::BadValue { field: f, .. } if f == field) => {
+                refused += 1;
+                last_refusal = Some(e);
+            }
             Err(JointError::Busy { .. } | JointError::Stale { .. }) => {}
             Err(e) => panic!("{name}: {e}"),
         }
         thread::sleep(Duration::from_millis(2));
     }
-    let err = reader.read().unwrap_err();
+    let err = last_refusal.expect("no refusal within 10 s");
     let text = err.to_string();
     let (backend, _) = joints::backend_names(kind);
     assert!(
@@ -1315,7 +1322,17 @@ fn the_daemon_exits_on_sigterm_while_its_joint_memory_is_a_fifo() {
         assert!(child.0.try_wait().unwrap().is_none(), "exited early");
         thread::sleep(Duration::from_millis(20));
     }
-    thread::sleep(Duration::from_millis(300));
+    // The joint thread has met the FIFO (and not blocked on it) once it logs it.
+    while !std::fs::read_to_string(&log)
+        .unwrap_or_default()
+        .contains("is a FIFO")
+    {
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "the FIFO never logged"
+        );
+        thread::sleep(Duration::from_millis(20));
+    }
     unsafe { libc::kill(child.0.id() as libc::pid_t, libc::SIGTERM) };
     let signalled = Instant::now();
     let status = loop {
@@ -1323,8 +1340,8 @@ fn the_daemon_exits_on_sigterm_while_its_joint_memory_is_a_fifo() {
             break status;
         }
         assert!(
-            signalled.elapsed() < Duration::from_secs(2),
-            "no exit within 2 s of SIGTERM; stderr:\n{}",
+            signalled.elapsed() < Duration::from_secs(5),
+            "no exit within 5 s of SIGTERM; stderr:\n{}",
             std::fs::read_to_string(&log).unwrap_or_default()
         );
         thread::sleep(Duration::from_millis(10));

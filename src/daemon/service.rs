@@ -556,7 +556,30 @@ pub async fn serve(
     let config = &context.config;
     let (sender, mut events) = trigger::channel(config.calibration.max_views);
     let listeners = trigger::listen(&config.trigger, &sender).map_err(|e| e.to_string())?;
-    // With the lock held (listen), a line a killed predecessor left pending is settled now,
+    // The socket's lock tells daemons with one socket apart; two with different sockets (a
+    // shell's XDG_RUNTIME_DIR against the unit's RUNTIME_DIRECTORY) but one output would
+    // still write one file and one history: the output has its own lock.
+    // (A missing output directory is each calibration's error to report, as before.)
+    let history = store::history_path(&config.output);
+    let dir = match history.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    let _output_lock = match dir.is_dir() {
+        true => Some(
+            trigger::InstanceLock::acquire(
+                &trigger::lock_path_beside(&history),
+                &format!(
+                    "the offsets file {}",
+                    crate::files::echo_path(&config.output.path)
+                ),
+                "stop the other nao-camcal first, or give this one another [output] path",
+            )
+            .map_err(|e| e.to_string())?,
+        ),
+        false => None,
+    };
+    // With the locks held, a line a killed predecessor left pending is settled now,
     // so that the history tells the truth before the first calibration (the write would
     // settle it too).
     match store::settle_history(&config.output) {

@@ -461,12 +461,12 @@ fn lock_resources(
     sink: &FrameSink,
 ) -> Result<Vec<InstanceLock>, String> {
     let mut locks = Vec::new();
-    let plain = shm_name
-        .strip_prefix('/')
-        .filter(|n| !n.is_empty() && n.len() <= 200 && !n.contains(['/', '\0']));
+    let plain = shm_name.strip_prefix('/').filter(|n| {
+        !n.is_empty() && n.len() < crate::robot::joints::MAX_SHM_NAME && !n.contains(['/', '\0'])
+    });
     if let Some(name) = plain {
         let path = Path::new("/dev/shm").join(format!("{name}.lock"));
-        let what = format!("the joint memory {shm_name}");
+        let what = format!("the joint memory {}", crate::files::echo(shm_name));
         let fix = "stop that nao-camcal sim first or give this one another [joints] shm_name";
         locks.push(InstanceLock::acquire(&path, &what, fix).map_err(|e| e.to_string())?);
     }
@@ -476,7 +476,7 @@ fn lock_resources(
             std::fs::create_dir_all(dir)
                 .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         }
-        let what = format!("the frame socket {}", socket.display());
+        let what = format!("the frame socket {}", crate::files::echo_path(socket));
         let fix = "stop that nao-camcal sim first or give this one another [camera] sim_socket";
         locks.push(
             InstanceLock::acquire(&lock_path_beside(socket), &what, fix)

@@ -64,7 +64,10 @@ pub enum StoreError {
         dir: PathBuf,
     },
     /// A file system step failed.
-    #[error("cannot write offsets to {}: {step} failed: {cause}", path.display())]
+    #[error(
+        "cannot write offsets to {}: {step} failed: {cause}",
+        crate::files::echo_path(path)
+    )]
     Io {
         /// The offsets file.
         path: PathBuf,
@@ -81,7 +84,7 @@ pub enum StoreError {
     #[error(
         "cannot write offsets to {}: the existing file's entries cannot be read ({problem}); \
          fix it or move it away to start from zero",
-        path.display()
+        crate::files::echo_path(path)
     )]
     Existing {
         /// The offsets file.
@@ -105,7 +108,7 @@ pub enum StoreError {
 }
 
 fn no_directory_message(role: Role, path: &Path, dir: &Path) -> String {
-    let (path, dir) = (path.display(), dir.display());
+    let (path, dir) = (crate::files::echo_path(path), crate::files::echo_path(dir));
     match role {
         Role::Offsets => format!(
             "cannot write offsets to {path}: directory {dir} does not exist: create it, or \
@@ -132,12 +135,12 @@ fn history_message(
         format!(
             "offsets written, but {step} the history {} failed: {cause}; its line stays \
              pending until the next write settles it",
-            history.display()
+            crate::files::echo_path(history)
         )
     } else {
         format!(
             "cannot write offsets: {step} the history {} failed: {cause}",
-            history.display()
+            crate::files::echo_path(history)
         )
     }
 }

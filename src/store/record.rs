@@ -7,8 +7,8 @@
 //! staged; its line is appended as pending ([`WriteStep::Pending`]); the old
 //! file becomes the backup ([`WriteStep::BackedUp`]); the new file is renamed in
 //! ([`WriteStep::Replaced`]); the line is settled as written ([`WriteStep::Settled`]). A
-//! failure before the rename leaves the offsets and the backup as they were, and the line,
-//! if appended, is settled as aborted.
+//! failure before the rename leaves the offsets file as it was (after the backup step the
+//! backup holds that same file), and the line, if appended, is settled as aborted.
 
 use super::atomic::{backup_path, with_suffix, Staged};
 use super::bhuman::BhumanCalibration;

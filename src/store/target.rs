@@ -63,7 +63,7 @@ impl fmt::Display for Role {
 
 /// A path of ours that names something other than a regular file.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("the {role} {} is {}, not a regular file: {}", path.display(), self.found(), role.fix())]
+#[error("the {role} {} is {}, not a regular file: {}", crate::files::echo_path(path), self.found(), role.fix())]
 pub struct NotAFile {
     /// Which of our files it is.
     pub role: Role,
@@ -79,7 +79,11 @@ impl NotAFile {
     /// What is there: "a FIFO", "a link to /dev/null, which is a character device".
     pub fn found(&self) -> String {
         match &self.target {
-            Some(t) => format!("a link to {}, which is {}", t.display(), self.kind),
+            Some(t) => format!(
+                "a link to {}, which is {}",
+                crate::files::echo_path(t),
+                self.kind
+            ),
             None => self.kind.to_string(),
         }
     }

@@ -233,14 +233,14 @@ fn joints(c: &DaemonConfig) -> Checked {
     const T: &str = "joints";
     if let Some(name) = &c.joints.shm_name {
         let valid = name.len() >= 2
-            && name.len() <= 255
+            && name.len() <= crate::robot::joints::MAX_SHM_NAME
             && name.starts_with('/')
             && !name[1..].contains('/');
         if !valid {
             return Err(problem(
                 T,
                 "shm_name",
-                format!("expected a shared-memory name like \"/nao_camcal\" (one leading '/', no other), found {name:?}"),
+                format!("expected a shared-memory name like \"/nao_camcal\" (one leading '/', no other, at most {} bytes), found {:?}", crate::robot::joints::MAX_SHM_NAME, crate::files::echo(name)),
             ));
         }
     }
@@ -400,6 +400,14 @@ fn output(o: &OutputConfig) -> Checked {
                 "expected a file other than path, found the same file",
             ));
         }
+        // The backup is renamed over its path at every write: the history there would go.
+        if o.backup && history == &crate::store::backup_path(&o.path) {
+            return Err(problem(
+                T,
+                "history",
+                "expected a file other than the backup <path>.bak, found the backup",
+            ));
+        }
     }
     // Only a regular file (or none) is replaced: a directory, device, FIFO or socket at the
     // offsets file, its backup or its history is refused now, not at the first write.
@@ -410,7 +418,7 @@ fn output(o: &OutputConfig) -> Checked {
             format!(
                 "expected a regular file (or none), found {} at {}: {}",
                 e.found(),
-                e.path.display(),
+                crate::files::echo_path(&e.path),
                 e.role.fix()
             ),
         )

@@ -25,7 +25,7 @@ pub enum LockError {
     #[error(
         "{what} is in use by another nao-camcal{}, which holds {}: {fix}",
         pid.map(|p| format!(" (pid {p})")).unwrap_or_default(),
-        path.display()
+        crate::files::echo_path(path)
     )]
     Held {
         /// The lock file.
@@ -38,13 +38,16 @@ pub enum LockError {
         fix: String,
     },
     /// Something other than a regular file sits at the lock's path.
-    #[error("the lock file {} is not a regular file: remove it", path.display())]
+    #[error(
+        "the lock file {} is not a regular file: remove it",
+        crate::files::echo_path(path)
+    )]
     NotAFile {
         /// The lock file.
         path: PathBuf,
     },
     /// The file could not be opened, locked or written.
-    #[error("cannot take the lock {}: {source}", path.display())]
+    #[error("cannot take the lock {}: {source}", crate::files::echo_path(path))]
     Io {
         /// The lock file.
         path: PathBuf,

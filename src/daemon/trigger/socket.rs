@@ -155,7 +155,7 @@ pub(super) fn lock(path: &Path) -> Result<super::InstanceLock, TriggerError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         make_directory(dir)?;
     }
-    let what = format!("the trigger socket {}", path.display());
+    let what = format!("the trigger socket {}", crate::files::echo_path(path));
     let fix =
         "stop it first (systemctl stop nao-camcal) or give this one another [trigger] socket_path";
     Ok(super::InstanceLock::acquire(

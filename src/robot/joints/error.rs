@@ -19,8 +19,9 @@ pub enum JointError {
     },
     /// No object of that name exists.
     #[error(
-        "joint memory {name} not found (backend {backend}): is the team framework \
-         (or `nao-camcal sim`) running and publishing it?"
+        "joint memory {} not found (backend {backend}): is the team framework \
+         (or `nao-camcal sim`) running and publishing it?",
+        crate::files::echo(name)
     )]
     NotFound {
         /// Backend that was asked for.
@@ -30,8 +31,9 @@ pub enum JointError {
     },
     /// A system call on the object failed (most often: permission denied).
     #[error(
-        "joint memory {name} cannot be read (backend {backend}): {action} failed: {source}; \
-         run the daemon as a user that may read it"
+        "joint memory {} cannot be read (backend {backend}): {action} failed: {source}; \
+         run the daemon as a user that may read it",
+        crate::files::echo(name)
     )]
     Os {
         /// Backend that was asked for.
@@ -46,8 +48,9 @@ pub enum JointError {
     /// The name is taken by something that is not a shared-memory object (a FIFO, a
     /// directory, a symlink, a device): refused without opening it.
     #[error(
-        "joint memory /dev/shm{name} is {kind}, not a shared-memory object (backend \
-         {backend}): remove it, or set [joints] shm_name to the memory the framework publishes"
+        "joint memory /dev/shm{} is {kind}, not a shared-memory object (backend \
+         {backend}): remove it, or set [joints] shm_name to the memory the framework publishes",
+        crate::files::echo(name)
     )]
     NotSharedMemory {
         /// Backend that was asked for.
@@ -60,8 +63,9 @@ pub enum JointError {
     /// The object is not the size of the layout's whole struct: another layout, or another
     /// release of the framework that used the same name.
     #[error(
-        "joint memory {name} is {actual} bytes, but backend {backend} reads {layout}, exactly \
-         {expected} bytes: check [joints] source and shm_name match the framework and its release"
+        "joint memory {} is {actual} bytes, but backend {backend} reads {layout}, exactly \
+         {expected} bytes: check [joints] source and shm_name match the framework and its release",
+        crate::files::echo(name)
     )]
     WrongObjectSize {
         /// Backend that was asked for.
@@ -77,8 +81,9 @@ pub enum JointError {
     },
     /// The object does not start with the layout's magic number.
     #[error(
-        "joint memory {name} has magic {found:#010x}, expected {expected:#010x} (backend \
-         {backend}): it was not written by a nao-camcal publisher; check [joints] source and shm_name"
+        "joint memory {} has magic {found:#010x}, expected {expected:#010x} (backend \
+         {backend}): it was not written by a nao-camcal publisher; check [joints] source and shm_name",
+        crate::files::echo(name)
     )]
     WrongMagic {
         /// Backend that was asked for.
@@ -92,8 +97,9 @@ pub enum JointError {
     },
     /// The layout version differs from the one this build reads.
     #[error(
-        "joint memory {name} has layout version {found}, this nao-camcal reads version \
-         {expected} (backend {backend}): build the publisher against the matching include/nao_camcal_shm.h"
+        "joint memory {} has layout version {found}, this nao-camcal reads version \
+         {expected} (backend {backend}): build the publisher against the matching include/nao_camcal_shm.h",
+        crate::files::echo(name)
     )]
     WrongVersion {
         /// Backend that was asked for.
@@ -107,8 +113,9 @@ pub enum JointError {
     },
     /// The struct size written by the publisher differs from the layout's.
     #[error(
-        "joint memory {name} declares a struct of {found} bytes, layout version {version} has \
-         {expected} (backend {backend}): build the publisher against the matching include/nao_camcal_shm.h"
+        "joint memory {} declares a struct of {found} bytes, layout version {version} has \
+         {expected} (backend {backend}): build the publisher against the matching include/nao_camcal_shm.h",
+        crate::files::echo(name)
     )]
     WrongSize {
         /// Backend that was asked for.
@@ -124,8 +131,9 @@ pub enum JointError {
     },
     /// A buffer index or flag word holds a value the layout cannot have.
     #[error(
-        "joint memory {name} holds {what} = {found}, which the {backend} layout cannot have: \
-         is shm_name the {backend} framework's memory, and is it the version documented in docs/?"
+        "joint memory {} holds {what} = {found}, which the {backend} layout cannot have: \
+         is shm_name the {backend} framework's memory, and is it the version documented in docs/?",
+        crate::files::echo(name)
     )]
     BadIndex {
         /// Backend that was asked for.
@@ -139,8 +147,9 @@ pub enum JointError {
     },
     /// The object exists but no sample was ever written into it.
     #[error(
-        "joint memory {name} holds no sample yet (backend {backend}): the publisher created it \
-         but has not written; is its sensor loop running?"
+        "joint memory {} holds no sample yet (backend {backend}): the publisher created it \
+         but has not written; is its sensor loop running?",
+        crate::files::echo(name)
     )]
     NoSample {
         /// Backend that was asked for.
@@ -150,8 +159,9 @@ pub enum JointError {
     },
     /// The newest sample is older than the configured limit.
     #[error(
-        "joint memory {name} is stale: no new sample for {age_ms} ms, over the {limit_ms} ms \
+        "joint memory {} is stale: no new sample for {age_ms} ms, over the {limit_ms} ms \
          of [joints] max_age_ms (backend {backend}{}); is the team framework still running?",
+        crate::files::echo(name),
         tried_note(*.tried_ms)
     )]
     Stale {
@@ -170,9 +180,11 @@ pub enum JointError {
     /// A sample holds a value no NAO reports: not a number, infinite, or beyond any joint's
     /// or the torso's range. A bad sample, not a pose to calibrate from.
     #[error(
-        "joint memory {name} holds {field} = {value}{}, {} (backend {backend}): the publisher \
+        "joint memory {} holds {field} = {value}{}, {} (backend {backend}): the publisher \
          wrote a bad sample; fix it, or check [joints] source matches the framework",
-        unit(*.bound_rad), bound_note(*.value, *.bound_rad)
+        crate::files::echo(name),
+        unit(*.bound_rad),
+        bound_note(*.value, *.bound_rad)
     )]
     BadValue {
         /// Backend that was asked for.
@@ -189,8 +201,9 @@ pub enum JointError {
     },
     /// The sample's timestamp lies ahead of this machine's CLOCK_MONOTONIC.
     #[error(
-        "joint memory {name} has a timestamp {ahead_ms} ms ahead of CLOCK_MONOTONIC (backend \
-         {backend}): the publisher must stamp samples with clock_gettime(CLOCK_MONOTONIC)"
+        "joint memory {} has a timestamp {ahead_ms} ms ahead of CLOCK_MONOTONIC (backend \
+         {backend}): the publisher must stamp samples with clock_gettime(CLOCK_MONOTONIC)",
+        crate::files::echo(name)
     )]
     FutureTimestamp {
         /// Backend that was asked for.
@@ -202,8 +215,9 @@ pub enum JointError {
     },
     /// Every copy within the retry window was overwritten or caught mid-write.
     #[error(
-        "joint memory {name} kept changing while being read ({attempts} attempts, backend \
-         {backend}): the publisher seems stuck mid-write; restart it"
+        "joint memory {} kept changing while being read ({attempts} attempts, backend \
+         {backend}): the publisher seems stuck mid-write; restart it",
+        crate::files::echo(name)
     )]
     Busy {
         /// Backend that was asked for.

@@ -90,6 +90,10 @@ pub const TOUCH_NAMES: [&str; 14] = [
 /// A touch value at or above this counts as pressed (LoLA reports 0.0 / 1.0).
 pub const PRESSED_THRESHOLD: f32 = 0.5;
 
+/// Longest shared-memory name, its leading '/' included (bytes): the object's file name in
+/// /dev/shm must leave room for the simulated robot's `<name>.lock` beside it (NAME_MAX 255).
+pub const MAX_SHM_NAME: usize = 251;
+
 /// One consistent reading of the robot's sensors, whatever framework published it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointSample {
