@@ -92,18 +92,31 @@ impl FileKind {
 /// Reads the regular file at `path` (links followed), at most `max` bytes; anything else is
 /// refused before a byte is read, and without blocking.
 pub fn read_regular(path: &Path, max: u64) -> Result<Vec<u8>, ReadProblem> {
-    // O_NONBLOCK: opening a FIFO for reading would wait for a writer. It does not change
-    // reads of a regular file.
+    let not_found = || ReadProblem::NotFound {
+        looked_in: std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()),
+    };
+    // Looked at before it is opened: opening a device may act on it (a tape rewinds).
+    match std::fs::metadata(path) {
+        Ok(meta) if !meta.is_file() => {
+            return Err(ReadProblem::NotRegular {
+                kind: FileKind::of(meta.file_type()),
+            })
+        }
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(not_found()),
+        Err(e) => return Err(ReadProblem::Io(e)),
+    }
+    // O_NONBLOCK: a FIFO swapped in since the look would block the open waiting for a
+    // writer. It does not change reads of a regular file.
     let file = File::options()
         .read(true)
         .custom_flags(libc::O_NONBLOCK | libc::O_CLOEXEC | libc::O_NOCTTY)
         .open(path)
         .map_err(|cause| match cause.kind() {
-            std::io::ErrorKind::NotFound => ReadProblem::NotFound {
-                looked_in: std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()),
-            },
+            std::io::ErrorKind::NotFound => not_found(),
             _ => ReadProblem::Io(cause),
         })?;
+    // What was opened may not be what was looked at.
     let meta = file.metadata().map_err(ReadProblem::Io)?;
     if !meta.is_file() {
         return Err(ReadProblem::NotRegular {

@@ -12,9 +12,8 @@
 use super::atomic::directory_of;
 use super::StoreError;
 use std::fmt;
-use std::fs::{self, Metadata, OpenOptions};
-use std::io::Read;
-use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+use std::fs::{self, Metadata};
+use std::os::unix::fs::FileTypeExt;
 use std::path::{Path, PathBuf};
 
 /// Most links followed from one path (Linux's own limit for a path lookup).
@@ -157,32 +156,19 @@ pub(super) fn resolve_in_directory(path: &Path, role: Role) -> Result<Target, St
 }
 
 /// Reads `path` (links followed) when it is a regular file of at most `max_bytes`; `None`
-/// when there is none. Anything else is an error, and is not even opened (opening a FIFO
-/// blocks, opening a device may act on it).
+/// when there is none. Anything else is an error, and is not even opened
+/// ([`crate::files::read_regular`]).
 pub(super) fn read_regular(path: &Path, max_bytes: u64) -> std::io::Result<Option<Vec<u8>>> {
-    let not_regular = || std::io::Error::other("not a regular file");
-    match fs::metadata(path) {
-        Ok(meta) if meta.is_file() => {}
-        Ok(_) => return Err(not_regular()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(e),
-    }
-    let file = OpenOptions::new()
-        .read(true)
-        .custom_flags(libc::O_NONBLOCK | libc::O_NOCTTY)
-        .open(path)?;
-    // It may have been swapped since it was looked at: check what was opened.
-    if !file.metadata()?.is_file() {
-        return Err(not_regular());
-    }
-    let mut bytes = Vec::new();
-    file.take(max_bytes + 1).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > max_bytes {
-        return Err(std::io::Error::other(format!(
+    use crate::files::ReadProblem;
+    match crate::files::read_regular(path, max_bytes) {
+        Ok(bytes) => Ok(Some(bytes)),
+        Err(ReadProblem::NotFound { .. }) => Ok(None),
+        Err(ReadProblem::Io(e)) => Err(e),
+        Err(ReadProblem::NotRegular { .. }) => Err(std::io::Error::other("not a regular file")),
+        Err(ReadProblem::TooLarge { .. }) => Err(std::io::Error::other(format!(
             "larger than {max_bytes} bytes, so not an offsets file"
-        )));
+        ))),
     }
-    Ok(Some(bytes))
 }
 
 fn kind_name(meta: &Metadata) -> &'static str {
