@@ -18,31 +18,25 @@ mod inputs;
 mod joints;
 mod output;
 
-use harness::run_row;
+use harness::{run_row, Row};
+
+/// Runs every row; fails with every failing row's account at once.
+fn check(rows: Vec<Row>) {
+    let failures: Vec<String> = rows.iter().filter_map(|row| run_row(row).err()).collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
 
 #[test]
 fn every_input_row_is_refused_cleanly() {
-    let failures: Vec<String> = inputs::rows()
-        .into_iter()
-        .filter_map(|row| run_row(&row).err())
-        .collect();
-    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+    check(inputs::rows());
 }
 
 #[test]
 fn every_output_row_is_refused_cleanly() {
-    let failures: Vec<String> = output::rows()
-        .into_iter()
-        .filter_map(|row| run_row(&row).err())
-        .collect();
-    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+    check(output::rows());
 }
 
 #[test]
 fn every_joint_memory_row_is_refused_cleanly() {
-    let failures: Vec<String> = joints::rows()
-        .into_iter()
-        .filter_map(|row| run_row(&row).err())
-        .collect();
-    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+    check(joints::rows());
 }
