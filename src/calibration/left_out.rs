@@ -15,9 +15,11 @@
 //! were only missed by their coarse judges: they are named, for the fine fit to take them in
 //! from the answer.
 
+use super::choose::{choose, is_passable, DIFFERENT_ANSWER_DEG};
+use super::fine::fine_fit;
 use super::fit::Layout;
 use super::refine::Refined;
-use super::solve::{choose, fine_fit, is_passable, sigma, DIFFERENT_ANSWER_DEG};
+use super::uncertainty::sigma;
 use super::view::CoarseView;
 use super::{CalibrationInput, OffsetSigma};
 use crate::pipeline::measure::FrameSampler;

@@ -8,6 +8,11 @@ pub use frame_check::{
     MIN_GROUND_PERCENT,
 };
 
+mod answer;
+mod choose;
+mod coarse;
+mod consensus;
+mod fine;
 pub mod fit;
 pub mod gate;
 mod left_out;
@@ -16,6 +21,7 @@ pub mod placement;
 pub mod refine;
 mod shared_lines;
 mod solve;
+mod uncertainty;
 pub mod view;
 
 use crate::debug::DebugSink;
@@ -250,6 +256,21 @@ pub struct ViewReport {
     pub reprojection_rms_px: Option<f64>,
     /// Why it was left out.
     pub failure: Option<String>,
+}
+
+impl ViewReport {
+    /// A view before the calibration tried it.
+    fn untried(v: &ViewInput) -> Self {
+        Self {
+            name: v.name.clone(),
+            nominal_pose: PoseRecord::of(&v.nominal),
+            used: false,
+            lines: 0,
+            points: 0,
+            reprojection_rms_px: None,
+            failure: None,
+        }
+    }
 }
 
 /// An accepted calibration.

@@ -21,9 +21,10 @@ pub struct PlacementGuess {
     pub offset: UnitQuaternion<f64>,
 }
 
-/// Largest heading correction a guess may take (deg), and the step it is searched with.
-const MAX_HEADING_DEG: f64 = 25.0;
-const HEADING_STEP_DEG: f64 = 0.25;
+/// Largest heading correction a guess may take, or the views' coarse poses are searched
+/// for (deg), and the step it is searched with.
+pub(super) const MAX_HEADING_DEG: f64 = 25.0;
+pub(super) const HEADING_STEP_DEG: f64 = 0.25;
 
 /// Guesses that differ by less than these are one guess (deg, mm).
 const SAME_HEADING_DEG: f64 = 1.5;
