@@ -22,7 +22,7 @@ pub(super) struct Views<'a> {
 }
 
 /// From the fine fits of the hypotheses to the answer: the fit chosen, the views' figures,
-/// the offset with its 1σ, and the gate.
+/// the offset with its 1σ, the gate, and the views left out heard against it.
 pub(super) fn finish(
     input: &CalibrationInput,
     layout: &Layout,
@@ -31,38 +31,75 @@ pub(super) fn finish(
     mut reports: Vec<ViewReport>,
     debug: &mut dyn DebugSink,
 ) -> Result<Calibration, CalibrationError> {
-    let (usable, nominals) = (views.usable, views.nominals);
-    let layout = *layout;
-    let rms_bound_px = input.rms_bound_px();
-    let refined =
-        choose(&input.field, &layout, fits, &input.gate, rms_bound_px).map_err(|e| match e {
-            Choice::Failed(reason) => CalibrationError::NoUsableView {
-                reasons: vec![reason],
-            },
-            Choice::Ambiguous(reason) => CalibrationError::Gate {
-                reason,
-                views: reports.clone(),
-            },
-        })?;
-    let fit = &refined.fit;
+    let refined = choose(
+        &input.field,
+        layout,
+        fits,
+        &input.gate,
+        input.rms_bound_px(),
+    )
+    .map_err(|e| match e {
+        Choice::Failed(reason) => CalibrationError::NoUsableView {
+            reasons: vec![reason],
+        },
+        Choice::Ambiguous(reason) => CalibrationError::Gate {
+            reason,
+            views: reports.clone(),
+        },
+    })?;
     if debug.enabled() {
-        for (k, (i, _)) in usable.iter().enumerate() {
-            let before = CameraView::new(input.intrinsics, nominals[k].camera);
-            let after = CameraView::new(input.intrinsics, layout.pose(&fit.theta, &nominals[k]));
-            let obs: Vec<_> = refined
-                .observations
-                .iter()
-                .filter(|o| o.view == k)
-                .map(|o| o.point)
-                .collect();
-            debug.save(
-                *i,
-                "i-fit",
-                &draw_fit(&input.views[*i].frame, &input.field, &before, &after, &obs),
-            );
-        }
+        draw_fits(input, layout, views, &refined, debug);
     }
-    // 4. Per-view figures.
+    view_figures(&mut reports, views.usable, &refined);
+    let answer = answer_of(layout, &refined, reports);
+    let scene_views: Vec<usize> = views.usable.iter().map(|(i, _)| *i).collect();
+    let gate_input = gate_input(
+        layout,
+        views.nominals,
+        &refined,
+        &answer,
+        &scene_views,
+        input,
+    );
+    if let Err(reason) = check(&input.field, &gate_input, &input.gate) {
+        return Err(CalibrationError::Gate {
+            reason,
+            views: answer.views,
+        });
+    }
+    hear_left_out(input, layout, views, &refined.fit.theta, answer, debug)
+}
+
+/// The debug pictures of the fit: the model at the nominal and the fitted pose, and the
+/// points measured.
+fn draw_fits(
+    input: &CalibrationInput,
+    layout: &Layout,
+    views: &Views,
+    refined: &Refined,
+    debug: &mut dyn DebugSink,
+) {
+    for (k, (i, _)) in views.usable.iter().enumerate() {
+        let nominal = &views.nominals[k];
+        let before = CameraView::new(input.intrinsics, nominal.camera);
+        let after = CameraView::new(input.intrinsics, layout.pose(&refined.fit.theta, nominal));
+        let obs: Vec<_> = refined
+            .observations
+            .iter()
+            .filter(|o| o.view == k)
+            .map(|o| o.point)
+            .collect();
+        debug.save(
+            *i,
+            "i-fit",
+            &draw_fit(&input.views[*i].frame, &input.field, &before, &after, &obs),
+        );
+    }
+}
+
+/// Each used view's points and RMS in the chosen fit.
+fn view_figures(reports: &mut [ViewReport], usable: &[(usize, CoarseView)], refined: &Refined) {
+    let fit = &refined.fit;
     for (k, (i, _)) in usable.iter().enumerate() {
         let (mut n, mut sum) = (0usize, 0.0);
         for ((o, r), w) in refined
@@ -83,26 +120,15 @@ pub(super) fn finish(
             reports[*i].failure = Some("no line points fitted".to_string());
         }
     }
-    // 5. Offset and 1σ: what it is known to (the stated placement's own uncertainty in it),
-    //    and what the frames leave open, which the gate judges.
+}
+
+/// The answer the chosen fit gives, before the gate: offset and 1σ (what it is known to,
+/// with the stated placement's own uncertainty in it, and what the frames leave open, which
+/// the gate judges), the placement, heading, height and body parts fitted, and the quality.
+fn answer_of(layout: &Layout, refined: &Refined, views: Vec<ViewReport>) -> Calibration {
+    let fit = &refined.fit;
     let offset = Offset::of(&layout.offset(&fit.theta));
-    let sigma_frames = sigma(&layout, &fit.theta, &fit.covariance_frames);
-    let sigma = sigma(&layout, &fit.theta, &fit.covariance);
-    let placement = layout.placement.then(|| layout.placement(&fit.theta));
     let sigma_at = |i: usize| fit.covariance[(i, i)].sqrt();
-    let placement_sigma = layout.placement.then(|| {
-        let i = layout.placement_index();
-        [sigma_at(i), sigma_at(i + 1)]
-    });
-    let heading = layout
-        .fits_heading()
-        .then(|| layout.heading(&fit.theta).to_degrees());
-    let heading_sigma = layout
-        .fits_heading()
-        .then(|| sigma_at(layout.heading_index()).to_degrees());
-    let height = layout
-        .height
-        .then(|| [layout.height(&fit.theta), sigma_at(layout.height_index())]);
     let body = layout.body.then(|| {
         let [roll, pitch] = layout.body(&fit.theta);
         let i = layout.body_index();
@@ -113,11 +139,11 @@ pub(super) fn finish(
             sigma_pitch_deg: sigma_at(i + 1).to_degrees(),
         }
     });
-    let points = accepted(&refined) as usize;
+    let points = accepted(refined) as usize;
     let quality = Quality {
         reprojection_rms_px: fit.rms_px,
         points,
-        views_used: reports.iter().filter(|r| r.used).count(),
+        views_used: views.iter().filter(|r| r.used).count(),
     };
     info!(
         yaw_deg = offset.yaw_deg,
@@ -128,11 +154,48 @@ pub(super) fn finish(
         design_effect = fit.design_effect,
         "fine fit"
     );
-    // 6. The gate.
-    let scene_views: Vec<usize> = usable.iter().map(|(i, _)| *i).collect();
-    let gate_input = GateInput {
-        offset: &offset,
-        sigma: &sigma_frames,
+    let heading = layout.fits_heading();
+    Calibration {
+        offset,
+        sigma: sigma(layout, &fit.theta, &fit.covariance),
+        placement_mm: layout.placement.then(|| layout.placement(&fit.theta)),
+        placement_sigma_mm: layout.placement.then(|| {
+            let i = layout.placement_index();
+            [sigma_at(i), sigma_at(i + 1)]
+        }),
+        placement_heading_deg: heading.then(|| layout.heading(&fit.theta).to_degrees()),
+        placement_heading_sigma_deg: heading.then(|| sigma_at(layout.heading_index()).to_degrees()),
+        placement_height_mm: layout
+            .height
+            .then(|| [layout.height(&fit.theta), sigma_at(layout.height_index())]),
+        sigma_frames: sigma(layout, &fit.theta, &fit.covariance_frames),
+        body,
+        quality,
+        views,
+    }
+}
+
+/// What the gate judges of an answer: its figures, and what the frames would leave open
+/// had the placement, the rotation or the translation been known.
+fn gate_input<'a>(
+    layout: &'a Layout,
+    nominals: &[Nominal],
+    refined: &'a Refined,
+    answer: &'a Calibration,
+    scene_views: &'a [usize],
+    input: &CalibrationInput,
+) -> GateInput<'a> {
+    let fit = &refined.fit;
+    let known = |indices: &[usize]| {
+        sigma(
+            layout,
+            &fit.theta,
+            &conditional(&fit.covariance_frames, indices),
+        )
+    };
+    GateInput {
+        offset: &answer.offset,
+        sigma: &answer.sigma_frames,
         rms_px: fit.rms_px,
         width_px: input.intrinsics.width,
         observations: &refined.observations,
@@ -141,13 +204,6 @@ pub(super) fn finish(
         model_samples: refined.samples,
         sigma_if_known: layout.fits_heading().then(|| {
             let p = layout.placement_index();
-            let known = |indices: &[usize]| {
-                self::sigma(
-                    &layout,
-                    &fit.theta,
-                    &conditional(&fit.covariance_frames, indices),
-                )
-            };
             let pitches: Vec<f64> = nominals
                 .iter()
                 .map(|n| EulerZyx::of(&n.camera.inner.rotation).pitch.to_degrees())
@@ -161,68 +217,55 @@ pub(super) fn finish(
             }
         }),
         contrast: &refined.contrast,
-        scene_views: &scene_views,
+        scene_views,
         prior: &layout.prior,
         translation_if_rotation_known: layout.translation.then(|| {
             let c = conditional(&fit.covariance_frames, &[0, 1, 2]);
             // A NaN (singular) stays NaN, so it cannot pass as known.
             [3, 4, 5].map(|i| c[(i, i)].sqrt())
         }),
-        sigma_if_translation_known: layout.translation.then(|| {
-            self::sigma(
-                &layout,
-                &fit.theta,
-                &conditional(&fit.covariance_frames, &[3, 4, 5]),
-            )
-        }),
-    };
-    if let Err(reason) = check(&input.field, &gate_input, &input.gate) {
-        return Err(CalibrationError::Gate {
-            reason,
-            views: reports,
-        });
+        sigma_if_translation_known: layout.translation.then(|| known(&[3, 4, 5])),
     }
-    // 7. No view left out for disagreeing may clearly contradict the answer on its own; those
-    //    that agree with it are taken into the fit from it.
-    let pivot = nominals[0].pivot;
+}
+
+/// The views left out for disagreeing, heard against a gated answer (tests
+/// `an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused`,
+/// `a_left_out_view_that_fits_the_answer_better_than_its_own_matching_does_not_refuse_it`):
+/// none may clearly contradict it on its own; those that agree with it are taken into the
+/// fit from it, kept only when they make the answer more certain (a view whose stripes its
+/// coarse judges could not find may still be poorly measured).
+fn hear_left_out(
+    input: &CalibrationInput,
+    layout: &Layout,
+    views: &Views,
+    theta: &DVector<f64>,
+    answer: Calibration,
+    debug: &mut dyn DebugSink,
+) -> Result<Calibration, CalibrationError> {
+    let pivot = views.nominals[0].pivot;
     let hearing = super::left_out::hear(
         input,
-        &layout,
-        &fit.theta,
-        &sigma_frames,
+        layout,
+        theta,
+        &answer.sigma_frames,
         views.left_out,
         pivot,
     );
     if let Some(reason) = hearing.contradiction {
         return Err(CalibrationError::Gate {
             reason,
-            views: reports,
+            views: answer.views,
         });
     }
-    let unheard = reports.clone();
-    let answer = Calibration {
-        offset,
-        sigma,
-        placement_mm: placement,
-        placement_sigma_mm: placement_sigma,
-        placement_heading_deg: heading,
-        placement_heading_sigma_deg: heading_sigma,
-        placement_height_mm: height,
-        sigma_frames,
-        body,
-        quality,
-        views: reports,
-    };
     if hearing.agreeing.is_empty() {
         return Ok(answer);
     }
-    // Kept only when the views taken in make the answer more certain: a view whose stripes
-    // its coarse judges could not find may still be poorly measured.
+    let unheard = answer.views.clone();
     match take_in(
         input,
-        &layout,
+        layout,
         views,
-        &fit.theta,
+        theta,
         &hearing.agreeing,
         unheard,
         debug,
