@@ -52,102 +52,154 @@ pub fn refine(
     // Splits below (the stripe measurement) use the second core only when it is idle.
     let _busy = crate::pipeline::parallel::Busy::enter();
     let scale = intrinsics.width as f64 / 640.0;
-    // The robust loss's scale in the frame's pixels.
-    let scaled = FitParams {
-        huber_px: fit_params.huber_px * scale,
-        ..*fit_params
+    let rounds = Rounds {
+        frames,
+        intrinsics,
+        model,
+        nominals,
+        layout,
+        measure,
+        // The robust loss's scale in the frame's pixels.
+        scaled: FitParams {
+            huber_px: fit_params.huber_px * scale,
+            ..*fit_params
+        },
+        fit_params,
+        scale,
     };
-    let mut theta = start.clone();
-    let mut last = None;
-    // A stated placement prior weighs against the frames by their noise per sample, which
-    // each round measures for the next (the robust loss's scale before the first).
-    let mut prior_row_px = scaled.huber_px;
-    for (round, window) in WINDOWS_PX.into_iter().enumerate() {
-        // The early rounds, which only bring the model near, sample half as densely.
-        let sparse = if round + 2 < WINDOWS_PX.len() {
-            EARLY_SPACING_FACTOR
-        } else {
-            1.0
-        };
-        let params = MeasureParams {
-            window_px: window * scale,
-            spacing_px: measure.spacing_px * scale * sparse,
-            ..*measure
-        };
-        let measured = crate::pipeline::parallel::map(frames.len(), |v| {
-            let view = CameraView::new(*intrinsics, layout.pose(&theta, &nominals[v]));
-            measure_stripes(&frames[v], model, &view, &params)
-        });
-        let observations: Vec<Observation> = measured
-            .into_iter()
-            .enumerate()
-            .flat_map(|(v, points)| {
-                points
-                    .into_iter()
-                    .map(move |point| Observation { view: v, point })
-            })
-            .collect();
-        if observations.len() < layout.len() * 4 {
-            break;
-        }
-        // The early rounds only bring the model near enough for the next, smaller window: a
-        // few iterations do that; the last two rounds (the smallest window, then the same
-        // once more at the converged pose) converge fully. A placement fit
-        // (eight or more parameters, shift and rotation traded off) needs every iteration.
-        let iterations = if round + 2 < WINDOWS_PX.len() && !layout.placement {
-            fit_params.iterations.min(EARLY_ITERATIONS)
-        } else {
-            fit_params.iterations
-        };
-        let fp = FitParams {
-            iterations,
-            prior_row_px,
-            ..scaled
-        };
-        let result = fit(intrinsics, nominals, &observations, layout, &theta, &fp);
-        theta = result.theta.clone();
-        if result.rms_px.is_finite() && result.rms_px > 0.0 {
-            prior_row_px = result.rms_px * result.design_effect.sqrt();
-        }
-        last = Some(Refined {
-            fit: result,
-            observations,
-            samples: 0,
-            contrast: Vec::new(),
-        });
+    let (last, prior_row_px) = rounds.shrinking_windows(start)?;
+    let refined = rounds.at_pose(rounds.shared_line_estimate(last));
+    rounds.without_unseen(refined, prior_row_px)
+}
+
+/// One fine stage's frames, model, views and parameters, for its rounds.
+struct Rounds<'a> {
+    frames: &'a [FrameSampler],
+    intrinsics: &'a Intrinsics,
+    model: &'a FieldModel,
+    nominals: &'a [Nominal],
+    layout: &'a Layout,
+    measure: &'a MeasureParams,
+    fit_params: &'a FitParams,
+    /// `fit_params` with the robust loss's scale in the frame's pixels.
+    scaled: FitParams,
+    /// The frame's width over the reference 640 px.
+    scale: f64,
+}
+
+impl Rounds<'_> {
+    /// Whether only the rotation is fitted.
+    fn rotation_only(&self) -> bool {
+        let l = self.layout;
+        !(l.translation || l.placement || l.height || l.body)
     }
-    // The last round's estimate with each line's errors shared by its samples (suite: harsh
-    // rotation median 0.071° to 0.057°, p95 0.165° to 0.117°). Only for a rotation: a
-    // translation fitted besides trades against the lines' own shifts, and there it moved
-    // the estimate away (6-DoF median 0.037° to 0.056°, translation 1.7 mm to 5.9 mm).
-    let rotation_only = !(layout.translation || layout.placement || layout.height || layout.body);
-    let estimate = |observations: &[Observation], fit: FitResult| {
-        if !rotation_only {
-            return fit;
+
+    /// The rounds of [`WINDOWS_PX`]: stripes measured where the model lies, then fitted;
+    /// the last round's fit and the prior's weight per row it measured (the frames' noise
+    /// per sample). `None` when the first round measured too few points.
+    fn shrinking_windows(&self, start: &DVector<f64>) -> Option<(Refined, f64)> {
+        let (layout, nominals, scale) = (self.layout, self.nominals, self.scale);
+        let mut theta = start.clone();
+        let mut last = None;
+        // A stated placement prior weighs against the frames by their noise per sample, which
+        // each round measures for the next (the robust loss's scale before the first).
+        let mut prior_row_px = self.scaled.huber_px;
+        for (round, window) in WINDOWS_PX.into_iter().enumerate() {
+            // The early rounds, which only bring the model near, sample half as densely.
+            let sparse = if round + 2 < WINDOWS_PX.len() {
+                EARLY_SPACING_FACTOR
+            } else {
+                1.0
+            };
+            let params = MeasureParams {
+                window_px: window * scale,
+                spacing_px: self.measure.spacing_px * scale * sparse,
+                ..*self.measure
+            };
+            let measured = crate::pipeline::parallel::map(self.frames.len(), |v| {
+                let view = CameraView::new(*self.intrinsics, layout.pose(&theta, &nominals[v]));
+                measure_stripes(&self.frames[v], self.model, &view, &params)
+            });
+            let observations: Vec<Observation> = measured
+                .into_iter()
+                .enumerate()
+                .flat_map(|(v, points)| {
+                    points
+                        .into_iter()
+                        .map(move |point| Observation { view: v, point })
+                })
+                .collect();
+            if observations.len() < layout.len() * 4 {
+                break;
+            }
+            // The early rounds only bring the model near enough for the next, smaller window: a
+            // few iterations do that; the last two rounds (the smallest window, then the same
+            // once more at the converged pose) converge fully. A placement fit
+            // (eight or more parameters, shift and rotation traded off) needs every iteration.
+            let iterations = if round + 2 < WINDOWS_PX.len() && !layout.placement {
+                self.fit_params.iterations.min(EARLY_ITERATIONS)
+            } else {
+                self.fit_params.iterations
+            };
+            let fp = FitParams {
+                iterations,
+                prior_row_px,
+                ..self.scaled
+            };
+            let result = fit(
+                self.intrinsics,
+                nominals,
+                &observations,
+                layout,
+                &theta,
+                &fp,
+            );
+            theta = result.theta.clone();
+            if result.rms_px.is_finite() && result.rms_px > 0.0 {
+                prior_row_px = result.rms_px * result.design_effect.sqrt();
+            }
+            last = Some(Refined {
+                fit: result,
+                observations,
+                samples: 0,
+                contrast: Vec::new(),
+            });
         }
-        let problem = Problem {
-            intrinsics,
-            nominals,
-            observations,
-            layout,
-            params: fit_params,
-        };
-        shared_line_estimate(&problem, fit)
-    };
-    // Then once, at the pose the fit ended at: where the model lies in view, and how bright
-    // each fitted feature's stripe is there.
-    let at_pose = |refined: Refined| {
+        last.map(|last| (last, prior_row_px))
+    }
+
+    /// The last round's estimate with each line's errors shared by its samples (guarded by
+    /// `shared_lines`' tests and the harsh suite's bars). Only for a rotation: a translation
+    /// fitted besides trades against the lines' own shifts, and there it moved the estimate
+    /// away.
+    fn shared_line_estimate(&self, mut refined: Refined) -> Refined {
+        if self.rotation_only() {
+            let problem = Problem {
+                intrinsics: self.intrinsics,
+                nominals: self.nominals,
+                observations: &refined.observations,
+                layout: self.layout,
+                params: self.fit_params,
+            };
+            refined.fit = shared_line_estimate(&problem, refined.fit.clone());
+        }
+        refined
+    }
+
+    /// Once, at the pose the fit ended at: where the model lies in view, and how bright
+    /// each fitted feature's stripe is there.
+    fn at_pose(&self, refined: Refined) -> Refined {
         let theta = &refined.fit.theta;
         let spacing = MeasureParams {
-            spacing_px: measure.spacing_px * scale,
-            ..*measure
+            spacing_px: self.measure.spacing_px * self.scale,
+            ..*self.measure
         };
-        let views: Vec<CameraView> = (0..frames.len())
-            .map(|v| CameraView::new(*intrinsics, layout.pose(theta, &nominals[v])))
+        let views: Vec<CameraView> = (0..self.frames.len())
+            .map(|v| CameraView::new(*self.intrinsics, self.layout.pose(theta, &self.nominals[v])))
             .collect();
         let samples = views
             .iter()
-            .map(|view| model_points(model, view, &spacing).len())
+            .map(|view| model_points(self.model, view, &spacing).len())
             .sum();
         let contrast = views
             .iter()
@@ -159,9 +211,15 @@ pub fn refine(
                     .zip(&refined.fit.weights)
                     .filter(move |(o, w)| o.view == v && **w > 0.0)
                     .map(|(o, _)| &o.point);
-                stripe_contrast(&frames[v], model, view, fitted, &ContrastParams::default())
-                    .into_iter()
-                    .map(move |c| (v, c))
+                stripe_contrast(
+                    &self.frames[v],
+                    self.model,
+                    view,
+                    fitted,
+                    &ContrastParams::default(),
+                )
+                .into_iter()
+                .map(move |c| (v, c))
             })
             .collect();
         Refined {
@@ -169,61 +227,59 @@ pub fn refine(
             contrast,
             ..refined
         }
-    };
-    let refined = last.map(|mut refined| {
-        refined.fit = estimate(&refined.observations, refined.fit.clone());
-        at_pose(refined)
-    })?;
-    // With a translation, placement or body tilt fitted, a feature fitted where the frame
-    // shows no stripe brighter than the carpet can hold the weak turn-and-shift direction on
-    // carpet noise: fitted again without it (`render --placement free --strong --distortion
-    // --seed 53434`: a near line's samples read 25 px off its stripe held the fit 1.43° off
-    // at 15σ; without them the view leaves the yaw open, σ 0.55°, and is refused). A
-    // rotation alone is not held so; there the dim lines of a dark hall count for the
-    // model's support.
-    if rotation_only {
-        return Some(refined);
     }
-    let unseen: Vec<_> = refined
-        .contrast
-        .iter()
-        .filter(|(_, c)| !is_seen(c))
-        .map(|(v, c)| (*v, c.feature))
-        .collect();
-    if unseen.is_empty() {
-        return Some(refined);
+
+    /// With a translation, placement or body tilt fitted, a feature fitted where the frame
+    /// shows no stripe brighter than the carpet can hold the weak turn-and-shift direction on
+    /// carpet noise: fitted again without it (test
+    /// `a_placement_fit_held_by_a_line_drawn_on_plain_carpet_is_fitted_again_without_it`). A
+    /// rotation alone is not held so; there the dim lines of a dark hall count for the
+    /// model's support.
+    fn without_unseen(&self, refined: Refined, prior_row_px: f64) -> Option<Refined> {
+        if self.rotation_only() {
+            return Some(refined);
+        }
+        let unseen: Vec<_> = refined
+            .contrast
+            .iter()
+            .filter(|(_, c)| !is_seen(c))
+            .map(|(v, c)| (*v, c.feature))
+            .collect();
+        if unseen.is_empty() {
+            return Some(refined);
+        }
+        let kept: Vec<Observation> = refined
+            .observations
+            .iter()
+            .filter(|o| !unseen.contains(&(o.view, o.point.feature)))
+            .copied()
+            .collect();
+        if kept.len() < self.layout.len() * 4 {
+            return Some(refined);
+        }
+        tracing::info!(
+            features = ?unseen,
+            points = refined.observations.len() - kept.len(),
+            "features fitted where the frame shows no stripe; fitting again without them"
+        );
+        let result = fit(
+            self.intrinsics,
+            self.nominals,
+            &kept,
+            self.layout,
+            &refined.fit.theta,
+            &FitParams {
+                prior_row_px,
+                ..self.scaled
+            },
+        );
+        Some(self.at_pose(Refined {
+            fit: result,
+            observations: kept,
+            samples: 0,
+            contrast: Vec::new(),
+        }))
     }
-    let kept: Vec<Observation> = refined
-        .observations
-        .iter()
-        .filter(|o| !unseen.contains(&(o.view, o.point.feature)))
-        .copied()
-        .collect();
-    if kept.len() < layout.len() * 4 {
-        return Some(refined);
-    }
-    tracing::info!(
-        features = ?unseen,
-        points = refined.observations.len() - kept.len(),
-        "features fitted where the frame shows no stripe; fitting again without them"
-    );
-    let result = fit(
-        intrinsics,
-        nominals,
-        &kept,
-        layout,
-        &refined.fit.theta,
-        &FitParams {
-            prior_row_px,
-            ..scaled
-        },
-    );
-    Some(at_pose(Refined {
-        fit: result,
-        observations: kept,
-        samples: 0,
-        contrast: Vec::new(),
-    }))
 }
 
 /// Share of the model's sample positions at `theta` where the first round's window finds a
