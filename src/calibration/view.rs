@@ -113,18 +113,15 @@ pub fn coarse_pose(
         .as_ref()
         .map(|s| s.refine(0..params.align.candidates))
         .unwrap_or_default();
-    let alignment = match search.as_ref().and_then(|s| s.alignment(&first_refined)) {
-        Some(a) => {
-            debug!(
-                view = index,
-                score_px = a.score_px,
-                points = a.points,
-                "aligned"
-            );
-            Some(a)
-        }
-        None => None,
-    };
+    let alignment = search.as_ref().and_then(|s| s.alignment(&first_refined));
+    if let Some(a) = &alignment {
+        debug!(
+            view = index,
+            score_px = a.score_px,
+            points = a.points,
+            "aligned"
+        );
+    }
     if debug.enabled() {
         let img = crate::pipeline::align::draw_alignment(
             frame,
@@ -135,66 +132,18 @@ pub fn coarse_pose(
         );
         debug.save(index, "0-align", &img);
     }
-    // Pass 1 from the aligned pose with a narrow search, over the carpet near the camera
-    // and then, if that matches poorly, reaching farther (for far lines the alignment left
-    // out); then from the nominal pose and from it tilted: a nominal pitch a few degrees too
-    // high maps far lines beyond any bird's-eye view, so no search around it can find them.
-    let mut starts: Vec<(String, Isometry<World, Camera>, MatchParams)> = Vec::new();
-    if let Some(pose) = alignment.map(|a| a.pose) {
-        let mut m = params.matching;
-        m.rotation_range_deg = ALIGNED_RANGE_DEG;
-        m.grid_step_deg = [0.5, 0.25, 0.5];
-        starts.push(("1".to_string(), pose, m));
-        starts.push((WIDE_ALIGNED_PASS.to_string(), pose, m));
-    }
-    for tilt in FIRST_PASS_TILTS_DEG {
-        let pose = *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
-        starts.push((format!("{NOMINAL_PASS}{tilt:+}"), pose, params.matching));
-    }
-    // The best pass so far, and whether it started from the alignment.
-    let mut best: Option<(CoarseView, bool)> = None;
-    let mut first_error = None;
-    let run = |(label, start, matching): &(String, Isometry<World, Camera>, MatchParams),
-               debug: &mut dyn DebugSink| {
-        let view = CameraView::new(*intrinsics, *start);
-        let p = CoarseParams {
-            matching: *matching,
-            ..*params
-        };
-        one_pass(frame, model, edges, &view, &p, index, label, debug)
-    };
-    // The aligned starts one by one (the first is usually confident); the nominal starts two
-    // at a time, side by side when a core is spare (without debug pictures, whose sink is
-    // not shared). Results are taken in order as if run one by one.
-    let (aligned, nominals) = starts.split_at(if alignment.is_some() { 2 } else { 0 });
-    let mut batches: Vec<&[_]> = aligned.chunks(1).collect();
-    let per_batch = if debug.enabled() { 1 } else { 2 };
-    batches.extend(nominals.chunks(per_batch));
-    'batches: for batch in batches {
-        let results = if batch.len() == 1 {
-            vec![run(&batch[0], debug)]
-        } else {
-            crate::pipeline::parallel::map(batch.len(), |k| {
-                run(&batch[k], &mut crate::debug::NoDebug)
-            })
-        };
-        let from_alignment = !batch[0].0.starts_with(NOMINAL_PASS);
-        for result in results {
-            match result {
-                Ok(r) => {
-                    if best.as_ref().is_none_or(|(b, _)| r.better_than(b)) {
-                        best = Some((r, from_alignment));
-                    }
-                    if best.as_ref().is_some_and(|(b, _)| b.confident()) {
-                        break 'batches;
-                    }
-                }
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
-            }
-        }
-    }
+    let starts = first_pass_starts(alignment.as_ref(), nominal, params);
+    let (best, first_error) = first_passes(
+        frame,
+        intrinsics,
+        model,
+        edges,
+        &starts,
+        alignment.is_some(),
+        params,
+        index,
+        debug,
+    );
     // An alignment over too few model points means little; otherwise it is a candidate.
     let candidate = alignment.filter(|a| a.points >= ALIGNMENT_ACCEPT_POINTS);
     // Where a confident line match moved away from the alignment (from the nominal pose, or
@@ -226,37 +175,46 @@ pub fn coarse_pose(
         // alignment, with the loose line match as the alternative; the fine stage and the
         // gate judge the result.
         (loose, Some(a)) => {
-            // More candidates refined for runners-up, only here, where no line match is sure.
-            let ranked = match &search {
-                Some(s) => {
-                    let mut all = first_refined.clone();
-                    all.extend(s.refine(params.align.candidates..UNSURE_ALIGNMENT_CANDIDATES));
-                    s.alignment(&all).map_or(a.ranked, |w| w.ranked)
-                }
-                None => a.ranked,
-            };
-            let runners_up = runners_up(&a, &ranked);
-            info!(
-                view = index,
-                score_px = a.score_px,
-                reason = first_error.as_deref().unwrap_or("no confident line match"),
-                "the line passes were not sure; going on from the edge alignment"
-            );
-            return Ok(CoarseView {
-                pose: a.pose,
-                lines: 0,
-                corners: 0,
-                score_px: a.score_px,
-                matched_px: a.score_px,
-                alternative: loose.map(|(b, _)| b.pose),
-                runners_up,
-                from_alignment: false,
-            });
+            return Ok(from_unsure_alignment(
+                search.as_ref(),
+                &first_refined,
+                a,
+                loose.map(|(b, _)| b.pose),
+                first_error.as_deref(),
+                params,
+                index,
+            ))
         }
         (Some((b, _)), None) => (b, None),
         (None, None) => return Err(first_error.unwrap_or_else(|| "no pass ran".to_string())),
     };
-    // Pass 2, from pass 1's pose with a narrow search.
+    Ok(second_pass(
+        frame,
+        model,
+        edges,
+        intrinsics,
+        first,
+        alternative,
+        params,
+        index,
+        debug,
+    ))
+}
+
+/// Pass 2, from pass 1's pose with a narrow search; it only sharpens the first, so
+/// without it the first pose stands.
+#[allow(clippy::too_many_arguments)] // one view's inputs, as coarse_pose takes them
+fn second_pass(
+    frame: &GrayImage,
+    model: &FieldModel,
+    edges: &[ModelEdge],
+    intrinsics: &Intrinsics,
+    first: CoarseView,
+    alternative: Option<Isometry<World, Camera>>,
+    params: &CoarseParams,
+    index: usize,
+    debug: &mut dyn DebugSink,
+) -> CoarseView {
     let mut p = *params;
     p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
     p.matching.grid_step_deg = [0.5, 0.25, 0.5];
@@ -269,11 +227,139 @@ pub fn coarse_pose(
             first
         }
     };
-    Ok(CoarseView {
+    CoarseView {
         alternative,
         from_alignment: first.from_alignment,
         ..result
-    })
+    }
+}
+
+/// Pass 1 from the aligned pose with a narrow search, over the carpet near the camera
+/// and then, if that matches poorly, reaching farther (for far lines the alignment left
+/// out); then from the nominal pose and from it tilted: a nominal pitch a few degrees too
+/// high maps far lines beyond any bird's-eye view, so no search around it can find them.
+fn first_pass_starts(
+    alignment: Option<&Alignment>,
+    nominal: &Isometry<World, Camera>,
+    params: &CoarseParams,
+) -> Vec<Start> {
+    let mut starts: Vec<Start> = Vec::new();
+    if let Some(pose) = alignment.map(|a| a.pose) {
+        let mut m = params.matching;
+        m.rotation_range_deg = ALIGNED_RANGE_DEG;
+        m.grid_step_deg = [0.5, 0.25, 0.5];
+        starts.push(("1".to_string(), pose, m));
+        starts.push((WIDE_ALIGNED_PASS.to_string(), pose, m));
+    }
+    for tilt in FIRST_PASS_TILTS_DEG {
+        let pose = *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
+        starts.push((format!("{NOMINAL_PASS}{tilt:+}"), pose, params.matching));
+    }
+    starts
+}
+
+/// A first pass' start: its label, the pose and the matching's search.
+type Start = (String, Isometry<World, Camera>, MatchParams);
+
+/// The first passes from each start until one is confident: the best pass, whether it
+/// started from the alignment (the first two starts when `aligned`), and the first error.
+#[allow(clippy::too_many_arguments)] // one view's inputs, as coarse_pose takes them
+fn first_passes(
+    frame: &GrayImage,
+    intrinsics: &Intrinsics,
+    model: &FieldModel,
+    edges: &[ModelEdge],
+    starts: &[Start],
+    aligned: bool,
+    params: &CoarseParams,
+    index: usize,
+    debug: &mut dyn DebugSink,
+) -> (Option<(CoarseView, bool)>, Option<String>) {
+    // The best pass so far, and whether it started from the alignment.
+    let mut best: Option<(CoarseView, bool)> = None;
+    let mut first_error = None;
+    let run = |(label, start, matching): &(String, Isometry<World, Camera>, MatchParams),
+               debug: &mut dyn DebugSink| {
+        let view = CameraView::new(*intrinsics, *start);
+        let p = CoarseParams {
+            matching: *matching,
+            ..*params
+        };
+        one_pass(frame, model, edges, &view, &p, index, label, debug)
+    };
+    // The aligned starts one by one (the first is usually confident); the nominal starts two
+    // at a time, side by side when a core is spare (without debug pictures, whose sink is
+    // not shared). Results are taken in order as if run one by one.
+    let (aligned, nominals) = starts.split_at(if aligned { 2 } else { 0 });
+    let mut batches: Vec<&[_]> = aligned.chunks(1).collect();
+    let per_batch = if debug.enabled() { 1 } else { 2 };
+    batches.extend(nominals.chunks(per_batch));
+    'batches: for batch in batches {
+        let results = if batch.len() == 1 {
+            vec![run(&batch[0], debug)]
+        } else {
+            crate::pipeline::parallel::map(batch.len(), |k| {
+                run(&batch[k], &mut crate::debug::NoDebug)
+            })
+        };
+        let from_alignment = !batch[0].0.starts_with(NOMINAL_PASS);
+        for result in results {
+            match result {
+                Ok(r) => {
+                    if best.as_ref().is_none_or(|(b, _)| r.better_than(b)) {
+                        best = Some((r, from_alignment));
+                    }
+                    if best.as_ref().is_some_and(|(b, _)| b.confident()) {
+                        break 'batches;
+                    }
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+    }
+    (best, first_error)
+}
+
+/// The coarse result where the line passes were not sure: the edge alignment's pose, the
+/// loose line match as its alternative and the alignment's runners-up (more candidates
+/// refined for them, only here); the fine stage and the gate judge the result.
+fn from_unsure_alignment(
+    search: Option<&AlignSearch>,
+    first_refined: &[crate::pipeline::align::Candidate],
+    a: Alignment,
+    loose: Option<Isometry<World, Camera>>,
+    first_error: Option<&str>,
+    params: &CoarseParams,
+    index: usize,
+) -> CoarseView {
+    // More candidates refined for runners-up, only here, where no line match is sure.
+    let ranked = match search {
+        Some(s) => {
+            let mut all = first_refined.to_vec();
+            all.extend(s.refine(params.align.candidates..UNSURE_ALIGNMENT_CANDIDATES));
+            s.alignment(&all).map_or(a.ranked, |w| w.ranked)
+        }
+        None => a.ranked,
+    };
+    let runners_up = runners_up(&a, &ranked);
+    info!(
+        view = index,
+        score_px = a.score_px,
+        reason = first_error.unwrap_or("no confident line match"),
+        "the line passes were not sure; going on from the edge alignment"
+    );
+    CoarseView {
+        pose: a.pose,
+        lines: 0,
+        corners: 0,
+        score_px: a.score_px,
+        matched_px: a.score_px,
+        alternative: loose,
+        runners_up,
+        from_alignment: false,
+    }
 }
 
 /// An edge alignment over at least this many model points is the coarse pose when the line
@@ -383,22 +469,7 @@ fn one_pass(
     // a. Bird's-eye view, limited to the carpet. First passes from the nominal pose reach
     // farther: with the nominal pitch a few degrees too high, far lines map far beyond where
     // they lie; so does the second try from the alignment, for the far lines it left out.
-    let d = &model.dimensions;
-    let (margin, reach) = if pass.starts_with(NOMINAL_PASS) || pass == WIDE_ALIGNED_PASS {
-        (FIRST_PASS_MARGIN_MM, FIRST_PASS_REACH_MM)
-    } else {
-        (d.border_strip_width_mm, params.birds_eye.max_distance_mm)
-    };
-    let birds_eye_params = BirdsEyeParams {
-        ground_limit: Some([
-            -d.length_mm / 2.0 - margin,
-            d.length_mm / 2.0 + margin,
-            -d.width_mm / 2.0 - margin,
-            d.width_mm / 2.0 + margin,
-        ]),
-        max_distance_mm: reach,
-        ..params.birds_eye
-    };
+    let birds_eye_params = birds_eye_params(model, params, pass);
     let birds_eye = warp_to_birds_eye(frame, view, &birds_eye_params).map_err(|e| e.to_string())?;
     if debug.enabled() {
         debug.save(index, &stage("a-birdseye"), &draw_birds_eye(&birds_eye));
@@ -452,30 +523,7 @@ fn one_pass(
             &draw_correspondences(frame, &points),
         );
     }
-    let matched_view = CameraView::new(view.intrinsics, matching.pose);
-    let pose = match solve_pnp(&points, &matched_view, &params.pnp) {
-        Ok(pnp) if pnp_agrees(&pnp.pose, &matching.pose) => {
-            debug!(
-                view = index,
-                pass,
-                inliers = pnp.inliers,
-                rms_px = pnp.rms_px,
-                "pnp pose"
-            );
-            pnp.pose
-        }
-        Ok(_) => {
-            debug!(
-                view = index,
-                pass, "pnp pose disagrees with the line matching; kept the matching pose"
-            );
-            matching.pose
-        }
-        Err(e) => {
-            debug!(view = index, pass, reason = %e, "no pnp pose; kept the matching pose");
-            matching.pose
-        }
-    };
+    let pose = pnp_or_matching(&points, view, &matching.pose, params, index, pass);
     info!(
         view = index,
         pass,
@@ -496,6 +544,63 @@ fn one_pass(
         runners_up: [None; RUNNERS_UP],
         from_alignment: false,
     })
+}
+
+/// Stage a's bird's-eye view, limited to the carpet. First passes from the nominal pose
+/// reach farther: with the nominal pitch a few degrees too high, far lines map far beyond
+/// where they lie; so does the second try from the alignment, for the far lines it left out.
+fn birds_eye_params(model: &FieldModel, params: &CoarseParams, pass: &str) -> BirdsEyeParams {
+    let d = &model.dimensions;
+    let (margin, reach) = if pass.starts_with(NOMINAL_PASS) || pass == WIDE_ALIGNED_PASS {
+        (FIRST_PASS_MARGIN_MM, FIRST_PASS_REACH_MM)
+    } else {
+        (d.border_strip_width_mm, params.birds_eye.max_distance_mm)
+    };
+    BirdsEyeParams {
+        ground_limit: Some([
+            -d.length_mm / 2.0 - margin,
+            d.length_mm / 2.0 + margin,
+            -d.width_mm / 2.0 - margin,
+            d.width_mm / 2.0 + margin,
+        ]),
+        max_distance_mm: reach,
+        ..params.birds_eye
+    }
+}
+
+/// Stage g's pose: PnP's where it agrees with the line matching's, else the matching's.
+fn pnp_or_matching(
+    points: &[crate::pipeline::corners::Correspondence],
+    view: &CameraView,
+    matching: &Isometry<World, Camera>,
+    params: &CoarseParams,
+    index: usize,
+    pass: &str,
+) -> Isometry<World, Camera> {
+    let matched_view = CameraView::new(view.intrinsics, *matching);
+    match solve_pnp(points, &matched_view, &params.pnp) {
+        Ok(pnp) if pnp_agrees(&pnp.pose, matching) => {
+            debug!(
+                view = index,
+                pass,
+                inliers = pnp.inliers,
+                rms_px = pnp.rms_px,
+                "pnp pose"
+            );
+            pnp.pose
+        }
+        Ok(_) => {
+            debug!(
+                view = index,
+                pass, "pnp pose disagrees with the line matching; kept the matching pose"
+            );
+            *matching
+        }
+        Err(e) => {
+            debug!(view = index, pass, reason = %e, "no pnp pose; kept the matching pose");
+            *matching
+        }
+    }
 }
 
 /// Largest rotation (deg) and shift (mm) by which PnP may move the matching's pose: PnP on
