@@ -201,7 +201,10 @@ mod tests {
         let none = CalibrationError::NoUsableView { reasons: vec![] };
         assert_eq!(CalibrateError::Calibration(none).exit_code(), 3);
         let gate = CalibrationError::Gate {
-            reason: "rms".into(),
+            reason: crate::calibration::gate::Refusal {
+                kind: crate::calibration::gate::RefusalKind::Rms,
+                message: "rms".into(),
+            },
             views: vec![],
         };
         assert_eq!(CalibrateError::Calibration(gate).exit_code(), 3);

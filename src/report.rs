@@ -198,6 +198,10 @@ impl CalibrationJson {
 pub struct ErrorJson {
     /// The one-line message, as on stderr without the `error: ` prefix.
     pub error: String,
+    /// The kind of refusal (`"uncertainty"`, `"rms"`, …), when the calibration refused an
+    /// answer: for tools that act on why, without reading the message.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<&'static str>,
     /// Per-view reports, when there are any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub views: Option<Vec<ViewJson>>,
@@ -208,18 +212,23 @@ impl ErrorJson {
     pub fn message(error: impl Into<String>) -> Self {
         Self {
             error: error.into(),
+            reason: None,
             views: None,
         }
     }
 
     /// A calibration failure, with the per-view reports it carries.
     pub fn of_calibration(message: impl Into<String>, e: &CalibrationError) -> Self {
-        let views = match e {
-            CalibrationError::Gate { views, .. } => Some(views.iter().map(ViewJson::of).collect()),
-            _ => None,
+        let (reason, views) = match e {
+            CalibrationError::Gate { reason, views } => (
+                Some(reason.kind.name()),
+                Some(views.iter().map(ViewJson::of).collect()),
+            ),
+            _ => (None, None),
         };
         Self {
             error: message.into(),
+            reason,
             views,
         }
     }

@@ -722,10 +722,11 @@ fn one_view_of_a_robot_set_down_by_eye_is_refused_with_the_heading_named() {
     assert!(scenario.heading_error_deg.abs() > 2.0);
     let input = scenario.calibration_input().unwrap();
     match nao_camcal::calibration::calibrate(&input, &mut NoDebug) {
-        Err(CalibrationError::Gate { reason, .. }) => assert!(
-            reason.contains("heading") && reason.contains("heading = \"fixed\""),
-            "{reason}"
-        ),
+        Err(CalibrationError::Gate { reason, .. }) => {
+            use nao_camcal::calibration::gate::RefusalKind;
+            assert_eq!(reason.kind, RefusalKind::PlacementOpen, "{reason}");
+            assert!(reason.message.contains("heading = \"fixed\""), "{reason}");
+        }
         Err(e) => panic!("refused for another reason: {e}"),
         Ok(c) => panic!("accepted: {:?}", c.offset),
     }

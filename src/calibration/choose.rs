@@ -11,7 +11,7 @@ pub(super) enum Choice {
     /// No hypothesis gave a fit (the first one's reason).
     Failed(String),
     /// Two hypotheses fit about equally well but far apart.
-    Ambiguous(String),
+    Ambiguous(super::gate::Refusal),
 }
 
 /// Share of the model's sample positions in view that the frames support.
@@ -147,11 +147,14 @@ pub(super) fn choose(
             && best_support - other_support < SUPPORT_MARGIN
             && worse < RIVAL_CHI2
         {
-            return Err(Choice::Ambiguous(format!(
+            return Err(Choice::Ambiguous(super::gate::Refusal {
+                kind: super::gate::RefusalKind::Ambiguous,
+                message: format!(
                 "two line matchings fit the frames about equally well ({:.0} % and {:.0} % of the model supported) but {apart:.1}° apart: the view is ambiguous; calibrate where more lines are in view",
                 100.0 * best_support,
                 100.0 * other_support
-            )));
+                ),
+            }));
         }
     }
     Ok(best)
@@ -161,9 +164,11 @@ pub(super) fn choose(
 mod tests {
     use super::super::fit::{FitResult, Observation};
     use super::*;
+    use crate::geometry::EulerZyx;
     use crate::geometry::Pixel;
     use crate::pipeline::contrast::StripeContrast;
     use crate::pipeline::measure::{Feature, StripePoint};
+    use nalgebra::DMatrix;
     use nalgebra::{Point2, Vector2};
 
     const ROTATION_ONLY: Layout = Layout {
@@ -241,7 +246,10 @@ mod tests {
                     .to_degrees(),
             ),
             Err(Choice::Failed(e)) => Err(format!("failed: {e}")),
-            Err(Choice::Ambiguous(e)) => Err(format!("ambiguous: {e}")),
+            Err(Choice::Ambiguous(e)) => {
+                assert_eq!(e.kind, super::super::gate::RefusalKind::Ambiguous);
+                Err(format!("ambiguous: {e}"))
+            }
         }
     }
 

@@ -8,6 +8,74 @@ use crate::geometry::Offset;
 use crate::pipeline::contrast::StripeContrast;
 use crate::pipeline::measure::Feature;
 
+/// Why an answer was refused: the kind, for tests, the JSON's `reason` and the journal's
+/// field; the message, one line with the numbers and the fix, for a person.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Refusal {
+    /// What kind of bound the answer broke.
+    pub kind: RefusalKind,
+    /// The one-line message.
+    pub message: String,
+}
+
+impl Refusal {
+    fn new(kind: RefusalKind, message: String) -> Self {
+        Self { kind, message }
+    }
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// The kinds of refusal, named in the JSON as [`RefusalKind::name`] gives them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefusalKind {
+    /// The reprojection RMS is beyond its bound: the lines do not fit the model.
+    Rms,
+    /// Too few fitted points along or across the field.
+    TooFewPoints,
+    /// Too few fitted points where the frame shows a stripe brighter than the carpet.
+    UnseenStripes,
+    /// The frames support too small a share of the model in view.
+    Support,
+    /// The placement or heading cannot be told from the camera's rotation.
+    PlacementOpen,
+    /// The rotation cannot be told from the translation.
+    TranslationOpen,
+    /// An offset angle beyond its bound.
+    RotationTooLarge,
+    /// An offset translation beyond its bound.
+    TranslationTooLarge,
+    /// An offset's 1σ beyond its bound.
+    Uncertainty,
+    /// Two different answers fit the frames about equally well.
+    Ambiguous,
+    /// A view left out for disagreeing calibrates alone clearly away from the answer.
+    Contradicted,
+}
+
+impl RefusalKind {
+    /// The kind's name in the JSON and the journal.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rms => "rms",
+            Self::TooFewPoints => "too_few_points",
+            Self::UnseenStripes => "unseen_stripes",
+            Self::Support => "support",
+            Self::PlacementOpen => "placement_open",
+            Self::TranslationOpen => "translation_open",
+            Self::RotationTooLarge => "rotation_too_large",
+            Self::TranslationTooLarge => "translation_too_large",
+            Self::Uncertainty => "uncertainty",
+            Self::Ambiguous => "ambiguous",
+            Self::Contradicted => "contradicted",
+        }
+    }
+}
+
 /// What the gate looks at.
 #[derive(Debug, Clone, Copy)]
 pub struct GateInput<'a> {
@@ -63,7 +131,7 @@ pub struct PlacementKnown {
 /// Why the offset's rotation is open when a known translation would close it: from one view,
 /// or from views at nearby head poses, a small turn and a centimetre of camera shift look
 /// alike (pitfalls §1).
-fn translation_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> {
+fn translation_left_open(input: &GateInput, gate: &GateOptions) -> Option<Refusal> {
     let known = input.sigma_if_translation_known?;
     let bound = gate.max_sigma_rotation_deg;
     let (s, k) = (input.sigma, known);
@@ -83,9 +151,9 @@ fn translation_left_open(input: &GateInput, gate: &GateOptions) -> Option<String
     } else {
         format!("{open:.3}°")
     };
-    Some(format!(
+    Some(Refusal::new(RefusalKind::TranslationOpen, format!(
         "offset {name} uncertainty {open} exceeds {bound:.3}° because these views cannot tell the camera's rotation from its translation (translation_mm; {closed:.3}° had the translation been known): add views at other head yaws, or fit rotation only (translation = \"fixed\")"
-    ))
+    )))
 }
 
 /// Views whose camera pitches spread less than this (deg) are at one head pitch.
@@ -100,7 +168,7 @@ fn angles_within(s: &OffsetSigma, bound: f64) -> bool {
 
 /// Why the offset's rotation is open when a known placement would close it: a heading
 /// error turns the views about the world vertical, as a camera yaw does at one head pitch.
-fn placement_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> {
+fn placement_left_open(input: &GateInput, gate: &GateOptions) -> Option<Refusal> {
     let known = input.sigma_if_known?;
     let bound = gate.max_sigma_rotation_deg;
     let s = input.sigma;
@@ -116,30 +184,31 @@ fn placement_left_open(input: &GateInput, gate: &GateOptions) -> Option<String> 
     };
     let span = known.camera_pitch_span_deg;
     let stated = input.prior;
+    let open = |message: String| Refusal::new(RefusalKind::PlacementOpen, message);
     if stated.position_mm.is_some() || stated.heading_deg.is_some() {
         // The placement is known as well as stated, no better: the frames would have to
         // tell it from the camera's rotation.
         let show = |v: Option<f64>| v.map_or("free".to_string(), |v| format!("±{v}"));
         return angles_within(&known.placement, bound).then(|| {
-            format!(
+            open(format!(
                 "the robot's placement as stated ({} mm, heading {}°) leaves the camera's rotation open in these views (offset uncertainty {worst}, {bound:.2}° allowed): add views at other head yaws and pitches, or state the placement more closely ([placement] sigma_mm, sigma_heading_deg)",
                 show(stated.position_mm),
                 show(stated.heading_deg)
-            )
+            ))
         });
     }
     if span < ONE_PITCH_SPAN_DEG {
-        Some(format!(
+        Some(open(format!(
             "the robot's heading and the camera's yaw cannot be told apart from views at one head pitch (offset uncertainty {worst}, {bound:.2}° allowed): add views at other head pitches, or, if the robot faces exactly as placed, set heading = \"fixed\""
-        ))
+        )))
     } else if angles_within(&known.heading, bound) {
-        Some(format!(
+        Some(open(format!(
             "the robot's heading and the camera's yaw are told apart only weakly by views {span:.0}° apart in head pitch (offset uncertainty {worst}, {bound:.2}° allowed): add views at head pitches farther apart, or, if the robot faces exactly as placed, set heading = \"fixed\""
-        ))
+        )))
     } else if angles_within(&known.placement, bound) {
-        Some(format!(
+        Some(open(format!(
             "the robot's placement (position and heading) and the camera's rotation cannot be told apart from these views (offset uncertainty {worst}, {bound:.2}° allowed): add views at other head yaws and pitches, or, if the robot faces exactly as placed, set heading = \"fixed\""
-        ))
+        )))
     } else {
         None
     }
@@ -253,41 +322,41 @@ fn within(value: f64, bound: f64) -> bool {
 }
 
 /// Checks a result against the bounds; the error says what failed, with the numbers.
-pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Result<(), String> {
+pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Result<(), Refusal> {
     let scale = input.width_px as f64 / 640.0;
     let max_rms = gate.max_rms_px * scale;
     if !within(input.rms_px, max_rms) {
-        return Err(format!(
+        return Err(Refusal::new(RefusalKind::Rms, format!(
             "reprojection RMS {:.2} px exceeds {:.2} px: the lines do not fit the field model (wrong field preset, intrinsics or placement?)",
             input.rms_px, max_rms
-        ));
+        )));
     }
     let [nx, ny] = points_per_direction(model, input.observations, input.weights);
     let need = gate.min_points_per_direction as f64;
     if nx < need || ny < need {
-        return Err(format!(
+        return Err(Refusal::new(RefusalKind::TooFewPoints, format!(
             "only {nx:.0} points on lines along the field and {ny:.0} across it, {need:.0} needed in each: point the camera where lines of both directions are in view"
-        ));
+        )));
     }
     let [sx, sy] =
         seen_points_per_direction(model, input.observations, input.weights, input.contrast);
     if sx < need || sy < need {
-        return Err(format!(
+        return Err(Refusal::new(RefusalKind::UnseenStripes, format!(
             "only {sx:.0} points on lines along the field and {sy:.0} across it lie where the frame shows a stripe brighter than the carpet beside it, {need:.0} needed in each ({}): the fit followed a shadow's edge or the frame's noise; calibrate with more light on the field, or where more lines are in view",
             unseen_features(model, input)
-        ));
+        )));
     }
     // The weights past the observations belong to the fit's priors, not to the frames.
     let weights = &input.weights[..input.observations.len()];
     let accepted = weights.iter().filter(|w| **w > 0.0).count();
     let support = model_support(weights, input.model_samples);
     if support < gate.min_model_support {
-        return Err(format!(
+        return Err(Refusal::new(RefusalKind::Support, format!(
             "the frames show only {:.0} % of the field model in view ({accepted} of {} sample positions), {:.0} % needed: the fit may have locked onto shadows, boards or wrong lines; calibrate where more lines are in view and unoccluded",
             100.0 * support,
             input.model_samples,
             100.0 * gate.min_model_support
-        ));
+        )));
     }
     // Before the offset's size: a heading taken up by the yaw makes the yaw large, too.
     if let Some(reason) = placement_left_open(input, gate) {
@@ -304,17 +373,20 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
         ("roll", o.roll_deg),
     ] {
         if !within(v.abs(), gate.max_rotation_deg) {
-            return Err(format!(
+            return Err(Refusal::new(RefusalKind::RotationTooLarge, format!(
                 "offset {name} {v:.2}° is beyond ±{:.1}°: the camera cannot sit that far off; check the robot's placement and head joints",
                 gate.max_rotation_deg
-            ));
+            )));
         }
     }
     for (axis, v) in ["x", "y", "z"].iter().zip(o.translation_mm) {
         if !within(v.abs(), gate.max_translation_mm) {
-            return Err(format!(
-                "offset translation {axis} {v:.1} mm is beyond ±{:.0} mm",
-                gate.max_translation_mm
+            return Err(Refusal::new(
+                RefusalKind::TranslationTooLarge,
+                format!(
+                    "offset translation {axis} {v:.1} mm is beyond ±{:.0} mm",
+                    gate.max_translation_mm
+                ),
             ));
         }
     }
@@ -325,10 +397,10 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
         ("roll", s.roll_deg),
     ] {
         if !within(v, gate.max_sigma_rotation_deg) {
-            return Err(format!(
+            return Err(Refusal::new(RefusalKind::Uncertainty, format!(
                 "offset {name} uncertainty {v:.3}° exceeds {:.3}°: too few or too short lines in view",
                 gate.max_sigma_rotation_deg
-            ));
+            )));
         }
     }
     if input.translation_free {
@@ -341,13 +413,13 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
             // Open only for want of the rotation: the same trade as above, seen from the
             // translation's side (pitfalls §1).
             return Err(match known.filter(|t| t.iter().all(|t| within(*t, bound))) {
-                Some(t) => format!(
+                Some(t) => Refusal::new(RefusalKind::TranslationOpen, format!(
                     "translation {axis} uncertainty {v:.1} mm exceeds {bound:.1} mm because these views cannot tell the camera's rotation from its translation ({:.1} mm had the rotation been known): add views at other head yaws, or fit rotation only (translation = \"fixed\")",
                     t[k]
-                ),
-                None => format!(
+                )),
+                None => Refusal::new(RefusalKind::Uncertainty, format!(
                     "translation {axis} uncertainty {v:.1} mm exceeds {bound:.1} mm: add views at other head yaws or fit rotation only"
-                ),
+                )),
             });
         }
     }
@@ -401,12 +473,16 @@ mod tests {
             ..PlacementPrior::NONE
         };
         let reason = placement_left_open(&input(&stated), &gate).unwrap();
+        assert_eq!(reason.kind, RefusalKind::PlacementOpen);
+        let reason = reason.message;
         assert!(
             reason.contains("placement as stated (±40 mm, heading ±1°)")
                 && reason.contains("sigma_heading_deg"),
             "{reason}"
         );
         let unstated = placement_left_open(&input(&PlacementPrior::NONE), &gate).unwrap();
+        assert_eq!(unstated.kind, RefusalKind::PlacementOpen);
+        let unstated = unstated.message;
         assert!(unstated.contains("one head pitch"), "{unstated}");
     }
 }

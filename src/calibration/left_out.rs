@@ -32,7 +32,7 @@ const SIGMAS_APART: f64 = 3.0;
 /// What the views left out say of an answer.
 pub(super) struct Hearing {
     /// The refusal's reason, from the first view that calibrates alone clearly away from it.
-    pub contradiction: Option<String>,
+    pub contradiction: Option<super::gate::Refusal>,
     /// Positions in the left-out list of the views whose own fit agrees with it within
     /// both their σ.
     pub agreeing: Vec<usize>,
@@ -114,10 +114,13 @@ pub(super) fn hear(
         if apart <= within {
             hearing.agreeing.push(k);
         } else if apart > allowed {
-            hearing.contradiction = Some(format!(
+            hearing.contradiction = Some(super::gate::Refusal {
+                kind: super::gate::RefusalKind::Contradicted,
+                message: format!(
                 "view {} was left out for disagreeing, yet calibrates alone {apart:.1}° away from the other views' answer (at most {allowed:.1}° expected): the views disagree on where the lines are; calibrate with more light on the field, or where more lines are in view",
                 view.name
-            ));
+                ),
+            });
             break;
         }
     }

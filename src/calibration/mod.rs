@@ -318,8 +318,8 @@ pub enum CalibrationError {
     /// The fit finished but failed the quality gate.
     #[error("result rejected by the quality gate: {reason}")]
     Gate {
-        /// What was out of bounds, with the numbers.
-        reason: String,
+        /// What was out of bounds: its kind, and the message with the numbers.
+        reason: gate::Refusal,
         /// The per-view reports, for the JSON.
         views: Vec<ViewReport>,
     },

@@ -390,10 +390,12 @@ pub fn calibrate_once(
     let calibration = match result {
         Ok(c) => c,
         Err(e) => {
-            if let CalibrationError::Gate { views, .. } = &e {
+            if let CalibrationError::Gate { reason, views } = &e {
                 for v in views {
                     log_view(v);
                 }
+                // The kind as its own journal field, for `journalctl REASON=uncertainty`.
+                warn!(reason = reason.kind.name(), "the answer was refused");
             }
             return Outcome::Failed(e.to_string());
         }
