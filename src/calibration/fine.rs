@@ -22,8 +22,8 @@ const REFIT_BELOW_SUPPORT: f64 = 0.95;
 /// handed to [`choose`] beside the first fit when the frames support it clearly better.
 /// The first window, opened at the coarse pose, may put a line's samples on a shadow's
 /// edge or a neighbouring stripe, and the smaller windows after it keep them there; opened
-/// again at the converged pose it finds the paint (random harsh seed 20046: 0.43° off at
-/// 60 % support and 0.88 px, then 0.10° at 81 % and 0.42 px).
+/// again at the converged pose it finds the paint (test
+/// `a_fine_fit_locked_onto_band_edges_is_run_again_from_where_it_ended`).
 pub(super) fn fine_fit(
     input: &CalibrationInput,
     layout: &Layout,
@@ -59,8 +59,8 @@ pub(super) fn fine_fit(
     let start = carry_over(input, layout, nominals, poses, &start);
     let first = refine_from(input, layout, nominals, frames, &start);
     // Run again only where the first window, opened at where the fit ended, finds stripes at
-    // clearly more of the model than the fit kept (suite: a fifth of the fits below
-    // REFIT_BELOW_SUPPORT, and every one the second run improved); kept only when the frames
+    // clearly more of the model than the fit kept (it costs a fine stage, so not where the
+    // first fit is supported nearly everywhere); kept only when the frames
     // support it clearly better: at about equal support it is the same answer measured
     // again, and its RMS alone would pick noise.
     let again = match &first {
@@ -130,13 +130,11 @@ const RESTART_RMS_RATIO: f64 = 0.7;
 ///
 /// From one head pose a shift of the robot and a turn of the camera move the near lines
 /// almost alike, and the fine stage settles in the valley between them where its first
-/// windows put it: `render --seed 53135 --placement free --strong --preset spl2019
-/// --distortion` ended 123 mm and 0.58° off at 0.44 px over 84 % of the model, where the
-/// truth fits 0.23 px over 99 %; started 60 mm aside the fine stage finds that. The other
-/// starts are not rivals: shifted 60-120 mm, a worn field's bent lines hold some of them in
-/// minima nearly as well supported (0.5-2° apart on 15 of 220 rendered views whose first fit
-/// was right), which say more about the start than about the answer. Several views, or a
-/// left-out view heard against them, pin the placement.
+/// windows put it; started 60 mm aside it finds the truth (test
+/// `a_lone_placement_fit_stuck_along_the_valley_is_fitted_again_from_shifted_placements`).
+/// The other starts are not rivals: shifted 60-120 mm, a worn field's bent lines hold some
+/// of them in minima nearly as well supported, which say more about the start than about
+/// the answer. Several views, or a left-out view heard against them, pin the placement.
 fn placement_restarts(
     input: &CalibrationInput,
     layout: &Layout,
@@ -286,12 +284,12 @@ fn followed_levers(
 /// From one view a turn and a shift of the camera look almost alike, and the fine stage
 /// follows the valley between them only as far as its windows let it: where the coarse
 /// stages' translation starts it on the wrong side, it settles where some lines are read
-/// half off their stripes (`render --seed 36050 --strong --translation free --distortion`:
-/// its coarse translations 37 and 61 mm from the truth, the fit 36 mm off at 8.5 of its σ and
-/// 0.55 px, where the truth fits 0.28 px). The rotation alone is well posed and reads every
+/// half off their stripes (test
+/// `a_one_view_fit_started_on_the_wrong_side_of_the_valley_is_fitted_rotation_first`). The
+/// rotation alone is well posed and reads every
 /// line on its stripe; set free from it, the fit starts where the prior centres it. Several
 /// views pin the translation, and there the extra fine stages would only cost time (the
-/// bench's 10-view scene +50 %).
+/// bench's 10-view scene half again as long).
 fn rotation_first(
     input: &CalibrationInput,
     layout: &Layout,

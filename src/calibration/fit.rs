@@ -2,9 +2,9 @@
 //! robot's ground placement) to all measured stripe points of all views, with a robust loss,
 //! and its covariance.
 //!
-//! A view's true pose is `placement · nominal · offset` (CONVENTIONS). The residual of a
+//! A view's true pose is `placement · nominal · offset` (docs/conventions.md#offsets). The residual of a
 //! point is its signed image distance from the model centre line projected with that pose,
-//! taken along the projected line's image normal (pitfalls §2). Huber weights keep junction
+//! taken along the projected line's image normal (docs/pitfalls.md §2). Huber weights keep junction
 //! leftovers and occluders from pulling the fit.
 //!
 //! The covariance is the usual s²(JᵀWJ)⁻¹, inflated by the ratio a line-clustered sandwich
@@ -330,7 +330,7 @@ pub struct FitParams {
     pub line_tilt_mm_per_m: f64,
     /// Prior 1σ of each offset translation component (mm), when translation is fitted: the
     /// camera sits in a fixed mount, and from one view a shift of a centimetre looks like a
-    /// small rotation (pitfalls §1), so the lines alone leave it open.
+    /// small rotation (docs/pitfalls.md §1), so the lines alone leave it open.
     pub translation_prior_mm: f64,
     /// What one σ of a stated placement prior costs in the fit (px): the noise of the data's
     /// information per sample, so that the prior weighs as much as the stated σ says against

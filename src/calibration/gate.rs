@@ -101,7 +101,7 @@ pub struct GateInput<'a> {
     pub sigma_if_known: Option<PlacementKnown>,
     /// With the translation fitted: the offset's 1σ had its translation been known. When
     /// this passes where [`Self::sigma`] does not, the rotation is open only because the
-    /// views cannot tell it from a translation (pitfalls §1), and the refusal says so.
+    /// views cannot tell it from a translation (docs/pitfalls.md §1), and the refusal says so.
     pub sigma_if_translation_known: Option<OffsetSigma>,
     /// With the translation fitted: its 1σ (mm) had the rotation been known. When this
     /// passes where the translation's σ does not, the translation is open only because the
@@ -130,7 +130,7 @@ pub struct PlacementKnown {
 
 /// Why the offset's rotation is open when a known translation would close it: from one view,
 /// or from views at nearby head poses, a small turn and a centimetre of camera shift look
-/// alike (pitfalls §1).
+/// alike (docs/pitfalls.md §1).
 fn translation_left_open(input: &GateInput, gate: &GateOptions) -> Option<Refusal> {
     let known = input.sigma_if_translation_known?;
     let bound = gate.max_sigma_rotation_deg;
@@ -411,7 +411,7 @@ pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Resul
                 continue;
             }
             // Open only for want of the rotation: the same trade as above, seen from the
-            // translation's side (pitfalls §1).
+            // translation's side (docs/pitfalls.md §1).
             return Err(match known.filter(|t| t.iter().all(|t| within(*t, bound))) {
                 Some(t) => Refusal::new(RefusalKind::TranslationOpen, format!(
                     "translation {axis} uncertainty {v:.1} mm exceeds {bound:.1} mm because these views cannot tell the camera's rotation from its translation ({:.1} mm had the rotation been known): add views at other head yaws, or fit rotation only (translation = \"fixed\")",

@@ -3,10 +3,9 @@
 //!
 //! Views whose coarse poses imply an offset far from the others' medoid are left out before
 //! the fine fit. In a harsh hall each view's first coarse judge can be wrong in its own way,
-//! and the medoid may then be the one wrong view: `render --harsh --people 2 --views 4 --seed
-//! 30016` kept one view, whose fit followed a person's leg beside the near line, and was
-//! accepted 1.24° off at 10σ, while each of the three views left out calibrates alone within
-//! 0.05° of the truth. Here each left-out view gets its own fine fits (from its coarse pose,
+//! and the medoid may then be the one wrong view, whose fit follows a person's leg beside
+//! the near line, while each view left out calibrates alone near the truth (test
+//! `an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused`). Here each left-out view gets its own fine fits (from its coarse pose,
 //! the other judge's and the alignment's runners-up, as a one-view scene would, and from the
 //! answer's pose of it), and when the one the frame supports best passes the gate's support,
 //! RMS and seen-stripe bounds and lies further from the answer than both their
@@ -69,9 +68,10 @@ pub(super) fn hear(
             .flat_map(|pose| fine_fit(input, &alone, &nominal, &frame, &[Some(pose)]))
             .collect();
         // Started from the answer's own pose of this view too: a view whose own matching
-        // fits it no better than the answer does is no contradiction (`render --views 4
-        // --placement free --seed 51306`: one view's matching slid 394 mm along the field
-        // and 2.7° away, at 76 % of the model against the answer's 99 %).
+        // fits it no better than the answer does is no contradiction: its own matching can
+        // slide along the field to a pose that fits far less of the model than the answer's
+        // pose of it (test
+        // `a_left_out_view_that_fits_the_answer_better_than_its_own_matching_does_not_refuse_it`).
         let at_answer = layout.pose(theta, &nominal[0]);
         let from_answer = fine_fit(input, &alone, &nominal, &frame, &[Some(at_answer)]);
         let fits = own_fits

@@ -2,7 +2,7 @@
 //! alone would not (our addition).
 //!
 //! With the translation fitted from one view, a turn and a shift of the camera trade along
-//! a long, flat valley (pitfalls §1). A handful of points near the camera then decide where
+//! a long, flat valley (docs/pitfalls.md §1). A handful of points near the camera then decide where
 //! along it the fit ends. When they were measured on the wrong edge (the penalty mark's
 //! arms are a few pixels long, and a pose a few pixels off reads the other arm's edge),
 //! the fit stays where they agree with it: a self-consistent answer, 0.7° off, whose σ

@@ -81,14 +81,14 @@ impl PlacementPrior {
     };
 }
 
-/// What the calibration may change (CONVENTIONS `[fit]`).
+/// What the calibration may change (`[fit]`, docs/conventions.md#scene-file).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FitOptions {
     /// `fixed`: the offset is a rotation; `free`: also `translation_mm` (6-DoF).
     pub translation: Freedom,
     /// `free`: also a shift (dx, dy) of the robot on the ground, common to all views.
     pub placement: Freedom,
-    /// `free` (with placement free; our addition to CONVENTIONS' `[fit]`): also a heading turn
+    /// `free` (with placement free; our addition to `[fit]`, docs/conventions.md#scene-file): also a heading turn
     /// of the robot about the vertical through its nominal ground position, for a robot set
     /// down by eye. A heading error turns the views as a camera yaw does when they share one
     /// head pitch, so it is told apart only by views at different head pitches.
@@ -276,7 +276,7 @@ impl ViewReport {
 /// An accepted calibration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
-    /// The measured offset (CONVENTIONS).
+    /// The measured offset (docs/conventions.md#offsets).
     pub offset: Offset,
     /// Its 1σ.
     pub sigma: OffsetSigma,

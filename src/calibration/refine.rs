@@ -1,5 +1,5 @@
 //! The fine stage: re-measure the stripes with the current poses, fit, and again with a
-//! smaller window (pitfalls §5), so that a measurement cannot jump to a neighbouring line.
+//! smaller window (docs/pitfalls.md §5), so that a measurement cannot jump to a neighbouring line.
 
 use super::fit::{fit, FitParams, FitResult, Layout, Nominal, Observation, Problem};
 use super::gate::is_seen;

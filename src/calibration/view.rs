@@ -368,7 +368,8 @@ fn from_unsure_alignment(
 const ALIGNMENT_ACCEPT_POINTS: usize = 50;
 
 /// Refined alignment candidates searched when the line passes are unsure, for runners-up: in
-/// a harsh hall the right pose can rank fifth (suite: harsh-spl2019-640-s2173).
+/// a harsh hall the right pose can rank fifth (test
+/// `an_alignment_ranked_fifth_is_a_hypothesis_when_the_line_passes_are_unsure`).
 const UNSURE_ALIGNMENT_CANDIDATES: usize = 6;
 
 /// Runners-up of an alignment passed on at most.
