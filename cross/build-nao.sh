@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the NAO V6 binary: one self-contained x86_64 nao-camcal for stock NAO OS 2.8
 # (glibc <= 2.28 symbols, no libstdc++, Silvermont instructions only). docs/nao-build.md
-# explains the how and the why; research/toolchain.md §2 is the recipe it follows.
+# explains the how and the why.
 #
 #   cross/build-nao.sh                      # -> target/nao/x86_64-unknown-linux-gnu/release/nao-camcal
 #   cross/build-nao.sh --rust-cpu haswell --opt-level 0 --target-dir target/nao-haswell   # the AVX2 control

@@ -20,7 +20,7 @@ use std::time::SystemTime;
 /// Arguments of `nao-camcal calibrate`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct CalibrateArgs {
-    /// The scene file: camera, field, views (see README and CONVENTIONS).
+    /// The scene file: camera, field, views (see README and docs/conventions.md).
     pub scene: PathBuf,
     /// Print one JSON object on stdout instead of the summary.
     #[arg(long)]

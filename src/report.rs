@@ -1,4 +1,4 @@
-//! What `calibrate` tells: the JSON of CONVENTIONS ("Output of `nao-camcal calibrate`") for
+//! What `calibrate` tells: the JSON of docs/conventions.md#json-output for
 //! tools, and a short summary for a person at the field.
 //!
 //! Keys and their meaning are a contract: `offsets`, `sigma`, `quality`, `views` always;

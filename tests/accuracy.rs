@@ -85,21 +85,23 @@ fn from_the_true_pose(
         .map_err(|e| e.to_string())
 }
 
-/// The rotation-only p95 (deg): the bar of 0.1° was met since lens polynomials stopped
-/// folding far points back into the frame (0.094°); 0.056° since the final estimate shares
-/// each line's errors among its samples.
+/// The floor held for the rotation-only p95 (deg), below the bar of 0.1° and a
+/// little past today's figure, so that a loss of accuracy fails (the figures: docs/measurements.md).
 const ROTATION_P95_FLOOR_DEG: f64 = 0.07;
-/// Where the harsh scenes stand today: rotation median and p95 (deg), success. With the
-/// shared line errors 0.057° and 0.117° (0.071° and 0.165° before).
+/// The floors held for the harsh scenes' rotation median and p95 (deg), a little past
+/// today's figures. The rotation's final estimate with each line's errors shared by its
+/// samples (`calibration/shared_lines.rs`) is what keeps the median and p95 within them.
 const HARSH_MEDIAN_FLOOR_DEG: f64 = 0.065;
 const HARSH_P95_FLOOR_DEG: f64 = 0.14;
-/// 40 of 40 since the alignment scores the centre circle and passes on its runners-up.
+/// All 40 calibrate today; the centre circle's rims in the edge alignment and its runners-up
+/// keep them so (their own tests below).
 const HARSH_SUCCESS_FLOOR: f64 = 0.975;
 /// How far the harsh median may lie past that of the same frames calibrated from their true
 /// poses: the pipeline's own search costs no accuracy (0.0565° against 0.0582° today).
 const FROM_TRUTH_MEDIAN_RATIO: f64 = 1.1;
-/// Where the hall scenes stand today: 40 of 40 since the alignment's edges are thresholded
-/// above the frame's noise (38 before: two dark halls refused).
+/// The hall scenes' success floor: all 40 calibrate today, the two dark halls among them
+/// because the alignment's edges are thresholded above the frame's noise
+/// (`a_dark_noisy_hall_is_aligned_on_its_lines_not_its_noise`).
 const HALL_SUCCESS_FLOOR: f64 = 0.975;
 /// Where the penalty-mark scenes stand today: rotation median and p95 (deg).
 const MARK_MEDIAN_FLOOR_DEG: f64 = 0.027;
@@ -575,9 +577,7 @@ fn a_lone_placement_fit_stuck_along_the_valley_is_fitted_again_from_shifted_plac
 /// unsure and every hypothesis, from the edge alignment and its runners-up, follows a shadow
 /// band's edge or the carpet's noise: the best fits 4.7° off at 0.86 px and sees no line
 /// along the field. At the fitted pose the frame shows no stripe brighter than the carpet
-/// there, and the result is refused saying so. (Seed 20009, a shadow's edge beside its only
-/// line across the field, was this test's case until the alignment's edges were thresholded
-/// above the noise; it now calibrates 0.11° off.)
+/// there, and the result is refused saying so.
 #[test]
 fn a_fit_that_follows_a_shadow_edge_in_a_dark_hall_is_refused_as_not_on_the_lines() {
     let reason = run_scene("shadow-edge", 20037, &harsh_hall_with_people())
@@ -606,9 +606,9 @@ fn a_fine_fit_locked_onto_band_edges_is_run_again_from_where_it_ended() {
 /// Four views of a well-lit field, one of them with its head yaw read 2.5° off (joints read
 /// while the head still turned): the other three agree, the medoid rule leaves that view
 /// out, and fitted alone it calibrates 2.5° away from their answer. Which of them is wrong
-/// the frames cannot say (in a harsh hall, `--seed 30016`, the three that agreed were once
-/// the wrong ones, and the view kept alone had followed a person's leg, 1.24° off at 10σ),
-/// so the answer is refused, naming the view.
+/// the frames cannot say (in a harsh hall three views that agree can be the wrong ones, and
+/// the view kept alone a fit that followed a person's leg), so the answer is refused, naming
+/// the view.
 #[test]
 fn an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused() {
     let params = ScenarioParams {

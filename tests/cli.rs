@@ -338,7 +338,8 @@ fn the_scene_path_may_be_given_from_another_folder() {
 }
 
 /// Whatever the calibration makes of a synthetic frame, the contract holds: success writes a
-/// parsable offsets file and JSON with the CONVENTIONS keys; failure (exit 3) writes nothing.
+/// parsable offsets file and JSON with the keys of docs/conventions.md; failure (exit 3)
+/// writes nothing.
 #[test]
 fn a_run_that_reaches_the_calibration_writes_offsets_only_on_success() {
     let f = Fixture::new(SCENE);

@@ -1,7 +1,7 @@
 //! The daemon's edges to the system, for real: SIGUSR1 delivered to this process, the trigger
 //! socket spoken by the `nao-camcal trigger` client, systemd's notification socket, and
 //! journald's native protocol (a fake journal socket on a private /run, see
-//! research/toolchain.md §4).
+//! docs/nao-facts.md#tools-the-checks-rely-on).
 
 use nao_camcal::daemon::config::TriggerConfig;
 use nao_camcal::daemon::logging::{init_daemon_logging, LogTarget};

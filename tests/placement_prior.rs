@@ -57,8 +57,8 @@ fn a_crouching_robot_whose_posture_is_unknown_calibrates_at_its_true_height() {
 }
 
 /// Catches the test above passing for want of frames that need it: the same frames with the
-/// height taken as the ready stance's are refused or answered beyond 3σ (seed 62103 was
-/// 1.9° off at σ 0.2° before the posture was fitted).
+/// height taken as the ready stance's are refused or answered beyond 3σ: at that height the
+/// crouching robot's near lines match the wrong model lines.
 #[test]
 fn the_same_crouching_robot_taken_at_the_ready_height_is_not_answered_right() {
     let (scenario, mut input) = scene(62103, &crouching());

@@ -261,7 +261,8 @@ impl Default for FieldConfig {
     }
 }
 
-/// `[placement]`: the placement plate the robot stands on (world frame of CONVENTIONS).
+/// `[placement]`: the placement plate the robot stands on (world frame,
+/// docs/conventions.md#frames).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlacementConfig {
@@ -444,7 +445,7 @@ impl Default for CalibrationConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum OutputFormat {
-    /// Our TOML (`store.rs`, CONVENTIONS units).
+    /// Our TOML (`store/offsets_toml.rs`, docs/conventions.md#units).
     #[default]
     Toml,
     /// B-Human's `cameraCalibration.cfg`.

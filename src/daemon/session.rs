@@ -298,7 +298,7 @@ impl ViewCollector {
     }
 }
 
-/// LoLA joint indices of the leg chain (research/anchors.md §3.4), left then right:
+/// LoLA joint indices of the leg chain (docs/nao-facts.md#lola), left then right:
 /// hip yaw-pitch, hip roll, hip pitch, knee, ankle pitch, ankle roll. The right leg has no
 /// own HipYawPitch in LoLA's order (one motor drives both): the left one serves both.
 const LEFT_LEG: [usize; 6] = [7, 8, 9, 10, 11, 12];

@@ -39,7 +39,7 @@ pub struct Intrinsics {
 
 impl Intrinsics {
     /// The NAO V6 upper camera at 640×480 (B-Human/HULKs empirical 54.7° × 42.5° field of
-    /// view, research/anchors.md §3.2), scaled to `width`×`height`.
+    /// view, docs/nao-facts.md#intrinsics), scaled to `width`×`height`.
     pub fn nao_v6_upper(width: u32, height: u32) -> Self {
         let s = width as f64 / 640.0;
         Self {

@@ -1,7 +1,7 @@
-//! Euler angles exactly as CONVENTIONS.md defines them: R = Rz(yaw) · Ry(pitch) · Rx(roll),
-//! intrinsic Z-Y'-X''. With our camera axes (x forward, y left, z up) a positive pitch looks
-//! down, a positive yaw looks left and a positive roll turns the camera clockwise as seen
-//! from behind it.
+//! Euler angles exactly as docs/conventions.md#angles defines them:
+//! R = Rz(yaw) · Ry(pitch) · Rx(roll), intrinsic Z-Y'-X''. With our camera axes (x forward,
+//! y left, z up) a positive pitch looks down, a positive yaw looks left and a positive roll
+//! turns the camera clockwise as seen from behind it.
 
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 

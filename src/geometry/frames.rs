@@ -22,7 +22,7 @@ pub struct Torso;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Head;
 /// Our camera frame: origin at the optical centre, x along the optical axis, y left in the
-/// image, z up in the image (CONVENTIONS.md).
+/// image, z up in the image (docs/conventions.md#frames).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera;
 /// OpenCV's optical frame: z along the optical axis, x right, y down.

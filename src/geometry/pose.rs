@@ -6,7 +6,7 @@ use super::frames::{Camera, Isometry, World};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// A `world_from_camera` pose as CONVENTIONS writes it.
+/// A `world_from_camera` pose as files write it (docs/conventions.md#poses).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseRecord {
@@ -50,7 +50,8 @@ impl PoseRecord {
     }
 }
 
-/// A camera offset per CONVENTIONS: T_world_camera_true = T_world_camera_nominal · T_offset.
+/// A camera offset (docs/conventions.md#offsets):
+/// T_world_camera_true = T_world_camera_nominal · T_offset.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Offset {
     /// Yaw of R_offset (deg).

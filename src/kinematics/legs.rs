@@ -1,5 +1,5 @@
 //! NAO V6 leg kinematics: how high the hip centre stands above the ground and how the legs
-//! tilt the torso, from the leg joint angles (LoLA names, research/anchors.md §3.3).
+//! tilt the torso, from the leg joint angles (LoLA names, docs/nao-facts.md#kinematics).
 //!
 //! Each leg is the chain hip centre → hip (HipOffsetY 50 mm to the side) → HipYawPitch (about
 //! the axis tilted 45° in the y-z plane, (0, 1, -1)/√2 on the left and (0, 1, 1)/√2 on the

@@ -1,5 +1,5 @@
 //! NAO V6 forward kinematics from the robot's placement on the field to its cameras, with
-//! Aldebaran's link numbers (research/anchors.md §3.3). One typed function per link.
+//! Aldebaran's link numbers (docs/nao-facts.md#kinematics). One typed function per link.
 //!
 //! The robot frame stands on the ground between the feet. The torso (origin at the hip
 //! centre) stands [`DEFAULT_HIP_HEIGHT_MM`] above it unless leg joints say otherwise, turned

@@ -713,8 +713,8 @@ mod tests {
                     &Default::default(),
                 )
                 .unwrap();
-                // A 6-DoF pose from one view trades rotation for shift (pitfalls §1), so judge
-                // it by where it draws the corners, which is what the next stages use.
+                // A 6-DoF pose from one view trades rotation for shift (docs/pitfalls.md §1),
+                // so judge it by where it draws the corners, which is what the next stages use.
                 let pnp_view = CameraView::new(intrinsics, pnp.pose);
                 let worst = points
                     .iter()

@@ -4,11 +4,11 @@
 //! painted line (and the centre circle, and each bar of the penalty marks once across each
 //! arm) is sampled along its centre line; at each sample the
 //! brightness profile across the projected stripe is read along the *image* normal of the
-//! projected line (pitfalls §2), the two edges of the stripe are located at the gradient
+//! projected line (docs/pitfalls.md §2), the two edges of the stripe are located at the gradient
 //! extremes with parabolic sub-pixel interpolation, and their midpoint is the measurement:
-//! each edge alone is biased outward on thin far lines, the midpoint is not (pitfalls §3).
-//! Samples near junctions and goal posts are left out (pitfalls §4), and the search window is
-//! kept below half the image distance to the next parallel line (pitfalls §5).
+//! each edge alone is biased outward on thin far lines, the midpoint is not (§3).
+//! Samples near junctions and goal posts are left out (§4), and the search window is
+//! kept below half the image distance to the next parallel line (§5).
 
 use crate::field::FieldModel;
 use crate::geometry::{CameraView, Pixel, Point};

@@ -1,4 +1,4 @@
-//! The offline scene file (CONVENTIONS "Offline scene file"): camera intrinsics, the field,
+//! The offline scene file (docs/conventions.md#scene-file): camera intrinsics, the field,
 //! what to fit, optional gate bounds and one or more views, each an image with its nominal
 //! pose given directly or through the NAO V6 kinematics.
 //!

@@ -1,5 +1,5 @@
-//! The scene file as written: serde structs that mirror CONVENTIONS' TOML, with the spans of
-//! the values so that validation can name the line. Nothing here is checked yet.
+//! The scene file as written: serde structs that mirror docs/conventions.md#scene-file, with
+//! the spans of the values so that validation can name the line. Nothing here is checked yet.
 
 use crate::calibration::Freedom;
 use crate::kinematics::CameraName;
@@ -40,7 +40,7 @@ pub(super) struct RawFit {
     pub body: Option<Freedom>,
 }
 
-/// How well the robot's placement is known (1σ), our addition to CONVENTIONS' scene.
+/// How well the robot's placement is known (1σ), `[placement]` of docs/conventions.md#scene-file.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawPlacement {

@@ -10,7 +10,7 @@ use crate::kinematics::{world_from_camera, BodyState, LegJoints, LegPosture, Pla
 use std::path::Path;
 use toml::Spanned;
 
-/// HeadYaw joint limits (deg), research/anchors.md §3.3.
+/// HeadYaw joint limits (deg), docs/nao-facts.md#kinematics.
 const HEAD_YAW_LIMIT_DEG: f64 = 119.5;
 /// HeadPitch joint limits (deg).
 const HEAD_PITCH_MIN_DEG: f64 = -38.5;

@@ -32,7 +32,7 @@ pub const JOINT_PERIOD: Duration = Duration::from_millis(12);
 /// What the simulated robot hides: the truth a calibration should find.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SimTruth {
-    /// The camera offset (CONVENTIONS).
+    /// The camera offset (docs/conventions.md#offsets).
     pub offset: Offset,
     /// Where the robot truly stands relative to its plate (dx, dy in the world, mm).
     pub placement_error_mm: [f64; 2],

@@ -2,7 +2,8 @@
 //! offset (and placement error), one or four views rendered from the true camera, and the
 //! nominal poses the kinematics would report. Everything follows from the seed and params.
 //!
-//! Definitions (CONVENTIONS): `T_true = Translate(dx, dy, 0) · Turn(dθ) · T_nominal · T_offset`,
+//! Definitions (docs/conventions.md#offsets):
+//! `T_true = Translate(dx, dy, 0) · Turn(dθ) · T_nominal · T_offset`,
 //! where (dx, dy, dθ) is the placement error: the robot stands at its nominal placement plus
 //! (dx, dy), turned by dθ about the vertical through its nominal ground point (`Turn`, zero
 //! unless a heading error is asked for).

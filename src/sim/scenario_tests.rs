@@ -71,9 +71,9 @@ fn written_nominal_pose_and_offset_reproduce_the_true_pose() {
 
 /// Catches a scene file that `calibrate` reads into another input than the renderer's own,
 /// and so answers otherwise than the in-memory suite and the daemon's path: the robot, its
-/// joints and the frames come back bit for bit, and so does the answer (seed 53135 once
-/// differed by a last bit of the nominal rotation, read back through its Euler angles, and
-/// ended refused from the file but 0.61° off in memory).
+/// joints and the frames come back bit for bit, and so does the answer (a last bit of the
+/// nominal rotation, lost when the pose is read back through its Euler angles, can turn an
+/// answer into a refusal).
 #[test]
 fn a_scene_read_from_its_file_calibrates_exactly_as_in_memory() {
     let params = ScenarioParams {

@@ -1,4 +1,4 @@
-//! A scenario on disk: `scene.toml` exactly in the CONVENTIONS scene format (what
+//! A scenario on disk: `scene.toml` exactly in the scene format of docs/conventions.md (what
 //! `nao-camcal calibrate` reads), the frames as PNG, and `truth.toml` beside them with what
 //! the calibration must find. Each view is written as the robot the renderer stood there
 //! (`[view.robot]` and `[view.joints]`), not as its camera pose: the calibration then
@@ -10,7 +10,7 @@
 //! site = "penalty-area"
 //! placement_mm = [12.5, -40.0]      # the robot truly stands here off its nominal placement
 //! placement_heading_deg = 7.5       # ... turned this far left (only with a heading error)
-//! [offset]                          # hidden T_offset (CONVENTIONS)
+//! [offset]                          # hidden T_offset (docs/conventions.md#offsets)
 //! yaw_deg = 1.2
 //! pitch_deg = -0.4
 //! roll_deg = 0.3
@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use std::io;
 use std::path::{Path, PathBuf};
 
-/// `scene.toml` as CONVENTIONS defines it.
+/// `scene.toml` as docs/conventions.md#scene-file defines it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneFile {
     /// Pinhole intrinsics and distortion of the frames.
@@ -56,8 +56,8 @@ pub struct FitRecord {
     pub translation: Freedom,
     /// "fixed" or "free".
     pub placement: Freedom,
-    /// "free" for a robot set down by eye (written only then: CONVENTIONS' `[fit]` has no
-    /// heading).
+    /// "free" for a robot set down by eye (written only then: the other scenes' `[fit]`
+    /// has no `heading` key).
     #[serde(default, skip_serializing_if = "is_fixed")]
     pub heading: Freedom,
 }
@@ -155,7 +155,7 @@ pub struct TruthFile {
     /// nominal ground point; absent (0) without a heading error.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub placement_heading_deg: f64,
-    /// The hidden offset (CONVENTIONS).
+    /// The hidden offset (docs/conventions.md#offsets).
     pub offset: Offset,
     /// The params the scene was rendered from.
     pub params: ScenarioParams,

@@ -1,4 +1,4 @@
-//! Our offsets file, in the units of CONVENTIONS:
+//! Our offsets file, in the units of docs/conventions.md:
 //! ```toml
 //! calibrated_at = "2025-07-14T09:30:12Z"   # RFC 3339, UTC
 //! source = "samples/penalty-area/scene.toml"

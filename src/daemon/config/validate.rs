@@ -7,7 +7,7 @@ use crate::field::FieldDimensions;
 use std::path::Path;
 
 /// The frame sizes accepted: the NAO V6 upper camera's 4:3 modes at 30 fps
-/// (research/anchors.md §3.1); the default intrinsics and the gate's RMS scale from 640.
+/// (docs/nao-facts.md#cameras); the default intrinsics and the gate's RMS scale from 640.
 pub const FRAME_SIZES: [(u32, u32); 2] = [(640, 480), (1280, 960)];
 
 /// Longest Unix socket path (`sun_path` is 108 bytes with the terminating zero).

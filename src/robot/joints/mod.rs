@@ -1,8 +1,8 @@
 //! Joint samples (head joints, IMU angles, touch sensors) from the team framework's shared
 //! memory, one file per layout.
 //!
-//! The daemon never connects to LoLA (it takes one client only, anchors.md §3.4); it maps the
-//! memory the framework already publishes, read-only:
+//! The daemon never connects to LoLA (it takes one client only, docs/nao-facts.md#lola); it
+//! maps the memory the framework already publishes, read-only:
 //! - `nao-camcal` (`/nao_camcal`): our own seqlocked layout, docs/shm-abi.md and
 //!   include/nao_camcal_shm.h; `CamcalShmWriter` publishes it (the simulated robot does).
 //! - `bhuman-lbh` (`/bhuman_mem`): libbhuman's LBHData of B-Human CodeRelease 2018, 3596
@@ -40,7 +40,7 @@ pub use error::JointError;
 use crate::daemon::config::{JointBackendKind, JointsConfig};
 use std::time::{Duration, Instant};
 
-/// LoLA joint order (anchors.md §3.4): index `i` of [`JointSample::positions_rad`].
+/// LoLA joint order (docs/nao-facts.md#lola): index `i` of [`JointSample::positions_rad`].
 pub const JOINT_NAMES: [&str; 25] = [
     "head_yaw",
     "head_pitch",
@@ -69,7 +69,7 @@ pub const JOINT_NAMES: [&str; 25] = [
     "r_hand",
 ];
 
-/// LoLA touch order (anchors.md §3.4): index `i` of [`JointSample::touch`].
+/// LoLA touch order (docs/nao-facts.md#lola): index `i` of [`JointSample::touch`].
 pub const TOUCH_NAMES: [&str; 14] = [
     "chest_button",
     "head_front",

@@ -1,5 +1,5 @@
 //! What `nao-camcal joints` prints: one JSON object, or one line for a person. Degrees and
-//! milliseconds, as everywhere a person reads (CONVENTIONS.md).
+//! milliseconds, as everywhere a person reads (docs/conventions.md#units).
 
 use super::{JointSample, JOINT_NAMES, TOUCH_NAMES};
 use serde_json::{json, Map, Value};
