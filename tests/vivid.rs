@@ -47,8 +47,8 @@ const VIVID_OPTIONS: &[&str] = &[
 /// The whole VM run; a run that takes longer has hung.
 const VM_TIMEOUT: Duration = Duration::from_secs(540);
 /// The hidden truth of the loopback calibration: the seed whose single view at head pose
-/// (0°, 18°) tests/daemon.rs calibrates too (with seed 7 that view sees too few lines along
-/// the field for the gate).
+/// (0°, 18°) tests/integration/daemon.rs calibrates too (with seed 7 that view sees too few
+/// lines along the field for the gate).
 const SEED: u64 = 5;
 
 fn main() {
@@ -635,8 +635,8 @@ fn loopback_step(out: &Path, results: &mut Results) {
     std::fs::create_dir_all(private).unwrap();
     config.trigger.socket_path = Some(private.join("trigger.sock"));
     config.output.path = private.join("offsets.toml");
-    // One view: under emulation a frame takes ~13 s to render and a view ~30 s to fit, so
-    // the five-pose flow of tests/daemon.rs would take many minutes (docs/v4l2-vm.md).
+    // One view: under emulation a frame takes ~13 s to render and a view ~30 s to fit, so the
+    // five-pose flow of tests/integration/daemon.rs would take many minutes (docs/v4l2-vm.md).
     config.calibration.max_views = 1;
     config.calibration.collect_s = 60.0;
     let sim_config = out.join("sim.toml");

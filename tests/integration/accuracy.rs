@@ -3,7 +3,7 @@
 //! 6-DoF and placement-free, a robot set down by eye) rendered with a hidden offset,
 //! calibrated, and compared with the truth against the bars of the core issue. The table it
 //! prints is what the README quotes:
-//! `cargo test --release --test accuracy -- --nocapture`.
+//! `cargo test --release --test integration accuracy:: -- --nocapture`.
 
 use nao_camcal::calibration::{calibrate, check_frame};
 use nao_camcal::calibration::{CalibrationError, Freedom};

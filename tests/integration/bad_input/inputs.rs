@@ -319,7 +319,7 @@ pub fn rows() -> Vec<Row> {
                 needles: &["--repeat-s"],
             },
         ),
-        // Found by the fuzz target (tests/fuzz/scene.rs): a table header cut inside a
+        // Found by the fuzz target (tests/integration/fuzz/scene.rs): a table header cut inside a
         // character panicked; a header of spaces was echoed whole.
         calibrate_row(
             "a view header followed by a multi-byte character",

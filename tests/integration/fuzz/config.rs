@@ -8,7 +8,7 @@ use proptest::prelude::*;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-const REFERENCE: &str = include_str!("../../config/nao-camcal.toml");
+const REFERENCE: &str = include_str!("../../../config/nao-camcal.toml");
 
 /// A short config with the keys a team changes most, uncommented.
 const SHORT: &str = r#"

@@ -7,7 +7,7 @@ use nao_camcal::scene::Scene;
 use proptest::prelude::*;
 use std::path::Path;
 
-const SAMPLE: &str = include_str!("../../samples/penalty-area/scene.toml");
+const SAMPLE: &str = include_str!("../../../samples/penalty-area/scene.toml");
 
 /// A scene of every table and key form: the kinematic pose with leg joints, a placement
 /// with its uncertainties, field overrides, the gate and the fit.

@@ -13,7 +13,7 @@
 //!
 //! `NAO_CAMCAL_REAL_POSED_OUT=DIR` also writes each stop's debug pictures there.
 //!
-//! `cargo test --release --test real_posed -- --nocapture`
+//! `cargo test --release --test integration real_posed:: -- --nocapture`
 
 use nao_camcal::calibration::{calibrate, Calibration};
 use nao_camcal::debug::{DebugDir, DebugSink, NoDebug};

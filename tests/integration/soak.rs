@@ -2,7 +2,8 @@
 //! one pose, one view per calibration), each a whole calibration with its files written.
 //! Reports the resident memory's growth after a warm-up (bar: ≤ 5 MB) and every error.
 //! It takes a few minutes, so it is not part of `cargo test`; CI runs it with
-//! `cargo test --release --test soak -- --ignored --nocapture` (SOAK_TRIGGERS=N for fewer).
+//! `cargo test --release --test integration -- --ignored --nocapture soak::`
+//! (SOAK_TRIGGERS=N for fewer).
 
 use nao_camcal::daemon::config::{DaemonConfig, FrameSourceKind};
 use nao_camcal::daemon::notify::Notifier;

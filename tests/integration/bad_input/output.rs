@@ -4,7 +4,7 @@
 //! or directory is refused before any work, by `calibrate`, by the config's validation (so
 //! `run` and `doctor`) and by every write. A link is followed and kept: the file it names is
 //! replaced. The replaced file's mode is kept. (#2, a B-Human file holding `1e308rad`, needs a
-//! daemon's calibration to reach; tests/store.rs and store::bhuman test it.)
+//! daemon's calibration to reach; tests/integration/store.rs and store::bhuman test it.)
 
 use super::fixtures::{config, good_offsets_kept, sample_scene, GOOD_OFFSETS};
 use super::harness::{Expect, Row, Sandbox, BIN, HANG_LIMIT, MAX_LINE};

@@ -6,7 +6,7 @@
 //! without panicking, hanging or allocating without bound.
 //!
 //! The budget: `PROPTEST_CASES` cases per target (CI sets it; 256 by default). A failure
-//! prints its minimal input: keep it as a row of the bad-input table (tests/bad_input).
+//! prints its minimal input: keep it as a row of the bad-input table (tests/integration/bad_input).
 
 mod bhuman;
 mod config;

@@ -10,8 +10,7 @@ use nao_camcal::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
 use std::path::Path;
 use std::time::Duration;
 
-mod common;
-use common::runtime;
+use crate::common::{self, runtime};
 
 fn config(dir: &Path, tag: &str) -> DaemonConfig {
     let mut c = DaemonConfig::default();

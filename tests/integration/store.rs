@@ -588,12 +588,11 @@ fn kill_writers_repeatedly(format: OutputFormat, kills: u64) {
         let start = (round + 1) * PER_CHILD;
         let lines_before = history_lines(&history).len();
         let mut child = Command::new(&exe)
-            .args([
+            .arg(crate::harness_name(
+                module_path!(),
                 "child_writes_in_a_loop",
-                "--exact",
-                "--ignored",
-                "--test-threads=1",
-            ])
+            ))
+            .args(["--exact", "--ignored", "--test-threads=1"])
             .env(CHILD_DIR, dir.path())
             .env(
                 CHILD_FORMAT,
@@ -762,12 +761,11 @@ fn a_writer_killed_at_each_step_leaves_no_calibration_without_its_line() {
             let out = output(dir.path(), format);
             store::write_calibration(&out, &record(1.0, None)).unwrap();
             let mut child = Command::new(&exe)
-                .args([
+                .arg(crate::harness_name(
+                    module_path!(),
                     "child_stops_after_a_step",
-                    "--exact",
-                    "--ignored",
-                    "--nocapture",
-                ])
+                ))
+                .args(["--exact", "--ignored", "--nocapture"])
                 .env(CHILD_DIR, dir.path())
                 .env(
                     CHILD_FORMAT,
