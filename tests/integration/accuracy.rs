@@ -173,8 +173,9 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     let suite = accuracy_suite();
     let outcomes = Mutex::new(Vec::new());
     let next = Mutex::new(0usize);
+    let workers = std::thread::available_parallelism().map_or(2, |n| n.get());
     std::thread::scope(|s| {
-        for _ in 0..2 {
+        for _ in 0..workers {
             s.spawn(|| loop {
                 let i = {
                     let mut n = next.lock().unwrap();
