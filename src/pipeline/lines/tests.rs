@@ -63,41 +63,6 @@ fn assert_lines_match_truth(s: &Scene, d: &LineDetection, what: &str) {
     }
 }
 
-/// Not a check: prints the detection and writes the stage pictures to /tmp for a look
-/// (`PROBE_VIEW=k` picks a view, `PROBE_PERTURB=1` warps with the perturbed pose).
-#[test]
-#[ignore]
-fn probe_writes_stage_pictures() {
-    let k: usize = std::env::var("PROBE_VIEW").map_or(0, |v| v.parse().unwrap());
-    let (_, preset, truth) = scenes::views()[k];
-    let sign = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
-    let nominal = match std::env::var("PROBE_PERTURB") {
-        Ok(_) => scenes::perturbed(truth, 2.0 * sign, -2.5 * sign, 2.0),
-        Err(_) => truth,
-    };
-    let s = scenes::scene(preset, truth, nominal);
-    let d = find_lines(&s.birds_eye, &s.expected, &LineParams::default()).unwrap();
-    let mut t = crate::debug::to_rgb(&s.birds_eye.image);
-    crate::pipeline::expected::draw_expected(&mut t, &s.truth, [255, 0, 0]);
-    for e in &s.truth {
-        crate::pipeline::hough::draw_polar_lines(&mut t, &[e.polar], [255, 0, 255]);
-    }
-    t.save("/tmp/probe-truth.png").unwrap();
-    for (name, img) in draw_stages(&d, &s.birds_eye) {
-        img.save(format!("/tmp/probe-{name}.png")).unwrap();
-    }
-    println!("{:#?}", d.rounds);
-    for l in &d.kept {
-        println!("kept {l:?}");
-    }
-    let mut reasons = std::collections::BTreeMap::new();
-    for (_, why) in &d.rejected {
-        *reasons.entry(format!("{why:?}")).or_insert(0) += 1;
-    }
-    println!("{reasons:?}");
-    assert_lines_match_truth(&s, &d, "own goal");
-}
-
 /// Catches any stage losing or duplicating a field-line edge on realistic views: every
 /// resolved, long enough edge gets exactly one kept line within 2 px / 2°, and no kept line
 /// is off every model edge.
@@ -245,59 +210,4 @@ fn stage_pictures_are_drawn_only_for_an_enabled_sink() {
     let mut on = Counting(0, true);
     save_stages(&d, &s.birds_eye, &mut on, 0);
     assert_eq!(on.0, pictures.len());
-}
-
-/// Timing of each stage on realistic views (run with `--ignored --nocapture`): medians of
-/// 25 runs, in ms.
-#[test]
-#[ignore]
-fn stage_timings() {
-    use crate::pipeline::{edges, filters, hough, voronoi};
-    let mut views = scenes::views();
-    views.push((
-        "wide: spl2020 centre, pitch 12",
-        "spl2020",
-        scenes::pose(-1000.0, 0.0, 180.0, 12.0),
-    ));
-    for (label, preset, pose) in views {
-        let s = scenes::scene(preset, pose, pose);
-        let b = &s.birds_eye;
-        let p = LineParams::default();
-        let mut t = [Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new()];
-        for _ in 0..25 {
-            let t0 = std::time::Instant::now();
-            let e = edges::detect_edges(&b.image, &b.valid, b.mm_per_px, &p.edges).unwrap();
-            let t1 = std::time::Instant::now();
-            let lines = hough::hough_lines(&e, b.mm_per_px, &p.hough).unwrap();
-            let t2 = std::time::Instant::now();
-            let f = voronoi::edge_field(&e, &p.field);
-            let t3 = std::time::Instant::now();
-            let _ = filters::filter_lines(&f, &lines, b.mm_per_px, &p.filters);
-            let t4 = std::time::Instant::now();
-            let _ = find_lines(b, &s.expected, &p).unwrap();
-            let t5 = std::time::Instant::now();
-            for (k, (a, z)) in [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5)]
-                .iter()
-                .enumerate()
-            {
-                t[k].push((*z - *a).as_secs_f64() * 1e3);
-            }
-        }
-        let med = |v: &mut Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
-        let d = find_lines(b, &s.expected, &p).unwrap();
-        println!(
-            "{label} ({:?} px, {} hough lines, {} rounds): edges {:.2} hough {:.2} field {:.2} filters {:.2} | find_lines {:.2} ms",
-            b.size(),
-            d.hough.len(),
-            d.rounds.len(),
-            med(&mut t[0]),
-            med(&mut t[1]),
-            med(&mut t[2]),
-            med(&mut t[3]),
-            med(&mut t[4])
-        );
-    }
 }
