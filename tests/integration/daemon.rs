@@ -16,6 +16,9 @@ fn config(dir: &Path, tag: &str) -> DaemonConfig {
     let mut c = DaemonConfig::default();
     c.camera.source = nao_camcal::daemon::config::FrameSourceKind::Sim;
     c.camera.sim_socket = dir.join("frames.sock");
+    // The simulated camera renders each frame on request: with both cores busy a frame can
+    // take over the default 1 s stall limit, which would fail the camera, not the test's point.
+    c.camera.stall_timeout_ms = 10_000;
     c.joints.shm_name = Some(format!("/nao_camcal_test_{tag}_{}", std::process::id()));
     c.trigger.signal = false;
     c.trigger.socket_path = Some(dir.join("trigger.sock"));
@@ -25,11 +28,19 @@ fn config(dir: &Path, tag: &str) -> DaemonConfig {
     c
 }
 
-/// A service that has not finished within a minute has hung: fail instead of waiting.
-async fn within_a_minute<T>(f: impl std::future::Future<Output = T>) -> T {
-    tokio::time::timeout(Duration::from_secs(60), f)
+/// How long the simulated head holds each pose (s). On an idle machine the service takes a
+/// view within half a second; with both cores loaded by other work (four busy loops) the
+/// frames render late and a 1 s hold missed the fifth pose in two runs of three.
+const HOLD_S: f64 = 3.0;
+
+/// A service that has not finished within this has hung (a calibration takes about 10 s on
+/// an idle machine): fail instead of waiting.
+const HANG_LIMIT: Duration = Duration::from_secs(180);
+
+async fn before_it_hangs<T>(f: impl std::future::Future<Output = T>) -> T {
+    tokio::time::timeout(HANG_LIMIT, f)
         .await
-        .expect("the service did not finish within a minute")
+        .unwrap_or_else(|_| panic!("the service did not finish within {HANG_LIMIT:?}"))
 }
 
 fn angle_between(a: &nao_camcal::geometry::Offset, b: &nao_camcal::geometry::Offset) -> f64 {
@@ -41,10 +52,17 @@ fn angle_between(a: &nao_camcal::geometry::Offset, b: &nao_camcal::geometry::Off
 #[test]
 fn gesture_views_offsets_backup_and_history() {
     let dir = tempfile::tempdir().unwrap();
-    let config = config(dir.path(), "gesture");
+    let mut config = config(dir.path(), "gesture");
     let truth = SimTruth::draw(7);
     let world = SimWorld::new(&config, truth, 7).unwrap();
-    let robot = SimRobot::start(&config, world, HeadScript::default(), 7).unwrap();
+    // Each pose held for HOLD_S instead of the default 1 s, and collection open for a
+    // minute: the margin a busy machine needs to take a still frame at each of the five poses.
+    config.calibration.collect_s = 60.0;
+    let script = HeadScript {
+        hold_s: HOLD_S,
+        ..HeadScript::default()
+    };
+    let robot = SimRobot::start(&config, world, script, 7).unwrap();
     // An old calibration in place: it must become the backup.
     std::fs::write(&config.output.path, "# the previous calibration\n").unwrap();
     let context = Context::new(config.clone()).unwrap();
@@ -53,7 +71,7 @@ fn gesture_views_offsets_backup_and_history() {
     let systemd = std::os::unix::net::UnixDatagram::bind(&notify_path).unwrap();
     systemd.set_nonblocking(true).unwrap();
     let outcomes = runtime()
-        .block_on(within_a_minute(serve(
+        .block_on(before_it_hangs(serve(
             context,
             Notifier::new(&notify_path).unwrap(),
             RunLimits {
@@ -130,12 +148,7 @@ fn socket_trigger_without_joint_memory_fails_and_writes_nothing() {
     let mut config = config(dir.path(), "nojoints");
     config.trigger.gesture = false;
     let socket = dir.path().join("trigger.sock");
-    let outcomes = common::trigger_and_serve(
-        config.clone(),
-        socket,
-        Duration::ZERO,
-        Duration::from_secs(60),
-    );
+    let outcomes = common::trigger_and_serve(config.clone(), socket, Duration::ZERO, HANG_LIMIT);
     let Outcome::Failed(why) = &outcomes[0] else {
         panic!("calibrated without joints: {:?}", outcomes[0]);
     };
@@ -146,12 +159,7 @@ fn socket_trigger_without_joint_memory_fails_and_writes_nothing() {
 
 /// Triggers a calibration through the socket and returns the service's outcomes.
 fn trigger_and_serve(config: DaemonConfig, socket: std::path::PathBuf) -> Vec<Outcome> {
-    common::trigger_and_serve(
-        config,
-        socket,
-        Duration::from_millis(500),
-        Duration::from_secs(60),
-    )
+    common::trigger_and_serve(config, socket, Duration::from_millis(500), HANG_LIMIT)
 }
 
 #[test]
