@@ -6,6 +6,14 @@
 //!
 //! Known limit: `vsock:` addresses (systemd inside a VM) are not supported; such a
 //! `NOTIFY_SOCKET` is refused with an error naming it.
+//!
+//! Why not the `sd-notify` crate: its `notify` reads `NOTIFY_SOCKET` from the process's
+//! environment on every call and cannot be given a socket. [`Notifier::new`] takes one, so the
+//! service tests point a running service at their own socket; with the crate they would have
+//! to set the variable for the whole test binary while other tests' threads read the
+//! environment (`std::env::set_var` is unsound then, and every service test running
+//! at the same time would report to that socket). A `Notifier` also parses the address once,
+//! at start, so a bad `NOTIFY_SOCKET` is one clear error before the service runs.
 
 use std::ffi::{OsStr, OsString};
 use std::os::linux::net::SocketAddrExt;

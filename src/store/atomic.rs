@@ -14,6 +14,15 @@
 //!
 //! A writer killed mid-way leaves only a temporary behind; the next write removes temporaries
 //! whose process is gone.
+//!
+//! Why the temporaries are not `tempfile`'s: a killed writer never runs a `NamedTempFile`'s
+//! removal on drop, so what cleans up is the next write, by the writer's pid in each name
+//! (a dead writer's leftover, not a live writer's file in progress). The backup's temporary
+//! is a hard link to the old file, which `tempfile` cannot make (it only creates new files),
+//! so this module needs its own pid-carrying names anyway; `tempfile` could make only the new
+//! file's (with the pid in a prefix, the mode set and removal on drop turned off, since a
+//! staged file stays on disk between the steps of `record::WriteStep`), which is what the
+//! dozen lines of `Staged::new` do now. One naming scheme keeps the cleanup one rule.
 
 use super::target::{resolve, resolve_in_directory, Role, Target};
 use super::StoreError;

@@ -168,37 +168,64 @@ fn counter_of(s: &JointSample, head: &str, body: &str) -> Result<u64, String> {
     Ok(c)
 }
 
-/// When each sample's publication completed, in order.
+/// When each sample's publication started and completed, in order.
 #[derive(Default)]
-struct PublishLog(Mutex<Vec<(Duration, u64)>>);
+struct PublishLog(Mutex<Vec<Publication>>);
+
+#[derive(Clone, Copy)]
+struct Publication {
+    began: Duration,
+    done: Duration,
+    counter: u64,
+}
 
 impl PublishLog {
-    fn push(&self, c: u64) {
-        self.0.lock().unwrap().push((monotonic_now(), c));
+    fn push(&self, began: Duration, counter: u64) {
+        let done = monotonic_now();
+        self.0.lock().unwrap().push(Publication {
+            began,
+            done,
+            counter,
+        });
+    }
+
+    /// The newest publication completed by `t`.
+    fn newest_done_by(&self, t: Duration) -> Option<Publication> {
+        let log = self.0.lock().unwrap();
+        let n = log.partition_point(|p| p.done <= t);
+        n.checked_sub(1).map(|i| log[i])
     }
 
     /// The newest counter whose publication had completed by `t` (0: none).
     fn newest_by(&self, t: Duration) -> u64 {
+        self.newest_done_by(t).map_or(0, |p| p.counter)
+    }
+
+    /// Whether a reader that reports stale at some moment of `[before, after]` may be right:
+    /// the newest sample out when the read began was started over `max_age` before it ended.
+    /// If not, the writer was on time and the stale report is the reader's fault; if so, the
+    /// writer was starved (a busy machine), which a soak does not judge the reader by.
+    fn writer_was_late(&self, before: Duration, after: Duration, max_age: Duration) -> bool {
+        self.newest_done_by(before)
+            .is_none_or(|p| after.saturating_sub(p.began) > max_age)
+    }
+
+    /// Whether `[before, after]` overlapped no write: it lies between the completion of one
+    /// publication and the start of the next. Returns the sample out all that time.
+    fn quiet_during(&self, before: Duration, after: Duration) -> Option<u64> {
         let log = self.0.lock().unwrap();
-        let n = log.partition_point(|(at, _)| *at <= t);
-        if n == 0 {
-            0
-        } else {
-            log[n - 1].1
-        }
+        let n = log.partition_point(|p| p.done <= before);
+        let out = log.get(n.checked_sub(1)?)?;
+        let next_began = log.get(n).map_or(Duration::MAX, |p| p.began);
+        (next_began >= after).then_some(out.counter)
     }
 
     fn count(&self) -> usize {
         self.0.lock().unwrap().len()
     }
 
-    fn last_time(&self) -> Duration {
-        self.0
-            .lock()
-            .unwrap()
-            .last()
-            .map(|e| e.0)
-            .unwrap_or_default()
+    fn last(&self) -> Option<Publication> {
+        self.0.lock().unwrap().last().copied()
     }
 }
 
@@ -223,8 +250,9 @@ fn spawn_writer(
         let mut c = 0u64;
         while !stop.load(Ordering::Relaxed) {
             c += 1;
+            let began = monotonic_now();
             publish(c);
-            log.push(c);
+            log.push(began, c);
             let next = start + PERIOD * c as u32;
             if let Some(wait) = next.checked_duration_since(Instant::now()) {
                 thread::sleep(wait);
@@ -258,17 +286,31 @@ fn wait_for_first(log: &PublishLog) {
     }
 }
 
+/// At most this long a soak goes on past `SOAK` to reach its counts on a busy machine.
+const SOAK_CAP: Duration = Duration::from_secs(60);
+
 /// Polls `reader` for `SOAK` while the writer runs; panics on any torn, mis-mapped, outdated,
 /// stale or backwards sample, or any error but a rare "busy".
+///
+/// A busy machine may starve the writer (its samples go stale), the reader (it misses
+/// samples) or either in the middle of a write (reads find it busy): the soak judges the
+/// reader only where the writer was on time and the read overlapped no write, and goes on
+/// past `SOAK` (at most `SOAK_CAP`) until it has judged enough reads.
 fn soak(reader: &mut dyn JointSource, log: &PublishLog, head: &str, body: &str) {
     let max_age = Duration::from_millis(MAX_AGE_MS);
     let start = Instant::now();
-    let (mut reads, mut accepted, mut busy, mut distinct) = (0u64, 0u64, 0u64, 0u64);
+    let (mut reads, mut accepted, mut starved) = (0u64, 0u64, 0u64);
+    let mut busy_reads = Vec::new();
+    let mut accepted_reads = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
     let mut last = 0u64;
-    while start.elapsed() < SOAK {
+    let enough = |reads: u64, published: usize| reads >= 5_000 && published >= 700;
+    while start.elapsed() < SOAK || (!enough(reads, log.count()) && start.elapsed() < SOAK_CAP) {
         let before = monotonic_now();
         reads += 1;
-        match reader.read() {
+        let read = reader.read();
+        let after = monotonic_now();
+        match read {
             Ok(sample) => {
                 let c = counter_of(&sample, head, body)
                     .unwrap_or_else(|e| panic!("{} accepted a torn sample: {e}", reader.backend()));
@@ -280,13 +322,22 @@ fn soak(reader: &mut dyn JointSource, log: &PublishLog, head: &str, body: &str) 
                     "accepted sample {c}, but {due} was out {max_age:?} before"
                 );
                 assert!(c >= last, "went back from sample {last} to {c}");
-                if c != last {
-                    distinct += 1;
-                }
+                seen.insert(c);
+                accepted_reads.push((before, after));
                 last = c;
                 accepted += 1;
             }
-            Err(JointError::Busy { .. }) => busy += 1,
+            Err(JointError::Busy { .. }) => busy_reads.push((before, after)),
+            // The name is unlinked (see the callers): a stale memory is then taken for one
+            // whose publisher went away, and the reader, looking for its successor, finds none.
+            Err(e @ (JointError::Stale { .. } | JointError::NotFound { .. })) => {
+                assert!(
+                    log.writer_was_late(before, after, max_age),
+                    "{}: stale while the writer was on time: {e}",
+                    reader.backend()
+                );
+                starved += 1;
+            }
             Err(e) => panic!(
                 "{}: unexpected error during the soak: {e}",
                 reader.backend()
@@ -295,19 +346,44 @@ fn soak(reader: &mut dyn JointSource, log: &PublishLog, head: &str, body: &str) 
         thread::sleep(READ_GAP);
     }
     let published = log.count() as u64;
+    // Busy while no write was under way is the reader's doing; the samples it had a clean
+    // chance at are those out during a whole accepted read.
+    let busy = busy_reads
+        .iter()
+        .filter(|(b, a)| log.quiet_during(*b, *a).is_some())
+        .count() as u64;
+    let chances: std::collections::BTreeSet<u64> = accepted_reads
+        .iter()
+        .filter_map(|(b, a)| log.quiet_during(*b, *a))
+        .collect();
+    let missed = chances.difference(&seen).count() as u64;
+    let chances = chances.len() as u64;
     eprintln!(
-        "{}: {reads} reads, {accepted} accepted, {busy} busy, {distinct} of {published} samples seen",
-        reader.backend()
+        "{}: {reads} reads in {:.1} s, {accepted} accepted, {} busy ({busy} with no write under \
+         way), {starved} stale behind a starved writer, {} of {published} samples seen, \
+         {missed} of {chances} missed that a whole read saw out",
+        reader.backend(),
+        start.elapsed().as_secs_f64(),
+        busy_reads.len(),
+        seen.len(),
     );
-    assert!(reads >= 5_000, "only {reads} reads in {SOAK:?}");
+    assert!(
+        reads >= 5_000,
+        "only {reads} reads in {:?}",
+        start.elapsed()
+    );
     assert!(busy * 20 <= reads, "{busy} of {reads} reads were busy");
     assert!(
         published >= 700,
         "the writer published only {published} samples"
     );
     assert!(
-        distinct * 10 >= published * 9,
-        "saw only {distinct} of {published} samples"
+        chances * 2 >= published,
+        "only {chances} of {published} samples were out during a whole read"
+    );
+    assert!(
+        missed * 10 <= chances,
+        "missed {missed} of the {chances} samples a whole read saw out"
     );
 }
 
@@ -447,7 +523,12 @@ fn camcal_memory_that_stops_being_written_turns_stale_at_the_limit() {
 ///
 /// `dated_by_look`: the layout has no timestamp and the reader dates a sample by the first look
 /// that saw it, which is no later than the first read started after the last publication
-/// (with a timestamp the date is no later than the publication itself).
+/// and no earlier than its completion (with a timestamp the date is that of the start of the
+/// publication, when the writer stamped it).
+///
+/// A busy machine may starve the writer while it runs (a stale read is then excused) or the
+/// test between two reads (so a stale report is judged by the reads before it, not by how late
+/// it came).
 fn stale_after_writer_stops(
     reader: &mut dyn JointSource,
     dated_by_look: bool,
@@ -464,18 +545,40 @@ fn stale_after_writer_stops(
     let limit = Duration::from_millis(MAX_AGE_MS);
     let mut last = None;
     let mut dated_by = None;
+    let mut earliest_date = Duration::ZERO;
+    // A read reporting busy after the limit (instead of stale) more than this late fails.
+    let late = Duration::from_millis(40);
     loop {
         if last.is_none() && started.elapsed() > Duration::from_millis(300) {
             stop.store(true, Ordering::Relaxed);
             writer.take().unwrap().join().unwrap();
-            last = Some(log.last_time());
+            let publication = log.last().expect("published");
+            last = Some(publication.done);
+            earliest_date = if dated_by_look {
+                publication.done
+            } else {
+                publication.began
+            };
         }
         let before = monotonic_now();
         if let (Some(last), None) = (last, dated_by) {
             dated_by = Some(if dated_by_look { before } else { last });
         }
         match (reader.read(), last) {
-            (Ok(_), None) | (Err(JointError::Busy { .. }), _) => {}
+            (Ok(_), None) | (Err(JointError::Busy { .. }), None) => {}
+            (Err(JointError::Busy { .. }), Some(last)) => assert!(
+                before <= dated_by.unwrap() + limit + late,
+                "{}: busy, not stale, {:?} after the last publication",
+                reader.backend(),
+                before - last
+            ),
+            (Err(e @ JointError::Stale { .. }), None) => {
+                let after = monotonic_now();
+                assert!(
+                    log.writer_was_late(before, after, limit),
+                    "stale while the writer ran on time: {e}"
+                );
+            }
             (Ok(_), Some(last)) => assert!(
                 before <= dated_by.unwrap() + limit,
                 "{}: accepted a sample {:?} after the last publication",
@@ -484,17 +587,13 @@ fn stale_after_writer_stops(
             ),
             (Err(e @ JointError::Stale { .. }), Some(last)) => {
                 let after = monotonic_now();
-                // Dated no later than the start of the last write (camcal) or the look that saw
-                // it (change detection): never stale before the limit, at most a few ms late.
+                // Dated no earlier than the start of the last write (camcal) or its completion
+                // (change detection): never stale before the limit. Not late either: every
+                // read after the limit that was not stale has failed above.
                 assert!(
-                    after + Duration::from_millis(1) >= last + limit,
-                    "stale too early: {:?}",
-                    after - last
-                );
-                assert!(
-                    before <= dated_by.unwrap() + limit + Duration::from_millis(40),
-                    "stale reported late: {:?} after the last sample",
-                    before - last
+                    after + Duration::from_millis(1) >= earliest_date + limit,
+                    "stale too early: {:?} after the last sample was out",
+                    after.saturating_sub(last)
                 );
                 let text = e.to_string();
                 assert!(
@@ -1251,6 +1350,7 @@ fn a_stale_error_after_repeated_reads_says_how_long_they_tried() {
     let shm = camcal_memory(&name);
     camcal_publish(&shm, 1, monotonic_now() - Duration::from_secs(5));
     let mut reader = joints::open(&config(JointBackendKind::NaoCamcal, &name)).expect("open");
+    let first_read = Instant::now();
     let first = reader.read().unwrap_err().to_string();
     assert!(
         first.contains("over the 100 ms of [joints] max_age_ms") && !first.contains("of reading"),
@@ -1258,12 +1358,15 @@ fn a_stale_error_after_repeated_reads_says_how_long_they_tried() {
     );
     thread::sleep(Duration::from_millis(250));
     let later = reader.read().unwrap_err();
+    // Since the first failing read: at least the sleep, at most what passed (a busy machine
+    // may stretch the sleep).
+    let passed = first_read.elapsed().as_millis() as u64;
     match &later {
         JointError::Stale {
             tried_ms: Some(t),
             limit_ms: 100,
             ..
-        } => assert!((250..1000).contains(t), "{later}"),
+        } => assert!((250..=passed).contains(t), "{later} ({passed} ms passed)"),
         other => panic!("{other}"),
     }
     assert!(later.to_string().contains("ms of reading)"), "{later}");

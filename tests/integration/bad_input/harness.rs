@@ -9,8 +9,10 @@ use std::time::{Duration, Instant};
 
 pub const BIN: &str = env!("CARGO_BIN_EXE_nao-camcal");
 
-/// Longest any row may take: a hang is a failure, not a slow test.
-pub const HANG_LIMIT: Duration = Duration::from_secs(5);
+/// Longest any row may take: a hang is a failure, not a slow test. A row takes well under a
+/// second; the margin is for a machine whose cores are busy with other work (the rows run
+/// beside the accuracy suite in one test binary).
+pub const HANG_LIMIT: Duration = Duration::from_secs(30);
 
 /// Longest error line a row may print (a person reads it in a journal or a terminal).
 pub const MAX_LINE: usize = 300;
