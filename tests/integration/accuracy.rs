@@ -3,7 +3,7 @@
 //! 6-DoF and placement-free, a robot set down by eye) rendered with a hidden offset,
 //! calibrated, and compared with the truth against the bars of the core issue. The table it
 //! prints is what the README quotes:
-//! `cargo test --release --test accuracy -- --nocapture`.
+//! `cargo test --release --test integration accuracy:: -- --nocapture`.
 
 use nao_camcal::calibration::{calibrate, check_frame};
 use nao_camcal::calibration::{CalibrationError, Freedom};
@@ -175,8 +175,9 @@ fn accuracy_suite_meets_the_accuracy_bars_and_holds_its_success_floor() {
     let suite = accuracy_suite();
     let outcomes = Mutex::new(Vec::new());
     let next = Mutex::new(0usize);
+    let workers = std::thread::available_parallelism().map_or(2, |n| n.get());
     std::thread::scope(|s| {
-        for _ in 0..2 {
+        for _ in 0..workers {
             s.spawn(|| loop {
                 let i = {
                     let mut n = next.lock().unwrap();
