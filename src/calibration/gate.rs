@@ -323,7 +323,7 @@ fn within(value: f64, bound: f64) -> bool {
 
 /// Checks a result against the bounds; the error says what failed, with the numbers.
 pub fn check(model: &FieldModel, input: &GateInput, gate: &GateOptions) -> Result<(), Refusal> {
-    let scale = input.width_px as f64 / 640.0;
+    let scale = crate::geometry::resolution_scale(input.width_px);
     let max_rms = gate.max_rms_px * scale;
     if !within(input.rms_px, max_rms) {
         return Err(Refusal::new(RefusalKind::Rms, format!(

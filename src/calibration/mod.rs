@@ -180,7 +180,7 @@ pub struct CalibrationInput {
 impl CalibrationInput {
     /// The gate's RMS bound at this camera's width (px; the bound is set at 640 px).
     pub fn rms_bound_px(&self) -> f64 {
-        self.gate.max_rms_px * self.intrinsics.width as f64 / 640.0
+        self.gate.max_rms_px * self.intrinsics.resolution_scale()
     }
 
     /// View `i`'s nominal pose for the fit, turning about the views' common `pivot`.

@@ -51,7 +51,7 @@ pub fn refine(
 ) -> Option<Refined> {
     // Splits below (the stripe measurement) use the second core only when it is idle.
     let _busy = crate::pipeline::parallel::Busy::enter();
-    let scale = intrinsics.width as f64 / 640.0;
+    let scale = intrinsics.resolution_scale();
     let rounds = Rounds {
         frames,
         intrinsics,
@@ -296,7 +296,7 @@ pub fn first_window_share(
     measure: &MeasureParams,
     samples: usize,
 ) -> f64 {
-    let scale = intrinsics.width as f64 / 640.0;
+    let scale = intrinsics.resolution_scale();
     let params = MeasureParams {
         window_px: WINDOWS_PX[0] * scale,
         spacing_px: measure.spacing_px * scale,

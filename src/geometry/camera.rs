@@ -37,11 +37,26 @@ pub struct Intrinsics {
     pub distortion: [f64; 5],
 }
 
+/// The frame width (px) that pixel tuning is stated at: bounds, windows and spacings in
+/// pixels are for a 640 px wide frame and grow with the width, so the same field detail gets
+/// the same tolerance at 1280 px.
+pub const REFERENCE_WIDTH_PX: f64 = 640.0;
+
+/// How many pixels of a frame `width_px` wide span one pixel of the reference width.
+pub fn resolution_scale(width_px: u32) -> f64 {
+    width_px as f64 / REFERENCE_WIDTH_PX
+}
+
 impl Intrinsics {
+    /// How many of this camera's pixels span one pixel of the reference width.
+    pub fn resolution_scale(&self) -> f64 {
+        resolution_scale(self.width)
+    }
+
     /// The NAO V6 upper camera at 640×480 (B-Human/HULKs empirical 54.7° × 42.5° field of
     /// view, docs/nao-facts.md#intrinsics), scaled to `width`×`height`.
     pub fn nao_v6_upper(width: u32, height: u32) -> Self {
-        let s = width as f64 / 640.0;
+        let s = resolution_scale(width);
         Self {
             width,
             height,

@@ -167,7 +167,7 @@ struct Sample {
 
 fn samples(model: &FieldModel, view: &CameraView, params: &AlignParams) -> Vec<Sample> {
     let mut out = Vec::new();
-    let spacing_px = params.sample_spacing_px * view.intrinsics.width as f64 / 640.0;
+    let spacing_px = params.sample_spacing_px * view.intrinsics.resolution_scale();
     let mut walk = Walk {
         view,
         params,
@@ -356,7 +356,7 @@ impl AlignSearch {
         if samples.len() < MIN_SAMPLES {
             return Ok(None);
         }
-        let scale = view.intrinsics.width as f64 / 640.0;
+        let scale = view.intrinsics.resolution_scale();
         let mut search = Self {
             distances,
             samples,

@@ -73,7 +73,7 @@ pub fn stripe_contrast<'a>(
     points: impl IntoIterator<Item = &'a StripePoint>,
     params: &ContrastParams,
 ) -> Vec<StripeContrast> {
-    let scale = view.intrinsics.width as f64 / 640.0;
+    let scale = view.intrinsics.resolution_scale();
     let (gap, band) = (params.gap_px * scale, params.band_px * scale);
     let width_mm = model.dimensions.line_width_mm;
     // Per feature: samples, and per side the sum and the sum of squares of the contrast.

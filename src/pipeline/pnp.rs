@@ -101,7 +101,7 @@ fn solve(
     let mut rvec = Mat::from_slice(&[r.x, r.y, r.z])?.try_clone()?;
     let mut tvec = Mat::from_slice(&[t.x, t.y, t.z])?.try_clone()?;
     let mut inliers = Mat::default();
-    let scale = guess.intrinsics.width as f64 / 640.0;
+    let scale = guess.intrinsics.resolution_scale();
     let ok = opencv::calib3d::solve_pnp_ransac(
         &object,
         &image,

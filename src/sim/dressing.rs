@@ -54,7 +54,7 @@ pub fn draw_render_options(
     width_px: u32,
     rng: &mut Rng,
 ) -> RenderOptions {
-    let scale = width_px as f64 / 640.0;
+    let scale = crate::geometry::resolution_scale(width_px);
     let materials = Materials {
         carpet: rng.uniform(70.0, 100.0),
         paint: rng.uniform(185.0, 225.0),

@@ -384,7 +384,7 @@ pub fn render_scenario(seed: u64, params: &ScenarioParams) -> Result<Scenario, U
 
 /// NAO V6 upper-camera intrinsics with the spread between robots, and optional distortion.
 fn draw_intrinsics(width: u32, distortion: bool, rng: &mut Rng) -> Intrinsics {
-    let s = width as f64 / 640.0;
+    let s = crate::geometry::resolution_scale(width);
     let fx = rng.uniform(600.0, 620.0);
     let mut k = Intrinsics {
         fx: fx * s,

@@ -41,7 +41,7 @@ pub fn visible_lines(
 ) -> Vec<DirectionVisibility> {
     let options = RenderOptions::default();
     let tracer = Tracer::new(model, props, &options, 0, view.centre().inner.coords);
-    let scale = view.intrinsics.width as f64 / 640.0;
+    let scale = view.intrinsics.resolution_scale();
     let centre = view.centre();
     let mut out: Vec<DirectionVisibility> = Vec::new();
     for line in &model.lines {
@@ -102,7 +102,7 @@ pub fn is_calibratable(
     width_px: u32,
     (min_length_mm, min_length_px): (f64, f64),
 ) -> bool {
-    let min_px = min_length_px * width_px as f64 / 640.0;
+    let min_px = min_length_px * crate::geometry::resolution_scale(width_px);
     visibility
         .iter()
         .filter(|v| v.length_mm >= min_length_mm && v.length_px >= min_px)
