@@ -37,6 +37,7 @@ pub(super) fn finish(
         fits,
         &input.gate,
         input.rms_bound_px(),
+        &input.params,
     )
     .map_err(|e| match e {
         Choice::Failed(reason) => CalibrationError::NoUsableView {

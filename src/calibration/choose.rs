@@ -30,16 +30,6 @@ pub(super) fn accepted(r: &Refined) -> f64 {
         .count() as f64
 }
 
-/// Fits whose offsets differ by more than this (deg) are different answers.
-pub(super) const DIFFERENT_ANSWER_DEG: f64 = 0.5;
-
-/// A fit whose support exceeds another's by less than this does not beat it (share 0-1).
-pub(super) const SUPPORT_MARGIN: f64 = 0.1;
-
-/// A rival fits the frames alike when its cost (Σ r² in units of the best fit's noise per
-/// effective sample) exceeds the best's by less than this: 3σ of a χ² step.
-const RIVAL_CHI2: f64 = 9.0;
-
 /// Whether a fit is within the gate's support, RMS and seen-stripe bounds: only such a fit
 /// can be an answer, or a rival to one.
 pub(super) fn is_passable(
@@ -73,6 +63,7 @@ pub(super) fn choose(
     fits: Vec<Result<Refined, String>>,
     gate: &GateOptions,
     rms_bound_px: f64,
+    params: &CalibrationParams,
 ) -> Result<Refined, Choice> {
     let first_error = fits.iter().find_map(|f| f.as_ref().err().cloned());
     for reason in fits.iter().filter_map(|f| f.as_ref().err()) {
@@ -115,8 +106,8 @@ pub(super) fn choose(
         (true, false) => true,
         (false, true) => false,
         _ => {
-            a.0 > b.0 + SUPPORT_MARGIN
-                || ((a.0 - b.0).abs() <= SUPPORT_MARGIN && a.1.fit.rms_px < b.1.fit.rms_px)
+            a.0 > b.0 + params.support_margin
+                || ((a.0 - b.0).abs() <= params.support_margin && a.1.fit.rms_px < b.1.fit.rms_px)
         }
     };
     let Some(best_at) = (0..ok.len()).reduce(|b, k| if beats(&ok[k], &ok[b]) { k } else { b })
@@ -143,9 +134,9 @@ pub(super) fn choose(
         let effective = accepted(&best) / best.fit.design_effect.max(1.0);
         let worse = effective * ((other.fit.rms_px / best.fit.rms_px).powi(2) - 1.0);
         tracing::info!(worse_chi2 = worse, "the other fit's cost beyond the best's");
-        if apart > DIFFERENT_ANSWER_DEG
-            && best_support - other_support < SUPPORT_MARGIN
-            && worse < RIVAL_CHI2
+        if apart > params.different_answer_deg
+            && best_support - other_support < params.support_margin
+            && worse < params.rival_chi2
         {
             return Err(Choice::Ambiguous(super::gate::Refusal {
                 kind: super::gate::RefusalKind::Ambiguous,
@@ -239,7 +230,14 @@ mod tests {
 
     fn chosen_yaw(fits: Vec<Result<Refined, String>>) -> Result<f64, String> {
         let model = FieldModel::new(crate::field::FieldDimensions::preset("spl2020").unwrap());
-        match choose(&model, &ROTATION_ONLY, fits, &GateOptions::default(), 0.9) {
+        match choose(
+            &model,
+            &ROTATION_ONLY,
+            fits,
+            &GateOptions::default(),
+            0.9,
+            &CalibrationParams::default(),
+        ) {
             Ok(r) => Ok(
                 EulerZyx::of(&ROTATION_ONLY.offset(&r.fit.theta).inner.rotation)
                     .yaw

@@ -99,7 +99,14 @@ pub(super) fn hypotheses(
         .iter()
         .map(|(i, _)| input.nominal(*i, pivot))
         .collect();
-    let hypotheses = gather(layout, &usable, &nominals, &by_eye, &by_height);
+    let hypotheses = gather(
+        layout,
+        &usable,
+        &nominals,
+        &by_eye,
+        &by_height,
+        input.params.max_view_disagreement_deg,
+    );
     Ok(Coarse {
         reports,
         usable,
@@ -167,6 +174,7 @@ fn gather(
     nominals: &[Nominal],
     by_eye: &[Vec<Option<CoarseView>>],
     by_height: &[Vec<Option<CoarseView>>],
+    max_disagreement_deg: f64,
 ) -> Vec<Hypothesis> {
     let coarse: Vec<Option<CoarseView>> = usable.iter().map(|(_, c)| Some(*c)).collect();
     let mut hypotheses = candidate_hypotheses(&coarse);
@@ -182,7 +190,7 @@ fn gather(
         );
         let cameras: Vec<_> = nominals.iter().map(|n| n.camera).collect();
         for poses in &mut hypotheses {
-            leave_out_disagreeing(layout, &cameras, poses);
+            leave_out_disagreeing(layout, &cameras, poses, max_disagreement_deg);
         }
     }
     hypotheses
@@ -205,9 +213,6 @@ fn check_view(input: &CalibrationInput, v: &ViewInput) -> Result<(), String> {
     }
     Ok(())
 }
-
-/// Most placement hypotheses tried (one per distinct confident view).
-const MAX_PLACEMENT_GUESSES: usize = 3;
 
 /// The hypotheses one set of coarse results gives (a view's entry `None` when it has none):
 /// their poses, and where a view's coarse judges disagreed, the same with its alternative
@@ -232,13 +237,6 @@ fn candidate_hypotheses(
     hypotheses
 }
 
-/// Height steps (mm) from which the coarse stages start again with an uncertain posture,
-/// in units of the stated σ, and the widest step: a coarse stage started 30-40 mm off the
-/// height still finds the lines (real frames of a crouching robot, 90 mm below its nominal
-/// standing height, calibrate from a start 60 mm below it, not from the nominal one).
-const HEIGHT_STEPS_SIGMA: [f64; 4] = [-1.5, -0.75, 0.75, 1.5];
-const MAX_HEIGHT_STEP_MM: f64 = 60.0;
-
 /// With the robot's height uncertain by `sigma` (mm): every view's coarse result from its
 /// nominal pose raised by each height step, one hypothesis per step (indexed as the input's
 /// views).
@@ -250,9 +248,14 @@ fn height_hypotheses(
     let n = input.views.len();
     // Within ±1.5σ, no two starts further apart than the widest step.
     let reach = 1.5 * sigma;
-    let count = (reach / MAX_HEIGHT_STEP_MM).ceil().max(1.0) as usize;
+    let count = (reach / input.params.max_height_step_mm).ceil().max(1.0) as usize;
     let steps: Vec<f64> = if count <= 2 {
-        HEIGHT_STEPS_SIGMA.iter().map(|k| k * sigma).collect()
+        input
+            .params
+            .height_steps_sigma
+            .iter()
+            .map(|k| k * sigma)
+            .collect()
     } else {
         (1..=count)
             .flat_map(|k| {
@@ -353,7 +356,7 @@ fn placement_hypotheses(
     let mut guesses: Vec<(usize, CoarseView, PlacementGuess)> = Vec::new();
     for (i, c) in confident {
         let guess = PlacementGuess::of(&nominal(i), &c.pose, pivot);
-        if guesses.len() < MAX_PLACEMENT_GUESSES
+        if guesses.len() < input.params.max_placement_guesses
             && !guess.same_as(&at_nominal)
             && !guesses.iter().any(|(_, _, g)| guess.same_as(g))
         {

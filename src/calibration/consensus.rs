@@ -9,9 +9,6 @@ use super::*;
 use nalgebra::{DVector, UnitQuaternion, Vector3};
 use tracing::info;
 
-/// How far a view's coarse offset may turn from the views' medoid (deg).
-const MAX_VIEW_DISAGREEMENT_DEG: f64 = 1.5;
-
 /// Leaves out of a hypothesis' start the views whose coarse offset is far from the medoid
 /// of its views' offsets, compared under the heading that makes them agree best (with three
 /// or more views).
@@ -19,6 +16,7 @@ pub(super) fn leave_out_disagreeing(
     layout: &Layout,
     nominals: &[Isometry<World, Camera>],
     poses: &mut [Option<Isometry<World, Camera>>],
+    max_disagreement_deg: f64,
 ) {
     let (cameras, posed): (Vec<_>, Vec<_>) = nominals
         .iter()
@@ -32,7 +30,7 @@ pub(super) fn leave_out_disagreeing(
     let offsets = implied_offsets(&cameras, &posed, heading);
     let (centre, _) = medoid(&offsets);
     for (pose, offset) in poses.iter_mut().filter(|p| p.is_some()).zip(&offsets) {
-        if angle_deg(&centre, offset) > MAX_VIEW_DISAGREEMENT_DEG {
+        if angle_deg(&centre, offset) > max_disagreement_deg {
             *pose = None;
         }
     }
@@ -116,7 +114,7 @@ pub(super) fn drop_disagreeing_views(
     let (kept, left_out): (Vec<_>, Vec<_>) = usable
         .drain(..)
         .zip(&offsets)
-        .partition(|(_, offset)| angle(&medoid, offset) <= MAX_VIEW_DISAGREEMENT_DEG);
+        .partition(|(_, offset)| angle(&medoid, offset) <= input.params.max_view_disagreement_deg);
     usable.extend(kept.into_iter().map(|(view, _)| view));
     left_out
         .into_iter()

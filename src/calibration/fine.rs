@@ -2,7 +2,7 @@
 //! over into the fitted parameters and refined; and the restarts from other starts along
 //! the turn-and-shift valley, each kept for a case its test names.
 
-use super::choose::{accepted, is_passable, support, DIFFERENT_ANSWER_DEG, SUPPORT_MARGIN};
+use super::choose::{accepted, is_passable, support};
 use super::consensus::{coarse_heading, implied_offsets, mean_offset};
 use super::fit::{FitParams, Layout, Nominal, Problem};
 use super::refine::{first_window_share, refine, Refined};
@@ -11,10 +11,6 @@ use crate::geometry::CameraView;
 use crate::pipeline::measure::{FrameSampler, MeasureParams};
 use nalgebra::{DVector, Vector3};
 use tracing::info;
-
-/// Below this share of the model supported, the fine stage runs once more from where it
-/// ended (0-1). A fit the frames support nearly everywhere has no line left to relock.
-const REFIT_BELOW_SUPPORT: f64 = 0.95;
 
 /// The fine stage from one hypothesis of coarse poses: carried over into the fitted
 /// parameters, refined, and checked that it stayed near its start; then, where the first
@@ -64,7 +60,7 @@ pub(super) fn fine_fit(
     // support it clearly better: at about equal support it is the same answer measured
     // again, and its RMS alone would pick noise.
     let again = match &first {
-        Ok(r) if support(r) < REFIT_BELOW_SUPPORT => {
+        Ok(r) if support(r) < input.params.refit_below_support => {
             let wide = first_window_share(
                 frames,
                 &input.intrinsics,
@@ -75,7 +71,7 @@ pub(super) fn fine_fit(
                 &MeasureParams::default(),
                 r.samples,
             );
-            (wide > support(r) + SUPPORT_MARGIN)
+            (wide > support(r) + input.params.support_margin)
                 .then(|| refine_from(input, layout, nominals, frames, &r.fit.theta).ok())
                 .flatten()
                 .filter(|a| {
@@ -87,7 +83,7 @@ pub(super) fn fine_fit(
                         again_rms_px = a.fit.rms_px,
                         "fine stage run again from where it ended"
                     );
-                    support(a) > support(r) + SUPPORT_MARGIN
+                    support(a) > support(r) + input.params.support_margin
                 })
         }
         _ => None,
@@ -106,27 +102,10 @@ pub(super) fn fine_fit(
         .collect()
 }
 
-/// Shifts of the placement (mm, x and y in the world) from which the fine stage of a lone
-/// view with its placement fitted starts again.
-const PLACEMENT_RESTARTS_MM: [[f64; 2]; 8] = [
-    [60.0, 0.0],
-    [-60.0, 0.0],
-    [0.0, 60.0],
-    [0.0, -60.0],
-    [120.0, 0.0],
-    [-120.0, 0.0],
-    [0.0, 120.0],
-    [0.0, -120.0],
-];
-
-/// A fit from a shifted placement about as well supported as the first replaces it when its
-/// RMS is at most this share of the first's.
-const RESTART_RMS_RATIO: f64 = 0.7;
-
 /// For a lone view with its placement fitted: the fine stage again from the fit's placement
-/// shifted by [`PLACEMENT_RESTARTS_MM`]; the best-supported of those the gate could pass
+/// shifted by `placement_restarts_mm`; the best-supported of those the gate could pass
 /// replaces the first where the frames support it clearly better at a lower RMS, or about as
-/// well at under [`RESTART_RMS_RATIO`] of its RMS.
+/// well at under `restart_rms_ratio` of its RMS.
 ///
 /// From one head pose a shift of the robot and a turn of the camera move the near lines
 /// almost alike, and the fine stage settles in the valley between them where its first
@@ -146,7 +125,9 @@ fn placement_restarts(
         return first;
     }
     let p = layout.placement_index();
-    let best = PLACEMENT_RESTARTS_MM
+    let best = input
+        .params
+        .placement_restarts_mm
         .iter()
         .filter_map(|[dx, dy]| {
             let mut start = first.fit.theta.clone();
@@ -169,8 +150,8 @@ fn placement_restarts(
                 support(r) - support(&first),
                 r.fit.rms_px / first.fit.rms_px,
             );
-            (gain > SUPPORT_MARGIN && rms < 1.0)
-                || (gain > -SUPPORT_MARGIN && rms < RESTART_RMS_RATIO)
+            (gain > input.params.support_margin && rms < 1.0)
+                || (gain > -input.params.support_margin && rms < input.params.restart_rms_ratio)
         })
         .max_by(|a, b| support(a).total_cmp(&support(b)));
     match best {
@@ -187,14 +168,6 @@ fn placement_restarts(
         None => first,
     }
 }
-
-/// A fit from another start (a lever's, or the rotation's first) replaces the first when its
-/// RMS is lower by at least this share: the same lines measured anew, fitted clearly better
-/// (the case in `levers`: 0.80 against 0.91 px, over 340 points).
-const LEVER_RMS_GAIN: f64 = 0.05;
-
-/// ...and keeps all but at most this share of its points.
-const LEVER_POINTS_LOST: f64 = 0.03;
 
 /// The fine stage of a fit with a translation run again from other starts along the
 /// turn-and-shift valley: from where the fit would be without each shape whose few points
@@ -217,7 +190,7 @@ fn follow_other_starts(
     for r in followed {
         // Only a fit that keeps the points is comparable by its RMS: one that lost a line
         // out of its windows fits the rest better, and that says nothing.
-        if accepted(&r) < accepted(&best) * (1.0 - LEVER_POINTS_LOST) {
+        if accepted(&r) < accepted(&best) * (1.0 - input.params.lever_points_lost) {
             info!(
                 points = accepted(&r),
                 before = accepted(&best),
@@ -225,14 +198,14 @@ fn follow_other_starts(
             );
             continue;
         }
-        if r.fit.rms_px < best.fit.rms_px * (1.0 - LEVER_RMS_GAIN) {
+        if r.fit.rms_px < best.fit.rms_px * (1.0 - input.params.lever_rms_gain) {
             info!(
                 rms_px = r.fit.rms_px,
                 before_px = best.fit.rms_px,
                 "the fit from another start fits clearly better; kept instead"
             );
             best = r;
-        } else if r.fit.rms_px < best.fit.rms_px * (1.0 + LEVER_RMS_GAIN) {
+        } else if r.fit.rms_px < best.fit.rms_px * (1.0 + input.params.lever_rms_gain) {
             rivals.push(r);
         }
     }
@@ -241,8 +214,8 @@ fn follow_other_starts(
         (rotation(&best).inverse() * rotation(r))
             .angle()
             .to_degrees()
-            > DIFFERENT_ANSWER_DEG
-            && r.fit.rms_px < best.fit.rms_px * (1.0 + LEVER_RMS_GAIN)
+            > input.params.different_answer_deg
+            && r.fit.rms_px < best.fit.rms_px * (1.0 + input.params.lever_rms_gain)
     });
     (Ok(best), rivals)
 }
@@ -348,9 +321,10 @@ fn refine_from(
         * layout.offset(&refined.fit.theta).inner.rotation)
         .angle()
         .to_degrees();
-    if moved > MAX_FINE_MOVE_DEG {
+    let at_most = input.params.max_fine_move_deg;
+    if moved > at_most {
         return Err(format!(
-            "the fine fit moved {moved:.1}° away from the line matching (at most {MAX_FINE_MOVE_DEG}° expected): the lines were not matched reliably"
+            "the fine fit moved {moved:.1}° away from the line matching (at most {at_most}° expected): the lines were not matched reliably"
         ));
     }
     Ok(refined)
@@ -396,7 +370,3 @@ fn carry_over(
     )
     .theta
 }
-
-/// How far the fine fit may turn the camera from where the coarse stages left it (deg): its
-/// windows span well under a degree, so a larger move means it followed something else.
-const MAX_FINE_MOVE_DEG: f64 = 6.0;

@@ -14,7 +14,7 @@
 //! were only missed by their coarse judges: they are named, for the fine fit to take them in
 //! from the answer.
 
-use super::choose::{choose, is_passable, DIFFERENT_ANSWER_DEG};
+use super::choose::{choose, is_passable};
 use super::fine::fine_fit;
 use super::fit::Layout;
 use super::refine::Refined;
@@ -24,9 +24,6 @@ use super::{CalibrationInput, OffsetSigma};
 use crate::pipeline::measure::FrameSampler;
 use nalgebra::DVector;
 use tracing::info;
-
-/// How many of their σ two answers may lie apart beyond [`DIFFERENT_ANSWER_DEG`].
-const SIGMAS_APART: f64 = 3.0;
 
 /// What the views left out say of an answer.
 pub(super) struct Hearing {
@@ -83,10 +80,17 @@ pub(super) fn hear(
                 .angle()
                 .to_degrees();
             let own_sigma = sigma(&alone, &own.fit.theta, &own.fit.covariance).rotation_deg();
-            let within = SIGMAS_APART * own_sigma.hypot(answer_sigma.rotation_deg());
+            let within = input.params.sigmas_apart * own_sigma.hypot(answer_sigma.rotation_deg());
             (apart, within)
         };
-        let own = match choose(&input.field, &alone, fits, &input.gate, rms_bound_px) {
+        let own = match choose(
+            &input.field,
+            &alone,
+            fits,
+            &input.gate,
+            rms_bound_px,
+            &input.params,
+        ) {
             Ok(own) if is_passable(&input.field, &input.gate, rms_bound_px, &own) => own,
             // Alone the view cannot say, or is torn between its own matching and the
             // answer's: it agrees when the fit from the answer passes and stays there.
@@ -102,7 +106,7 @@ pub(super) fn hear(
             }
         };
         let (apart, within) = judged(&own);
-        let allowed = DIFFERENT_ANSWER_DEG + within;
+        let allowed = input.params.different_answer_deg + within;
         info!(
             view = %view.name,
             apart_deg = apart,

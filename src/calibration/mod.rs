@@ -17,6 +17,8 @@ pub mod fit;
 pub mod gate;
 mod left_out;
 mod levers;
+mod params;
+pub use params::CalibrationParams;
 pub mod placement;
 pub mod refine;
 mod shared_lines;
@@ -175,6 +177,8 @@ pub struct CalibrationInput {
     pub gate: GateOptions,
     /// One or more views of the same camera.
     pub views: Vec<ViewInput>,
+    /// The steps' tuning; the defaults unless a test or bench studies one.
+    pub params: CalibrationParams,
 }
 
 impl CalibrationInput {

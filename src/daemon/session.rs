@@ -289,6 +289,7 @@ impl ViewCollector {
             })
             .collect();
         CalibrationInput {
+            params: crate::calibration::CalibrationParams::default(),
             intrinsics,
             field,
             fit,

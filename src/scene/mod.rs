@@ -142,6 +142,7 @@ impl Scene {
             });
         }
         Ok(CalibrationInput {
+            params: crate::calibration::CalibrationParams::default(),
             intrinsics: self.intrinsics,
             field: FieldModel::new(self.field),
             fit: self.fit,

@@ -538,6 +538,7 @@ impl Scenario {
     /// and nothing of the truth. Views are named `frame-N.png`.
     pub fn calibration_input(&self) -> Result<crate::calibration::CalibrationInput, UnknownPreset> {
         Ok(crate::calibration::CalibrationInput {
+            params: crate::calibration::CalibrationParams::default(),
             intrinsics: self.intrinsics,
             field: FieldModel::new(FieldDimensions::preset(&self.preset)?),
             fit: self.fit,
