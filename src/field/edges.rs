@@ -2,7 +2,7 @@
 //! line centres): the two long sides of every straight line, cut where other paint covers
 //! them, the two rims of the centre circle, and the junctions where line centres meet.
 
-use super::model::{FieldModel, PaintedLine};
+use super::shapes::{PaintedCircle, PaintedLine};
 use nalgebra::{Point2, Vector2};
 
 /// Which side of its painted line an edge lies on, seen along the line's direction.
@@ -28,7 +28,7 @@ impl Side {
 /// edge is visible (green on its outer side).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelEdge {
-    /// Index into [`FieldModel::lines`].
+    /// Index into [`FieldModel::lines`](super::FieldModel::lines).
     pub line: usize,
     /// Which side of the line.
     pub side: Side,
@@ -73,7 +73,7 @@ pub enum JunctionKind {
 pub struct Junction {
     /// Meeting point (mm, world).
     pub point: Point2<f64>,
-    /// Indices into [`FieldModel::lines`].
+    /// Indices into [`FieldModel::lines`](super::FieldModel::lines).
     pub lines: (usize, usize),
     /// Corner, T or crossing.
     pub kind: JunctionKind,
@@ -152,17 +152,25 @@ fn edge_of(
 
 /// The paint that may cover the probes along one edge: the shapes whose bounding boxes meet
 /// the probes' path, but the edge's own line, which its probes stay a millimetre outside.
-/// [`FieldModel::is_painted`] over these alone gives the same answer for every probe, and
+/// [`FieldModel::is_painted`](super::FieldModel::is_painted) over these alone gives the same answer for every probe, and
 /// tries a few shapes instead of all (probing every shape a millimetre apart along every
 /// edge, the spl2020 model took 21 ms to build on a quiet machine; now 3-5 ms).
 struct Cover<'a> {
     lines: Vec<&'a PaintedLine>,
-    circle: Option<&'a super::model::PaintedCircle>,
+    circle: Option<&'a PaintedCircle>,
 }
 
 impl<'a> Cover<'a> {
-    fn beside(model: &'a FieldModel, own: usize, side: Side) -> Self {
-        let probes = Probes::of(&model.lines[own], side);
+    /// The cover beside `side` of `lines[own]`, among the lines, the penalty marks' bars and
+    /// the circle.
+    fn beside(
+        lines: &'a [PaintedLine],
+        marks: &'a [PaintedLine],
+        circle: Option<&'a PaintedCircle>,
+        own: usize,
+        side: Side,
+    ) -> Self {
+        let probes = Probes::of(&lines[own], side);
         let (a, b) = (probes.at(probes.from), probes.at(probes.to));
         let (lo, hi) = (a.inf(&b), a.sup(&b));
         let meets = |min: Point2<f64>, max: Point2<f64>| {
@@ -174,16 +182,15 @@ impl<'a> Cover<'a> {
             let r = Vector2::repeat(l.width_mm / 2.0 * std::f64::consts::SQRT_2 + 1.0);
             meets(l.start.inf(&l.end) - r, l.start.sup(&l.end) + r)
         };
-        let lines = model
-            .lines
+        let lines = lines
             .iter()
             .enumerate()
             .filter(|(k, _)| *k != own)
             .map(|(_, l)| l)
-            .chain(&model.marks)
+            .chain(marks)
             .filter(|l| line_meets(l))
             .collect();
-        let circle = model.circle.as_ref().filter(|c| {
+        let circle = circle.filter(|c| {
             let r = Vector2::repeat(c.radius_mm + c.width_mm / 2.0 + 1.0);
             meets(c.centre - r, c.centre + r)
         });
@@ -195,49 +202,52 @@ impl<'a> Cover<'a> {
     }
 }
 
-impl FieldModel {
-    /// Derives the straight edges by probing every line's sides for cover (done once, by
-    /// [`FieldModel::new`]).
-    pub(super) fn derive_straight_edges(&self) -> Vec<ModelEdge> {
-        let mut edges = Vec::new();
-        for (index, line) in self.lines.iter().enumerate() {
-            for side in [Side::Left, Side::Right] {
-                let cover = Cover::beside(self, index, side);
-                edges.push(edge_of(index, line, side, |p| cover.is_painted(p)));
-            }
+/// The straight edges of `lines`, found by probing every line's sides for cover by the
+/// other lines, the penalty marks' bars and the circle (done once, by
+/// [`FieldModel::new`](super::FieldModel::new)).
+pub(super) fn straight_edges(
+    lines: &[PaintedLine],
+    marks: &[PaintedLine],
+    circle: Option<&PaintedCircle>,
+) -> Vec<ModelEdge> {
+    let mut edges = Vec::new();
+    for (index, line) in lines.iter().enumerate() {
+        for side in [Side::Left, Side::Right] {
+            let cover = Cover::beside(lines, marks, circle, index, side);
+            edges.push(edge_of(index, line, side, |p| cover.is_painted(p)));
         }
-        edges
     }
+    edges
+}
 
-    /// Where line centres meet, with the kind of meeting.
-    pub fn junctions(&self) -> Vec<Junction> {
-        let mut out = Vec::new();
-        for i in 0..self.lines.len() {
-            for j in i + 1..self.lines.len() {
-                let (a, b) = (&self.lines[i], &self.lines[j]);
-                let Some((ta, tb)) = intersect(a, b) else {
-                    continue;
-                };
-                let tol = a.width_mm;
-                let inside = |t: f64, l: &PaintedLine| t >= -tol && t <= l.length() + tol;
-                if !inside(ta, a) || !inside(tb, b) {
-                    continue;
-                }
-                let at_end = |t: f64, l: &PaintedLine| t < tol || t > l.length() - tol;
-                let kind = match (at_end(ta, a), at_end(tb, b)) {
-                    (true, true) => JunctionKind::L,
-                    (false, false) => JunctionKind::X,
-                    _ => JunctionKind::T,
-                };
-                out.push(Junction {
-                    point: a.start + a.direction() * ta,
-                    lines: (i, j),
-                    kind,
-                });
+/// Where the centres of `lines` meet, with the kind of meeting.
+pub(super) fn junctions(lines: &[PaintedLine]) -> Vec<Junction> {
+    let mut out = Vec::new();
+    for i in 0..lines.len() {
+        for j in i + 1..lines.len() {
+            let (a, b) = (&lines[i], &lines[j]);
+            let Some((ta, tb)) = intersect(a, b) else {
+                continue;
+            };
+            let tol = a.width_mm;
+            let inside = |t: f64, l: &PaintedLine| t >= -tol && t <= l.length() + tol;
+            if !inside(ta, a) || !inside(tb, b) {
+                continue;
             }
+            let at_end = |t: f64, l: &PaintedLine| t < tol || t > l.length() - tol;
+            let kind = match (at_end(ta, a), at_end(tb, b)) {
+                (true, true) => JunctionKind::L,
+                (false, false) => JunctionKind::X,
+                _ => JunctionKind::T,
+            };
+            out.push(Junction {
+                point: a.start + a.direction() * ta,
+                lines: (i, j),
+                kind,
+            });
         }
-        out
     }
+    out
 }
 
 /// Distances along both centre lines to their crossing; `None` when parallel.
@@ -256,7 +266,7 @@ fn intersect(a: &PaintedLine, b: &PaintedLine) -> Option<(f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::field::FieldDimensions;
+    use crate::field::{FieldDimensions, FieldModel};
 
     fn model(preset: &str) -> FieldModel {
         FieldModel::new(FieldDimensions::preset(preset).unwrap())

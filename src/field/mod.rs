@@ -3,7 +3,9 @@
 mod dimensions;
 mod edges;
 mod model;
+mod shapes;
 
 pub use dimensions::{FieldDimensions, UnknownPreset};
 pub use edges::{Junction, JunctionKind, ModelEdge, Side};
-pub use model::{FieldModel, GoalPost, PaintedCircle, PaintedLine};
+pub use model::FieldModel;
+pub use shapes::{GoalPost, PaintedCircle, PaintedLine};

@@ -3,75 +3,9 @@
 //! the renderer draws with it and the edges are derived from it.
 
 use super::dimensions::FieldDimensions;
-use nalgebra::{Point2, Vector2};
-
-/// A straight painted line, given by its centre line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PaintedLine {
-    /// What the rules call it, e.g. "own goal line".
-    pub name: String,
-    /// One end of the centre line (mm, world).
-    pub start: Point2<f64>,
-    /// The other end.
-    pub end: Point2<f64>,
-    /// Painted width (mm).
-    pub width_mm: f64,
-}
-
-impl PaintedLine {
-    /// Unit direction from start to end.
-    pub fn direction(&self) -> Vector2<f64> {
-        (self.end - self.start).normalize()
-    }
-    /// Unit normal, to the left of the direction.
-    pub fn normal(&self) -> Vector2<f64> {
-        let d = self.direction();
-        Vector2::new(-d.y, d.x)
-    }
-    /// Length of the centre line (mm).
-    pub fn length(&self) -> f64 {
-        (self.end - self.start).norm()
-    }
-    /// Whether the point lies on the paint; the paint reaches half a width past each end so
-    /// that corners are filled.
-    pub fn contains(&self, p: &Point2<f64>) -> bool {
-        let d = self.direction();
-        let rel = p - self.start;
-        let along = rel.dot(&d);
-        let across = rel.dot(&self.normal());
-        let h = self.width_mm / 2.0;
-        along >= -h && along <= self.length() + h && across.abs() <= h
-    }
-}
-
-/// A painted ring such as the centre circle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PaintedCircle {
-    /// Centre (mm, world).
-    pub centre: Point2<f64>,
-    /// Radius of the ring's centre line (mm).
-    pub radius_mm: f64,
-    /// Painted width (mm).
-    pub width_mm: f64,
-}
-
-impl PaintedCircle {
-    /// Whether the point lies on the ring.
-    pub fn contains(&self, p: &Point2<f64>) -> bool {
-        ((p - self.centre).norm() - self.radius_mm).abs() <= self.width_mm / 2.0
-    }
-}
-
-/// A goal post: a white vertical cylinder standing on the ground.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GoalPost {
-    /// Centre of the post's foot (mm, world).
-    pub centre: Point2<f64>,
-    /// Diameter (mm).
-    pub diameter_mm: f64,
-    /// Height (mm).
-    pub height_mm: f64,
-}
+use super::edges::{junctions, straight_edges, Junction, ModelEdge};
+use super::shapes::{GoalPost, PaintedCircle, PaintedLine};
+use nalgebra::Point2;
 
 /// Everything painted on or standing on the field.
 #[derive(Debug, Clone, PartialEq)]
@@ -87,7 +21,7 @@ pub struct FieldModel {
     /// The four goal posts.
     pub posts: Vec<GoalPost>,
     /// The straight edges of the lines, derived once (see [`FieldModel::straight_edges`]).
-    edges: Vec<super::edges::ModelEdge>,
+    edges: Vec<ModelEdge>,
 }
 
 impl FieldModel {
@@ -165,21 +99,25 @@ impl FieldModel {
             radius_mm: d.center_circle_diameter_mm / 2.0,
             width_mm: w,
         });
-        let mut model = Self {
+        let edges = straight_edges(&lines, &marks, circle.as_ref());
+        Self {
             dimensions: d,
             lines,
             circle,
             marks,
             posts,
-            edges: Vec::new(),
-        };
-        model.edges = model.derive_straight_edges();
-        model
+            edges,
+        }
     }
 
     /// The two straight edges of every painted line, cut where other paint covers them.
-    pub fn straight_edges(&self) -> &[super::edges::ModelEdge] {
+    pub fn straight_edges(&self) -> &[ModelEdge] {
         &self.edges
+    }
+
+    /// Where line centres meet, with the kind of meeting.
+    pub fn junctions(&self) -> Vec<Junction> {
+        junctions(&self.lines)
     }
 
     /// Whether a ground point is painted white.

@@ -132,7 +132,7 @@ pub enum SceneProblem {
 #[derive(Debug, thiserror::Error)]
 pub enum ImageProblem {
     /// Missing, not a regular file, too large or unreadable.
-    #[error("{}", super::images::file_problem(.0))]
+    #[error("file {0}")]
     File(crate::files::ReadProblem),
     /// Not a PNG or JPEG that decodes.
     #[error("not a readable PNG or JPEG image ({cause})")]

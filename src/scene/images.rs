@@ -5,7 +5,7 @@
 //! decoder fills a cut-off file's missing rows silently, and a half frame calibrates wrong.
 
 use super::ImageProblem;
-use crate::files::{read_regular, ReadProblem};
+use crate::files::read_regular;
 use crate::geometry::Intrinsics;
 use image::{DynamicImage, GrayImage, ImageFormat, ImageReader};
 use std::io::Cursor;
@@ -91,9 +91,4 @@ pub(crate) fn one_line(message: &str) -> String {
         .filter(|l| !l.is_empty())
         .collect::<Vec<_>>()
         .join("; ")
-}
-
-/// For [`ImageProblem::File`]'s message: what the file is.
-pub(super) fn file_problem(problem: &ReadProblem) -> String {
-    format!("file {problem}")
 }
