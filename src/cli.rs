@@ -1,5 +1,6 @@
-//! The command line's edge: the `calibrate` subcommand from its arguments to its output and
-//! exit status. The only place that prints; the library below returns typed errors.
+//! The command line's edge: the `calibrate` subcommand from its options to its output and
+//! exit status. The only place that prints; the library below returns typed errors. The
+//! binary parses the arguments (`src/bin_cli/`) and hands over [`CalibrateOptions`].
 //!
 //! Exit status: 0 success, 2 bad input (scene file, images), 3 the calibration gave no answer
 //! (too few lines, quality gate), 1 anything else (writing the offsets, debug pictures,
@@ -17,19 +18,16 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::SystemTime;
 
-/// Arguments of `nao-camcal calibrate`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct CalibrateArgs {
-    /// The scene file: camera, field, views (see README and CONVENTIONS).
+/// What `nao-camcal calibrate` is asked to do.
+#[derive(Debug, Clone)]
+pub struct CalibrateOptions {
+    /// The scene file.
     pub scene: PathBuf,
-    /// Print one JSON object on stdout instead of the summary.
-    #[arg(long)]
+    /// One JSON object on stdout instead of the summary (errors too).
     pub json: bool,
-    /// Write pictures of every pipeline stage, per view, into this folder.
-    #[arg(long, value_name = "DIR")]
+    /// Where pictures of every pipeline stage go, per view.
     pub debug_dir: Option<PathBuf>,
-    /// Write the offsets atomically to this TOML file (only on success).
-    #[arg(long, value_name = "OFFSETS.toml")]
+    /// The offsets file to write atomically on success.
     pub out: Option<PathBuf>,
 }
 
@@ -76,7 +74,7 @@ pub struct Calibrated {
 }
 
 /// Runs `calibrate` and prints its result; the exit status to return from `main`.
-pub fn run_calibrate(args: &CalibrateArgs) -> ExitCode {
+pub fn run_calibrate(args: &CalibrateOptions) -> ExitCode {
     let printed = match calibrate_scene(args) {
         Ok(done) => {
             let text = if args.json {
@@ -111,7 +109,7 @@ pub fn run_calibrate(args: &CalibrateArgs) -> ExitCode {
 
 /// Validates the scene, loads and checks the images, calibrates and, on success, writes the
 /// offsets file. Nothing is written when any step fails.
-pub fn calibrate_scene(args: &CalibrateArgs) -> Result<Calibrated, CalibrateError> {
+pub fn calibrate_scene(args: &CalibrateOptions) -> Result<Calibrated, CalibrateError> {
     let scene = Scene::from_file(&args.scene).map_err(CalibrateError::Scene)?;
     if let Some(out) = &args.out {
         // Fail before the work, not after it.
@@ -142,27 +140,6 @@ pub fn calibrate_scene(args: &CalibrateArgs) -> Result<Calibrated, CalibrateErro
     Ok(Calibrated { scene, calibration })
 }
 
-/// Reports a command-line usage error as clap does (usage on stderr, exit 2) and, when the
-/// arguments ask for `--json`, also as `{"error": ...}` on stdout. Help and version requests
-/// print normally and exit 0.
-pub fn usage_error(e: clap::Error) -> ExitCode {
-    if e.use_stderr() && std::env::args().any(|a| a == "--json") {
-        let rendered = e.render().to_string();
-        // The message is what comes before clap's usage block, without its tips.
-        let message = rendered
-            .lines()
-            .map(str::trim)
-            .take_while(|l| !l.starts_with("Usage:"))
-            .filter(|l| !l.is_empty() && !l.starts_with("tip:"))
-            .collect::<Vec<_>>()
-            .join(" ");
-        let message = message.strip_prefix("error: ").unwrap_or(&message);
-        let _ = print_stdout(&to_json_line(&ErrorJson::message(message)));
-    }
-    let _ = e.print();
-    ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2))
-}
-
 /// Sets up logging to stderr: warnings by default, `-v` info, `-vv` debug, `-vvv` trace;
 /// `RUST_LOG` (tracing-subscriber's filter syntax) wins when set.
 pub fn init_logging(verbose: u8) {
@@ -180,7 +157,8 @@ pub fn init_logging(verbose: u8) {
         .try_init();
 }
 
-fn print_stdout(text: &str) -> std::io::Result<()> {
+/// Prints one line on stdout and flushes it.
+pub fn print_stdout(text: &str) -> std::io::Result<()> {
     let mut out = std::io::stdout().lock();
     writeln!(out, "{text}")?;
     out.flush()

@@ -10,23 +10,12 @@ use crate::scene::load_image;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// Arguments of `lines`.
-#[derive(Debug, clap::Args)]
-pub struct LinesArgs {
-    /// Frames (PNG or JPEG, colour or grey).
-    #[arg(required = true)]
-    pub frames: Vec<PathBuf>,
-    /// Write `<frame>.line-edges.png` overlays here (line edges cyan, other edges red,
-    /// straight pieces yellow).
-    #[arg(long)]
-    pub debug_dir: Option<PathBuf>,
-}
-
-/// Runs `lines`: one line per frame on stdout; exit 2 when a frame cannot be read.
-pub fn run_lines(args: &LinesArgs) -> ExitCode {
+/// Runs `lines` on `frames`: one line per frame on stdout, and with `debug_dir` an overlay
+/// `<frame>.line-edges.png` there; exit 2 when a frame cannot be read.
+pub fn run_lines(frames: &[PathBuf], debug_dir: Option<&Path>) -> ExitCode {
     let mut status = ExitCode::SUCCESS;
-    for frame in &args.frames {
-        match inspect(frame, args.debug_dir.as_deref()) {
+    for frame in frames {
+        match inspect(frame, debug_dir) {
             Ok(summary) => println!("{summary}"),
             Err(message) => {
                 eprintln!("error: {message}");

@@ -13,6 +13,7 @@ pub mod files;
 pub mod geometry;
 pub mod inspect;
 pub mod kinematics;
+pub mod lock;
 pub mod pipeline;
 pub mod report;
 pub mod robot;

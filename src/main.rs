@@ -1,9 +1,14 @@
 //! `nao-camcal`: parses the arguments and runs one subcommand.
 
+mod bin_cli;
+
+use bin_cli::calibrate::{usage_error, CalibrateArgs, LinesArgs};
+use bin_cli::daemon::{DemoArgs, DoctorArgs, JointsArgs, RunArgs, SimArgs, TriggerArgs};
+use bin_cli::render::RenderArgs;
 use clap::{ArgAction, Parser, Subcommand};
-use nao_camcal::cli::{init_logging, run_calibrate, usage_error, CalibrateArgs};
+use nao_camcal::cli::{init_logging, run_calibrate};
 use nao_camcal::daemon::cli as daemon;
-use nao_camcal::sim::{run_render, RenderArgs};
+use nao_camcal::sim::run_render;
 use std::process::ExitCode;
 
 /// Calibrates the NAO V6 upper camera from the white lines of an SPL field.
@@ -22,21 +27,21 @@ enum Command {
     /// Measure the camera offset from the frames and poses of a scene file.
     Calibrate(CalibrateArgs),
     /// Find the line edges in recorded frames without a pose (overlays with --debug-dir).
-    Lines(nao_camcal::inspect::LinesArgs),
+    Lines(LinesArgs),
     /// Render scenes with a hidden, known offset (frames, scene.toml, truth.toml).
     Render(RenderArgs),
     /// Run the on-robot service: wait for the calibration gesture, calibrate, write offsets.
-    Run(daemon::RunArgs),
+    Run(RunArgs),
     /// Ask the running service to calibrate now.
-    Trigger(daemon::TriggerArgs),
+    Trigger(TriggerArgs),
     /// Print one fresh sample from the joint memory.
-    Joints(daemon::JointsArgs),
+    Joints(JointsArgs),
     /// Check what a calibration needs: config, camera, joints, output, unit.
-    Doctor(daemon::DoctorArgs),
+    Doctor(DoctorArgs),
     /// Play a simulated robot: joint memory, gesture, head motion and rendered frames.
-    Sim(daemon::SimArgs),
+    Sim(SimArgs),
     /// The simulated robot and the service together, end to end: true against measured.
-    Demo(daemon::DemoArgs),
+    Demo(DemoArgs),
     /// Time each stage and the whole calibration on rendered frames.
     Bench {
         /// Repetitions per measurement (the median is printed).
@@ -76,14 +81,16 @@ fn main() -> ExitCode {
         end_quietly_on_a_closed_stdout();
     }
     match cli.command {
-        Command::Calibrate(args) => run_calibrate(&args),
-        Command::Lines(args) => nao_camcal::inspect::run_lines(&args),
-        Command::Run(args) => daemon::run(&args, cli.verbose),
-        Command::Trigger(args) => daemon::trigger(&args),
-        Command::Joints(args) => daemon::joints(&args),
-        Command::Doctor(args) => daemon::doctor(&args),
-        Command::Sim(args) => daemon::sim(&args, cli.verbose),
-        Command::Demo(args) => daemon::demo(&args, cli.verbose),
+        Command::Calibrate(args) => run_calibrate(&args.options()),
+        Command::Lines(args) => {
+            nao_camcal::inspect::run_lines(&args.frames, args.debug_dir.as_deref())
+        }
+        Command::Run(args) => daemon::run(args.config.as_deref(), cli.verbose),
+        Command::Trigger(args) => daemon::trigger(args.config.as_deref()),
+        Command::Joints(args) => daemon::joints(&args.options()),
+        Command::Doctor(args) => daemon::doctor(args.config.as_deref()),
+        Command::Sim(args) => daemon::sim(&args.options(), cli.verbose),
+        Command::Demo(args) => daemon::demo(&args.options(), cli.verbose),
         Command::Bench { runs } => match nao_camcal::bench::run(runs.max(1)) {
             Ok(report) => {
                 print!("{report}");
@@ -94,7 +101,7 @@ fn main() -> ExitCode {
                 ExitCode::from(1)
             }
         },
-        Command::Render(args) => match run_render(&args) {
+        Command::Render(args) => match run_render(&args.job()) {
             Ok(scenes) => {
                 for scene in scenes {
                     println!("{}", scene.display());

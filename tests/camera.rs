@@ -4,11 +4,11 @@
 //! (vivid in a VM), not here.
 
 use image::GrayImage;
-use nao_camcal::daemon::config::{CameraConfig, FrameSourceKind};
 use nao_camcal::robot::camera::{
     control_key, luma_from_yuyv, monotonic_now, open, Backoff, CameraError, Frame, FrameServer,
     FrameSource, ReopeningSource, SimFrameSource, HEADER_LEN, MAGIC, REQUEST_FRAME,
 };
+use nao_camcal::robot::camera::{CameraConfig, FrameSourceKind};
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;

@@ -3,9 +3,9 @@
 //! with one line naming the file, the line and the key.
 
 use nao_camcal::calibration::Freedom;
-use nao_camcal::daemon::config::{
-    load, parse, BodyFit, ConfigError, DaemonConfig, FlipMode, OutputFormat,
-};
+use nao_camcal::daemon::config::{load, parse, BodyFit, ConfigError, DaemonConfig};
+use nao_camcal::robot::camera::FlipMode;
+use nao_camcal::store::OutputFormat;
 use std::path::{Path, PathBuf};
 
 const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/nao-camcal.toml");

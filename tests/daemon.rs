@@ -15,7 +15,7 @@ use common::runtime;
 
 fn config(dir: &Path, tag: &str) -> DaemonConfig {
     let mut c = DaemonConfig::default();
-    c.camera.source = nao_camcal::daemon::config::FrameSourceKind::Sim;
+    c.camera.source = nao_camcal::robot::camera::FrameSourceKind::Sim;
     c.camera.sim_socket = dir.join("frames.sock");
     c.joints.shm_name = Some(format!("/nao_camcal_test_{tag}_{}", std::process::id()));
     c.trigger.signal = false;

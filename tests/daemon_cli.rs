@@ -2,7 +2,8 @@
 //! file, line and key; `joints`, `trigger` and `doctor` say what is missing and how to fix
 //! it; `joints` prints a fresh sample of a running (simulated) robot.
 
-use nao_camcal::daemon::config::{DaemonConfig, FrameSourceKind};
+use nao_camcal::daemon::config::DaemonConfig;
+use nao_camcal::robot::camera::FrameSourceKind;
 use nao_camcal::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
 use std::path::Path;
 use std::process::{Command, Output};

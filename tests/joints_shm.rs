@@ -8,8 +8,8 @@
 //! a torn, outdated or stale sample. The foreign layouts also run the framework's own reader
 //! (libbhuman's reservation index, Nao Devils' snap/clean swap) beside ours, as on a robot.
 
-use nao_camcal::daemon::config::{JointBackendKind, JointsConfig};
 use nao_camcal::robot::joints::{self, monotonic_now, JointError, JointSample, JointSource};
+use nao_camcal::robot::joints::{JointBackendKind, JointsConfig};
 use std::process::Command;
 use std::sync::atomic::{fence, AtomicBool, AtomicU32, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};

@@ -4,10 +4,11 @@
 //! It takes a few minutes, so it is not part of `cargo test`; CI runs it with
 //! `cargo test --release --test soak -- --ignored --nocapture` (SOAK_TRIGGERS=N for fewer).
 
-use nao_camcal::daemon::config::{DaemonConfig, FrameSourceKind};
+use nao_camcal::daemon::config::DaemonConfig;
 use nao_camcal::daemon::notify::Notifier;
 use nao_camcal::daemon::service::{serve, Context, Outcome, RunLimits};
 use nao_camcal::daemon::trigger::send_trigger;
+use nao_camcal::robot::camera::FrameSourceKind;
 use nao_camcal::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
 use std::time::{Duration, Instant};
 

@@ -3,11 +3,11 @@
 //! writers killed with SIGKILL at random moments never leaving a torn offsets file.
 
 use nao_camcal::calibration::{BodyCorrection, Calibration, OffsetSigma, Quality};
-use nao_camcal::daemon::config::{OutputConfig, OutputFormat};
 use nao_camcal::geometry::Offset;
 use nao_camcal::store::{
     self, bhuman::upper_correction_deg, CalibrationRecord, StoreError, WriteStep,
 };
+use nao_camcal::store::{OutputConfig, OutputFormat};
 use std::collections::BTreeMap;
 use std::fs;
 use std::io::{BufRead, BufReader, Write};

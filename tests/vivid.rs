@@ -20,9 +20,10 @@
 //!
 //! Runs as a plain program (`harness = false`): one VM boot for all of it.
 
-use nao_camcal::daemon::config::{DaemonConfig, FlipMode, FrameSourceKind};
+use nao_camcal::daemon::config::DaemonConfig;
 use nao_camcal::daemon::service::Outcome;
 use nao_camcal::robot::camera::{open, Backoff, CameraError, ReopeningSource};
+use nao_camcal::robot::camera::{FlipMode, FrameSourceKind};
 use serde_json::{json, Map, Value};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -408,7 +409,7 @@ fn nodes() -> Nodes {
     }
 }
 
-fn camera(device: &Path, width: u32, height: u32) -> nao_camcal::daemon::config::CameraConfig {
+fn camera(device: &Path, width: u32, height: u32) -> nao_camcal::robot::camera::CameraConfig {
     let mut c = DaemonConfig::default().camera;
     c.source = FrameSourceKind::V4l2;
     c.device = device.to_owned();

@@ -1,15 +1,16 @@
 //! The daemon's subcommands: `run`, `trigger`, `joints`, `doctor`, `sim` and `demo`. Each
-//! parses nothing itself (clap does) and prints one line per error naming the thing and the
-//! fix.
+//! takes its options already parsed (the binary parses them, `src/bin_cli/daemon.rs`) and
+//! prints one line per error naming the thing and the fix.
 
-use super::config::{self, DaemonConfig, FrameSourceKind, JointBackendKind};
+use super::config::{self, DaemonConfig};
 use super::logging::init_daemon_logging;
 use super::notify::Notifier;
 use super::service::{read_fresh, serve, Context, Outcome, RunLimits};
 use super::trigger::{client_socket_path, send_trigger};
-use crate::robot::joints;
+use crate::robot::camera::FrameSourceKind;
+use crate::robot::joints::{self, JointBackendKind};
 use crate::sim::robot::{FrameSink, HeadScript, SimRobot, SimTruth, SimWorld};
-use clap::Args;
+use crate::store::OutputConfig;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -26,7 +27,7 @@ pub fn default_config_paths() -> Vec<PathBuf> {
 
 /// The configuration: the file given, else the first default path that exists, else the
 /// built-in defaults (an empty file is a working NAO V6 configuration).
-fn load_config(given: &Option<PathBuf>) -> Result<(DaemonConfig, String), String> {
+fn load_config(given: Option<&Path>) -> Result<(DaemonConfig, String), String> {
     if let Some(path) = given {
         return config::load(path)
             .map(|c| (c, path.display().to_string()))
@@ -47,19 +48,11 @@ fn fail(code: u8, message: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(code)
 }
 
-/// `nao-camcal run`.
-#[derive(Debug, Args)]
-pub struct RunArgs {
-    /// Configuration file (default: ~/.config/nao-camcal/nao-camcal.toml, then
-    /// /etc/nao-camcal/nao-camcal.toml, then built-in defaults).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-}
-
-/// Runs the service until SIGTERM.
-pub fn run(args: &RunArgs, verbose: u8) -> ExitCode {
+/// Runs the service until SIGTERM, with the config file given, else the first of
+/// [`default_config_paths`] that exists, else the built-in defaults.
+pub fn run(config: Option<&Path>, verbose: u8) -> ExitCode {
     init_daemon_logging(verbose);
-    let (config, from) = match load_config(&args.config) {
+    let (config, from) = match load_config(config) {
         Ok(c) => c,
         // stderr reaches the journal under systemd: one line, not a log record too.
         Err(e) => return fail(2, e),
@@ -87,17 +80,10 @@ fn runtime() -> Result<tokio::runtime::Runtime, String> {
         .map_err(|e| format!("cannot start the async runtime: {e}"))
 }
 
-/// `nao-camcal trigger`.
-#[derive(Debug, Args)]
-pub struct TriggerArgs {
-    /// Configuration file (for the trigger socket's path).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-}
-
-/// Asks the running daemon to calibrate; exit 0 when accepted, 3 when refused.
-pub fn trigger(args: &TriggerArgs) -> ExitCode {
-    let (config, _) = match load_config(&args.config) {
+/// Asks the running daemon to calibrate, at the trigger socket of the config (found as by
+/// [`run`]); exit 0 when accepted, 3 when refused.
+pub fn trigger(config: Option<&Path>) -> ExitCode {
+    let (config, _) = match load_config(config) {
         Ok(c) => c,
         Err(e) => return fail(2, e),
     };
@@ -114,17 +100,15 @@ pub fn trigger(args: &TriggerArgs) -> ExitCode {
     }
 }
 
-/// `nao-camcal joints`.
-#[derive(Debug, Args)]
-pub struct JointsArgs {
-    /// Configuration file (for the joint backend).
-    #[arg(long)]
+/// What `nao-camcal joints` is asked to read.
+#[derive(Debug, Clone)]
+pub struct JointsOptions {
+    /// The config file (for the joint backend), found as by [`run`] when not given.
     pub config: Option<PathBuf>,
-    /// Backend to read instead of the configured one: nao-camcal, bhuman-lbh or naodevils.
-    #[arg(long)]
+    /// The backend to read instead of the configured one, by its name (nao-camcal,
+    /// bhuman-lbh or naodevils); any other name is refused.
     pub source: Option<String>,
-    /// Print JSON instead of a line for a person.
-    #[arg(long)]
+    /// JSON instead of a line for a person.
     pub json: bool,
 }
 
@@ -140,8 +124,8 @@ fn backend_of(name: &str) -> Result<JointBackendKind, String> {
 }
 
 /// Prints one fresh joint sample.
-pub fn joints(args: &JointsArgs) -> ExitCode {
-    let (mut config, _) = match load_config(&args.config) {
+pub fn joints(args: &JointsOptions) -> ExitCode {
+    let (mut config, _) = match load_config(args.config.as_deref()) {
         Ok(c) => c,
         Err(e) => return fail(2, e),
     };
@@ -177,16 +161,9 @@ fn fresh_sample(config: &DaemonConfig) -> Result<(joints::JointSample, &'static 
         .map_err(|e| e.to_string())
 }
 
-/// `nao-camcal doctor`.
-#[derive(Debug, Args)]
-pub struct DoctorArgs {
-    /// Configuration file to check.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-}
-
-/// Checks in one go what a calibration needs; exit 1 when any check fails.
-pub fn doctor(args: &DoctorArgs) -> ExitCode {
+/// Checks in one go what a calibration needs, with the config (found as by [`run`]); exit 1
+/// when any check fails.
+pub fn doctor(config: Option<&Path>) -> ExitCode {
     let mut failed = 0;
     let mut line = |ok: bool, what: &str, detail: String| {
         if !ok {
@@ -194,7 +171,7 @@ pub fn doctor(args: &DoctorArgs) -> ExitCode {
         }
         println!("{} {what:<8} {detail}", if ok { "pass" } else { "FAIL" });
     };
-    let config = match load_config(&args.config) {
+    let config = match load_config(config) {
         Ok((c, from)) => {
             line(true, "config", format!("parses ({from})"));
             c
@@ -258,7 +235,7 @@ pub fn doctor(args: &DoctorArgs) -> ExitCode {
 /// Whether the offsets file may be written: the store's own check (a regular file or none,
 /// links followed, its directory there), so that `doctor` and a write never disagree; then
 /// whether a file can be created next to it (and removed again).
-fn check_writable(output: &config::OutputConfig) -> Result<(), String> {
+fn check_writable(output: &OutputConfig) -> Result<(), String> {
     let path = output.path.as_path();
     crate::store::check_output(output).map_err(|e| format!("{e} (or set [output] path)"))?;
     let dir = match path.parent() {
@@ -288,43 +265,29 @@ fn installed_unit() -> Option<PathBuf> {
     candidates.into_iter().find(|p| p.exists())
 }
 
-/// `nao-camcal sim`.
-#[derive(Debug, Args)]
-pub struct SimArgs {
-    /// Daemon configuration the simulated robot serves (joint memory name, frame socket,
-    /// camera size, field, placement).
-    #[arg(long)]
+/// What `nao-camcal sim` is asked to play. Times and poses are checked by [`sim`], with
+/// the flag's name in the error.
+#[derive(Debug, Clone)]
+pub struct SimOptions {
+    /// The daemon config the simulated robot serves, found as by [`run`] when not given.
     pub config: Option<PathBuf>,
     /// Seed of the hidden truth and of the rendering.
-    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Write the hidden truth here (TOML) for comparison.
-    #[arg(long)]
+    /// Where the hidden truth is written (TOML).
     pub truth_out: Option<PathBuf>,
-    /// Play the gesture and head motion again every this many seconds.
-    #[arg(long, allow_negative_numbers = true)]
+    /// The gesture and head motion play again every this many seconds.
     pub repeat_s: Option<f64>,
-    /// Do not play the gesture (trigger with `nao-camcal trigger` instead).
-    #[arg(long)]
+    /// The gesture is not played.
     pub no_gesture: bool,
-    /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long, allow_negative_numbers = true)]
+    /// Stop after this many seconds (None: at a stop signal).
     pub duration_s: Option<f64>,
-    /// Write the frames to this V4L2 video output node (YUYV at the config's camera size,
-    /// upside down unless `[camera] flip = "none"`) instead of serving them on the frame
-    /// socket: vivid's output node, looped to the capture node the daemon reads.
-    #[arg(long, value_name = "DEVICE")]
+    /// A V4L2 video output node the frames are written to, instead of the frame socket.
     pub frames_to: Option<PathBuf>,
     /// How long the head holds each pose (s).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub hold_s: f64,
-    /// A head pose as `YAW,PITCH` in degrees; repeat for several (default: five yaws over
-    /// ±40° at pitch 18°).
-    #[arg(long = "pose", value_name = "YAW,PITCH", allow_hyphen_values = true)]
+    /// Head poses as `YAW,PITCH` in degrees (none: the default script's).
     pub poses: Vec<String>,
-    /// No hidden torso tilt (the IMU reads true): one head pose cannot tell torso tilt from
-    /// camera pitch, so a single-pose calibration needs a level torso.
-    #[arg(long)]
+    /// No hidden torso tilt.
     pub level_torso: bool,
 }
 
@@ -352,9 +315,9 @@ fn sim_seconds_problem(flag: &str, seconds: f64) -> Option<String> {
 }
 
 /// Runs the simulated robot.
-pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
+pub fn sim(args: &SimOptions, verbose: u8) -> ExitCode {
     crate::cli::init_logging(verbose.max(1));
-    let (mut config, _) = match load_config(&args.config) {
+    let (mut config, _) = match load_config(args.config.as_deref()) {
         Ok(c) => c,
         Err(e) => return fail(2, e),
     };
@@ -464,20 +427,19 @@ pub fn sim(args: &SimArgs, verbose: u8) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// `nao-camcal demo`.
-#[derive(Debug, Args)]
-pub struct DemoArgs {
+/// What `nao-camcal demo` is asked to do.
+#[derive(Debug, Clone)]
+pub struct DemoOptions {
     /// Seed of the simulated robot's hidden truth.
-    #[arg(long, default_value_t = 7)]
     pub seed: u64,
-    /// Keep the offsets, backup, history (and debug pictures) in this directory.
-    #[arg(long)]
+    /// Where the offsets, backup, history and debug pictures are kept (None: a temporary
+    /// folder, removed at the end).
     pub out: Option<PathBuf>,
 }
 
 /// The simulated robot and the daemon together: gesture, views, offsets; true against
 /// measured.
-pub fn demo(args: &DemoArgs, verbose: u8) -> ExitCode {
+pub fn demo(args: &DemoOptions, verbose: u8) -> ExitCode {
     init_daemon_logging(verbose);
     let demo_dir = match DemoDir::create() {
         Ok(t) => t,

@@ -1,6 +1,8 @@
 //! The daemon's configuration (`config/nao-camcal.toml`): one struct per table, every key
 //! with a default so that an empty file is a working NAO V6 configuration. Unknown keys are
-//! errors: a typo must stop the start, not be ignored.
+//! errors: a typo must stop the start, not be ignored. The tables of the parts below the
+//! daemon are their own: `[camera]` is `robot::camera::CameraConfig`, `[joints]`
+//! `robot::joints::JointsConfig`, `[output]` `store::OutputConfig`; this file assembles them.
 //!
 //! [`load`] reads and [`parse`] checks a file in two passes: serde for the shape (unknown keys,
 //! types), then `config/validate.rs` for the values (ranges, pairs of keys, names that must
@@ -11,9 +13,11 @@ mod locate;
 mod validate;
 
 use crate::calibration::Freedom;
+use crate::robot::camera::CameraConfig;
+use crate::robot::joints::JointsConfig;
+use crate::store::OutputConfig;
 use locate::Document;
 use serde::Deserialize;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 pub use validate::FRAME_SIZES;
 
@@ -160,70 +164,15 @@ impl DaemonConfig {
     }
 }
 
-/// Which frame source.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum FrameSourceKind {
-    /// A V4L2 capture device (the robot's camera, or vivid in tests).
-    #[default]
-    V4l2,
-    /// The simulated robot's frame socket (`nao-camcal sim`).
-    Sim,
-}
-
-/// How the upside-down upper-camera image is turned upright.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum FlipMode {
-    /// Rotate the luma by 180° in software (works on every driver).
-    #[default]
-    Software,
-    /// Ask the driver (V4L2 horizontal and vertical flip controls).
-    Driver,
-    /// The image is already upright.
-    None,
-}
-
-/// `[camera]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CameraConfig {
-    /// `"v4l2"` or `"sim"`.
-    pub source: FrameSourceKind,
-    /// V4L2 device node.
-    pub device: PathBuf,
-    /// Frame width (px): 640 or 1280 on the NAO V6.
-    pub width: u32,
-    /// Frame height (px): 480 or 960.
-    pub height: u32,
-    /// Frames per second asked of the driver.
-    pub fps: u32,
-    /// How the image is turned upright.
-    pub flip: FlipMode,
-    /// mmap buffers.
-    pub buffers: u32,
-    /// Frames further apart than this mean a stalled camera, which is reopened (ms).
-    pub stall_timeout_ms: u64,
-    /// Socket of the simulated robot's frames (`source = "sim"`).
-    pub sim_socket: PathBuf,
-    /// V4L2 controls set at open, by the driver's control name in lower case with
-    /// underscores (e.g. `auto_exposure`, `gain`, `white_balance_automatic`).
-    pub controls: BTreeMap<String, i64>,
-}
-
-impl Default for CameraConfig {
-    fn default() -> Self {
+/// The simulated robot of this configuration serves the daemon it configures.
+impl From<&DaemonConfig> for crate::sim::robot::SimSettings {
+    fn from(config: &DaemonConfig) -> Self {
         Self {
-            source: FrameSourceKind::V4l2,
-            device: PathBuf::from("/dev/video-top"),
-            width: 640,
-            height: 480,
-            fps: 30,
-            flip: FlipMode::Software,
-            buffers: 4,
-            stall_timeout_ms: 1000,
-            sim_socket: PathBuf::from("/tmp/nao-camcal-sim/frames.sock"),
-            controls: BTreeMap::new(),
+            field_preset: config.field.preset.clone(),
+            intrinsics: config.intrinsics(),
+            placement: config.placement.placement(),
+            camera: config.camera.clone(),
+            joints: config.joints.clone(),
         }
     }
 }
@@ -301,42 +250,6 @@ impl Default for PlacementConfig {
             theta_deg: 180.0,
             sigma_mm: None,
             sigma_heading_deg: None,
-        }
-    }
-}
-
-/// Which shared-memory layout joints are read from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum JointBackendKind {
-    /// Our own layout (`docs/shm-abi.md`, `include/nao_camcal_shm.h`).
-    #[default]
-    NaoCamcal,
-    /// B-Human's libbhuman `/bhuman_mem` (LBHData).
-    BhumanLbh,
-    /// Nao Devils' `/ndevils_mem` (NDData).
-    Naodevils,
-}
-
-/// `[joints]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct JointsConfig {
-    /// `"nao-camcal"`, `"bhuman-lbh"` or `"naodevils"`.
-    pub source: JointBackendKind,
-    /// Shared-memory object name; default the backend's own (`/nao_camcal`, `/bhuman_mem`,
-    /// `/ndevils_mem`).
-    pub shm_name: Option<String>,
-    /// A sample older than this is stale and refused (ms).
-    pub max_age_ms: u64,
-}
-
-impl Default for JointsConfig {
-    fn default() -> Self {
-        Self {
-            source: JointBackendKind::NaoCamcal,
-            shm_name: None,
-            max_age_ms: 100,
         }
     }
 }
@@ -436,42 +349,6 @@ impl Default for CalibrationConfig {
             body_min_yaw_span_deg: 40.0,
             heading: BodyFit::Auto,
             heading_min_pitch_span_deg: 8.0,
-        }
-    }
-}
-
-/// Offsets file format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum OutputFormat {
-    /// Our TOML (`store.rs`, CONVENTIONS units).
-    #[default]
-    Toml,
-    /// B-Human's `cameraCalibration.cfg`.
-    Bhuman,
-}
-
-/// `[output]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OutputConfig {
-    /// The offsets file.
-    pub path: PathBuf,
-    /// `"toml"` or `"bhuman"`.
-    pub format: OutputFormat,
-    /// Keep the previous file as `<path>.bak`.
-    pub backup: bool,
-    /// Append-only history, one line per calibration; default `<path>.history`.
-    pub history: Option<PathBuf>,
-}
-
-impl Default for OutputConfig {
-    fn default() -> Self {
-        Self {
-            path: PathBuf::from("/home/nao/.config/nao-camcal/offsets.toml"),
-            format: OutputFormat::Toml,
-            backup: true,
-            history: None,
         }
     }
 }

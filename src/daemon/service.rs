@@ -567,8 +567,8 @@ pub async fn serve(
     };
     let _output_lock = match dir.is_dir() {
         true => Some(
-            trigger::InstanceLock::acquire(
-                &trigger::lock_path_beside(&history),
+            crate::lock::InstanceLock::acquire(
+                &crate::lock::lock_path_beside(&history),
                 &format!(
                     "the offsets file {}",
                     crate::files::echo_path(&config.output.path)

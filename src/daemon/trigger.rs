@@ -19,13 +19,12 @@
 //! [`TriggerSender::fire`]`(TriggerSource::Gesture)` on
 //! [`crate::daemon::gesture::GestureEvent::Triggered`].
 
-mod lock;
 mod socket;
 
-pub use lock::{lock_path_beside, InstanceLock, LockError};
 pub use socket::{client_socket_path, send_trigger, socket_path};
 
 use crate::daemon::config::TriggerConfig;
+use crate::lock::{InstanceLock, LockError};
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};

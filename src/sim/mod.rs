@@ -27,7 +27,7 @@ mod write;
 
 #[cfg(test)]
 pub(crate) use cases::facing_own_goal;
-pub use cli::{run_render, RenderArgs};
+pub use cli::{run_render, RenderJob};
 pub use dressing::{lab_ball_count, EffectLevel, MAX_HIDDEN_FRACTION};
 pub use options::{LightBands, Materials, RenderOptions};
 pub use placement::Site;

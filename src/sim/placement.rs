@@ -30,14 +30,19 @@ pub enum Site {
 }
 
 impl Site {
-    /// Every site.
-    pub const ALL: [Site; 5] = [
-        Site::PenaltyArea,
-        Site::GoalArea,
-        Site::CentreCircle,
-        Site::Halfway,
-        Site::TouchLine,
-    ];
+    /// The site of a [`Site::name`], if it is one.
+    pub fn named(name: &str) -> Option<Site> {
+        [
+            Site::PenaltyArea,
+            Site::GoalArea,
+            Site::CentreCircle,
+            Site::Halfway,
+            Site::TouchLine,
+            Site::PenaltyMark,
+        ]
+        .into_iter()
+        .find(|site| site.name() == name)
+    }
 
     /// The site's name as the scene's truth and `render --site` write it.
     pub fn name(self) -> &'static str {

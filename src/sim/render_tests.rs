@@ -294,30 +294,12 @@ fn render_timings() {
 #[ignore]
 fn write_the_suite_for_inspection() {
     let start = std::time::Instant::now();
-    let args = RenderArgs {
+    let args = RenderJob {
         out: std::path::PathBuf::from("/tmp/nao-camcal-suite"),
         seed: 1,
         count: 1,
-        preset: "spl2020".into(),
-        width: 640,
-        views: 1,
-        translation: crate::calibration::Freedom::Fixed,
-        placement: crate::calibration::Freedom::Fixed,
-        clean: false,
-        strong: false,
-        harsh: false,
-        harsh_light: false,
-        lab: false,
-        distortion: false,
-        robots: 1,
-        balls: None,
-        people: 0,
-        max_rotation_deg: 5.0,
-        max_placement_error_mm: 100.0,
-        max_heading_error_deg: 0.0,
-        head_pitch_span_deg: 0.0,
-        height_error_mm: 0.0,
-        site: None,
+        params: ScenarioParams::default(),
+        lab_balls: false,
         suite: true,
     };
     let paths = run_render(&args).unwrap();

@@ -11,14 +11,12 @@ use super::props::Props;
 use super::render::render_frame;
 use super::rng::Rng;
 use super::v4l2_output::{yuyv_from_luma, V4l2Output, YuyvFrame};
-use crate::daemon::config::DaemonConfig;
-use crate::daemon::config::{FlipMode, JointBackendKind};
-use crate::daemon::trigger::{lock_path_beside, InstanceLock};
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, Offset, World};
 use crate::kinematics::{BodyState, CameraName, LegJoints, Placement, TorsoSplit};
-use crate::robot::camera::{monotonic_now, Frame, FrameServer};
-use crate::robot::joints::{CamcalShmWriter, JointSample};
+use crate::lock::{lock_path_beside, InstanceLock};
+use crate::robot::camera::{monotonic_now, CameraConfig, FlipMode, Frame, FrameServer};
+use crate::robot::joints::{CamcalShmWriter, JointBackendKind, JointSample, JointsConfig};
 use serde::{Deserialize, Serialize};
 use std::os::unix::net::UnixListener;
 use std::path::{Path, PathBuf};
@@ -179,6 +177,23 @@ impl HeadScript {
     }
 }
 
+/// What the simulated robot takes from a daemon's configuration, so that it serves what that
+/// daemon reads. The daemon's config converts into it (`From<&DaemonConfig>`), so every
+/// function here that takes settings also takes a `&DaemonConfig`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    /// `[field] preset`.
+    pub field_preset: String,
+    /// The intrinsics of the configured frames.
+    pub intrinsics: Intrinsics,
+    /// `[placement]`: where the robot is put down.
+    pub placement: Placement,
+    /// `[camera]`: frame size and rate, flip, the frame socket.
+    pub camera: CameraConfig,
+    /// `[joints]`: the memory is `shm_name`, else the `nao-camcal` layout's own.
+    pub joints: JointsConfig,
+}
+
 /// The world the simulated robot stands in and how its camera sees it.
 #[derive(Debug, Clone)]
 pub struct SimWorld {
@@ -198,11 +213,16 @@ pub struct SimWorld {
 
 impl SimWorld {
     /// The world of a daemon configuration with a truth.
-    pub fn new(config: &DaemonConfig, truth: SimTruth, seed: u64) -> Result<Self, String> {
+    pub fn new(
+        settings: impl Into<SimSettings>,
+        truth: SimTruth,
+        seed: u64,
+    ) -> Result<Self, String> {
+        let settings = settings.into();
         let dimensions =
-            FieldDimensions::preset(&config.field.preset).map_err(|e| e.to_string())?;
+            FieldDimensions::preset(&settings.field_preset).map_err(|e| e.to_string())?;
         let model = FieldModel::new(dimensions);
-        let intrinsics = config.intrinsics();
+        let intrinsics = settings.intrinsics;
         let mut rng = Rng::new(seed);
         let props = Props {
             goals: true,
@@ -214,7 +234,7 @@ impl SimWorld {
         Ok(Self {
             model,
             intrinsics,
-            placement: config.placement.placement(),
+            placement: settings.placement,
             truth,
             lens_covered: false,
             props,
@@ -303,22 +323,23 @@ impl SimRobot {
     /// Starts publishing joints into the configured `nao-camcal` memory and serving frames
     /// on the configured socket; the script's clock starts now.
     pub fn start(
-        config: &DaemonConfig,
+        settings: impl Into<SimSettings>,
         world: SimWorld,
         script: HeadScript,
         seed: u64,
     ) -> Result<Self, String> {
-        Self::start_to(config, world, script, seed, &FrameSink::Socket)
+        Self::start_to(settings, world, script, seed, &FrameSink::Socket)
     }
 
     /// [`SimRobot::start`] with the frames going to `sink`.
     pub fn start_to(
-        config: &DaemonConfig,
+        settings: impl Into<SimSettings>,
         world: SimWorld,
         script: HeadScript,
         seed: u64,
         sink: &FrameSink,
     ) -> Result<Self, String> {
+        let config = settings.into();
         let shm_name = config.joints.shm_name.clone().unwrap_or_else(|| {
             crate::robot::joints::backend_names(JointBackendKind::NaoCamcal)
                 .1
@@ -326,7 +347,7 @@ impl SimRobot {
         });
         // A second simulator on one config must not take over the first one's memory and
         // socket (and delete them when it ends): each is locked before anything is made.
-        let locks = lock_resources(config, &shm_name, sink)?;
+        let locks = lock_resources(&config.camera, &shm_name, sink)?;
         // The output node is opened next: a wrong node fails before anything is created.
         let output = match sink {
             FrameSink::Socket => None,
@@ -456,7 +477,7 @@ const OUTPUT_BUFFERS: u32 = 4;
 /// frames go to the socket, the socket (`<socket>.lock`). A name the memory cannot have is
 /// left to the writer, which refuses it with its own message.
 fn lock_resources(
-    config: &DaemonConfig,
+    camera: &CameraConfig,
     shm_name: &str,
     sink: &FrameSink,
 ) -> Result<Vec<InstanceLock>, String> {
@@ -471,7 +492,7 @@ fn lock_resources(
         locks.push(InstanceLock::acquire(&path, &what, fix).map_err(|e| e.to_string())?);
     }
     if let FrameSink::Socket = sink {
-        let socket = &config.camera.sim_socket;
+        let socket = &camera.sim_socket;
         if let Some(dir) = socket.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)
                 .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
@@ -621,9 +642,19 @@ mod tests {
 
     #[test]
     fn true_camera_carries_the_hidden_truth() {
-        let config = DaemonConfig::default();
+        let settings = SimSettings {
+            field_preset: "spl2020".into(),
+            intrinsics: Intrinsics::nao_v6_upper(640, 480),
+            placement: Placement {
+                x_mm: -2000.0,
+                y_mm: 0.0,
+                theta_deg: 180.0,
+            },
+            camera: CameraConfig::default(),
+            joints: JointsConfig::default(),
+        };
         let truth = SimTruth::draw(3);
-        let world = SimWorld::new(&config, truth, 3).unwrap();
+        let world = SimWorld::new(settings, truth, 3).unwrap();
         let head = HeadState {
             yaw_deg: 0.0,
             pitch_deg: 18.0,

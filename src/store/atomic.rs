@@ -15,7 +15,7 @@
 //! A writer killed mid-way leaves only a temporary behind; the next write removes temporaries
 //! whose process is gone.
 
-use super::target::{resolve, resolve_in_directory, Role, Target};
+use super::target::{directory_of, resolve, resolve_in_directory, Role, Target};
 use super::StoreError;
 use std::ffi::OsString;
 use std::fs::{self, File, OpenOptions};
@@ -46,13 +46,6 @@ pub(super) fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
     let mut name: OsString = path.file_name().unwrap_or_default().to_os_string();
     name.push(suffix);
     path.with_file_name(name)
-}
-
-pub(super) fn directory_of(path: &Path) -> &Path {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    }
 }
 
 /// A new file written beside the one it will replace, not yet in place.

@@ -15,7 +15,7 @@
 //! measure the lower camera: its entry is kept from the file being replaced (zero without
 //! one). docs/output-formats.md has the derivation and what follows for the body correction.
 
-use super::record::CalibrationRecord;
+use super::CalibrationRecord;
 use crate::geometry::{EulerZyx, Offset};
 
 /// Largest correction angle read or written (deg): anything larger is no correction, and

@@ -20,12 +20,11 @@
 //! other line stays readable. One writer per history at a time (the daemon's lock): a
 //! second writer would settle the first one's pending line as aborted.
 
-use super::record::CalibrationRecord;
+use super::config::OutputFormat;
 use super::sha256::sha256_hex;
 use super::target::{read_regular, resolve, Role};
-use super::{rfc3339_utc, PlacementRecord, StoreError};
+use super::{rfc3339_utc, CalibrationRecord, PlacementRecord, StoreError};
 use crate::calibration::BodyCorrection;
-use crate::daemon::config::OutputFormat;
 use crate::report::{OffsetJson, QualityJson};
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};

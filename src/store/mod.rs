@@ -23,6 +23,7 @@
 
 mod atomic;
 pub mod bhuman;
+mod config;
 mod history;
 mod offsets_toml;
 mod record;
@@ -32,11 +33,12 @@ mod time;
 
 pub use atomic::{backup_path, check_target, write_atomically};
 pub use bhuman::{BhumanCalibration, BhumanError};
+pub use config::{OutputConfig, OutputFormat};
 pub use history::{HistoryEntry, LineState, Settled};
 pub use offsets_toml::{OffsetsFile, PlacementRecord};
 pub use record::{
     check_output, check_output_kinds, history_path, settle_history, write_calibration,
-    write_calibration_observed, CalibrationRecord, WriteStep, WrittenFiles,
+    write_calibration_observed, WriteStep, WrittenFiles,
 };
 pub use sha256::sha256_hex;
 pub use target::{NotAFile, Role, MAX_LINKS};
@@ -45,6 +47,21 @@ pub use time::rfc3339_utc;
 use crate::calibration::Calibration;
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
+
+/// One accepted calibration and what is known about it.
+#[derive(Debug, Clone)]
+pub struct CalibrationRecord {
+    /// The result of the core.
+    pub calibration: Calibration,
+    /// The robot's head id (from the joint memory), when known.
+    pub head_id: Option<String>,
+    /// The robot's body id, when known.
+    pub body_id: Option<String>,
+    /// When the views were taken.
+    pub at: SystemTime,
+    /// What the views came from, like `"/dev/video-top"`.
+    pub source: String,
+}
 
 /// Why the offsets file was not written. The old file, if any, is untouched, except where
 /// [`StoreError::History`] says the offsets were written.

@@ -30,8 +30,7 @@
 //! sigma_pitch_deg = 0.05
 //! ```
 
-use super::record::CalibrationRecord;
-use super::{rfc3339_utc, StoreError};
+use super::{rfc3339_utc, CalibrationRecord, StoreError};
 use crate::calibration::BodyCorrection;
 use crate::calibration::Calibration;
 use crate::report::{OffsetJson, QualityJson};

@@ -12,28 +12,11 @@
 
 use super::atomic::{backup_path, with_suffix, Staged};
 use super::bhuman::BhumanCalibration;
+use super::config::{OutputConfig, OutputFormat};
 use super::history::{History, HistoryEntry, Settled, MAX_OFFSETS_BYTES};
 use super::target::{read_regular, resolve, resolve_in_directory, NotAFile, Role};
-use super::{OffsetsFile, StoreError};
-use crate::calibration::Calibration;
-use crate::daemon::config::{OutputConfig, OutputFormat};
+use super::{CalibrationRecord, OffsetsFile, StoreError};
 use std::path::{Path, PathBuf};
-use std::time::SystemTime;
-
-/// One accepted calibration and what is known about it.
-#[derive(Debug, Clone)]
-pub struct CalibrationRecord {
-    /// The result of the core.
-    pub calibration: Calibration,
-    /// The robot's head id (from the joint memory), when known.
-    pub head_id: Option<String>,
-    /// The robot's body id, when known.
-    pub body_id: Option<String>,
-    /// When the views were taken.
-    pub at: SystemTime,
-    /// What the views came from, like `"/dev/video-top"`.
-    pub source: String,
-}
 
 /// The files a successful [`write_calibration`] touched.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -200,7 +183,7 @@ fn read_bhuman(path: &Path) -> Result<Option<BhumanCalibration>, StoreError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calibration::{OffsetSigma, Quality};
+    use crate::calibration::{Calibration, OffsetSigma, Quality};
     use crate::geometry::Offset;
     use std::panic::{catch_unwind, AssertUnwindSafe};
     use std::time::{Duration, UNIX_EPOCH};

@@ -9,12 +9,19 @@
 //! refused with [`StoreError::NotAFile`], before any work. Looking never opens the file, so a
 //! FIFO cannot block the look.
 
-use super::atomic::directory_of;
 use super::StoreError;
 use std::fmt;
 use std::fs::{self, Metadata};
 use std::os::unix::fs::FileTypeExt;
 use std::path::{Path, PathBuf};
+
+/// The directory `path` is in: its parent, `.` for a bare name.
+pub(super) fn directory_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
 
 /// Most links followed from one path (Linux's own limit for a path lookup).
 pub const MAX_LINKS: usize = 40;

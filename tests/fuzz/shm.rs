@@ -15,8 +15,8 @@
 //! interpret (an FSR value in every LBHData row, the timestamp of every NDData buffer), as a
 //! live framework would.
 
-use nao_camcal::daemon::config::{JointBackendKind, JointsConfig};
 use nao_camcal::robot::joints::{self, monotonic_now, JointError, JointSample};
+use nao_camcal::robot::joints::{JointBackendKind, JointsConfig};
 use proptest::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;

@@ -2,8 +2,10 @@
 //! rule is written next to its key in `config/nao-camcal.toml`; the first broken one is
 //! reported, with the key it belongs to so that the error can point at its line.
 
-use super::{BodyFit, CameraConfig, DaemonConfig, FrameSourceKind, IntrinsicsConfig, OutputConfig};
+use super::{BodyFit, DaemonConfig, IntrinsicsConfig};
 use crate::field::FieldDimensions;
+use crate::robot::camera::{CameraConfig, FrameSourceKind};
+use crate::store::OutputConfig;
 use std::path::Path;
 
 /// The frame sizes accepted: the NAO V6 upper camera's 4:3 modes at 30 fps

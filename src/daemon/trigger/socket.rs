@@ -14,6 +14,7 @@
 
 use super::{TriggerError, TriggerSender, TriggerSource};
 use crate::daemon::config::TriggerConfig;
+use crate::lock::{lock_path_beside, InstanceLock};
 use std::ffi::OsStr;
 use std::io::{self, BufRead, BufReader, ErrorKind, Read};
 use std::os::unix::fs::{DirBuilderExt, FileTypeExt, MetadataExt, PermissionsExt};
@@ -151,18 +152,14 @@ impl Drop for SocketFile {
 }
 
 /// Makes the socket's directory and takes the daemon's lock beside the socket.
-pub(super) fn lock(path: &Path) -> Result<super::InstanceLock, TriggerError> {
+pub(super) fn lock(path: &Path) -> Result<InstanceLock, TriggerError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         make_directory(dir)?;
     }
     let what = format!("the trigger socket {}", crate::files::echo_path(path));
     let fix =
         "stop it first (systemctl stop nao-camcal) or give this one another [trigger] socket_path";
-    Ok(super::InstanceLock::acquire(
-        &super::lock_path_beside(path),
-        &what,
-        fix,
-    )?)
+    Ok(InstanceLock::acquire(&lock_path_beside(path), &what, fix)?)
 }
 
 /// Makes the directory, clears a stale socket, binds and restricts the socket to its owner.

@@ -5,6 +5,7 @@
 //! [`open`] opens once and fails fast with an error that names the fix;
 //! [`ReopeningSource`] keeps the daemon alive across a missing, unplugged or stalled camera.
 
+mod config;
 mod controls;
 mod error;
 mod reopen;
@@ -13,6 +14,7 @@ mod v4l2;
 mod yuyv;
 
 pub use super::monotonic_now;
+pub use config::{CameraConfig, FlipMode, FrameSourceKind};
 pub use controls::control_key;
 pub use error::CameraError;
 pub use reopen::{Backoff, ReopeningSource};
@@ -20,7 +22,6 @@ pub use socket::{serve_frames, FrameServer, SimFrameSource, HEADER_LEN, MAGIC, R
 pub use v4l2::V4l2Source;
 pub use yuyv::{luma_from_yuyv, ShortBuffer};
 
-use crate::daemon::config::{CameraConfig, FrameSourceKind};
 use std::time::Duration;
 
 /// One upright grey frame.

@@ -3,9 +3,9 @@
 //! 5 s), so the daemon waits for the camera instead of exiting. Errors that reopening cannot
 //! cure (a wrong format, size or control) are passed on at once.
 
+use super::config::CameraConfig;
 use super::error::CameraError;
 use super::{open, source_name, Frame, FrameSource};
-use crate::daemon::config::CameraConfig;
 use std::time::{Duration, Instant};
 use tracing::info;
 

@@ -22,9 +22,9 @@
 //! Any other request byte, or the end of either stream, ends the connection. The server
 //! serves one client at a time and accepts the next when it leaves.
 
+use super::config::CameraConfig;
 use super::error::CameraError;
 use super::{Frame, FrameSource};
-use crate::daemon::config::CameraConfig;
 use image::GrayImage;
 use std::io::{self, Read, Write};
 use std::os::fd::AsRawFd;

@@ -3,11 +3,11 @@
 //! streaming. Each frame's luma is copied out of the driver's buffer in one pass (turned by
 //! 180° there for `flip = "software"`); the buffer goes back to the driver on the next call.
 
+use super::config::{CameraConfig, FlipMode};
 use super::controls;
 use super::error::{is_gone, CameraError};
 use super::yuyv::luma_from_yuyv;
 use super::{monotonic_now, Frame, FrameSource};
-use crate::daemon::config::{CameraConfig, FlipMode};
 use image::GrayImage;
 use std::io;
 use std::mem::ManuallyDrop;

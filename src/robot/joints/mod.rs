@@ -28,6 +28,7 @@
 mod bhuman_lbh;
 mod camcal;
 mod change;
+mod config;
 mod error;
 mod naodevils;
 mod print;
@@ -35,9 +36,9 @@ mod shm;
 
 pub use super::monotonic_now;
 pub use camcal::CamcalShmWriter;
+pub use config::{JointBackendKind, JointsConfig};
 pub use error::JointError;
 
-use crate::daemon::config::{JointBackendKind, JointsConfig};
 use std::time::{Duration, Instant};
 
 /// LoLA joint order (anchors.md §3.4): index `i` of [`JointSample::positions_rad`].
