@@ -13,6 +13,8 @@ pub mod files;
 pub mod geometry;
 pub mod inspect;
 pub mod kinematics;
+#[cfg(test)]
+mod layers;
 pub mod lock;
 pub mod pipeline;
 pub mod report;
