@@ -16,7 +16,7 @@ use super::notify::{watchdog_interval, Notifier};
 use super::session::{JointHistory, Offer, ViewCollector};
 use super::trigger::{self, CalibrationClaim, TriggerSender, TriggerSource};
 use crate::calibration::{calibrate, Calibration, CalibrationError};
-use crate::debug::{DebugDir, DebugSink, NoDebug};
+use crate::debug::{DebugDir, NoDebug};
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::Intrinsics;
 use crate::robot::camera::{monotonic_now, ReopeningSource};
@@ -805,9 +805,6 @@ pub fn read_fresh(
         }
     }
 }
-
-#[allow(dead_code)]
-fn _assert_sink_object_safe(_: &mut dyn DebugSink) {}
 
 #[cfg(test)]
 mod tests {

@@ -62,7 +62,6 @@ pub struct ReopeningSource {
     next_attempt: Option<Instant>,
     attempt: u32,
     last_error: Option<CameraError>,
-    patience: Option<Duration>,
 }
 
 impl ReopeningSource {
@@ -85,20 +84,12 @@ impl ReopeningSource {
             next_attempt: None,
             attempt: 0,
             last_error: None,
-            patience: None,
         }
     }
 
     /// Other pauses between attempts than 100 ms doubling to 5 s.
     pub fn with_backoff(mut self, backoff: Backoff) -> Self {
         self.backoff = backoff;
-        self
-    }
-
-    /// How long [`FrameSource::next_frame`] waits before [`CameraError::NoFrameBefore`];
-    /// `None` (the default) waits until a frame or an error reopening cannot cure.
-    pub fn with_patience(mut self, patience: Option<Duration>) -> Self {
-        self.patience = patience;
         self
     }
 
@@ -193,13 +184,13 @@ impl FrameSource for ReopeningSource {
         }
     }
 
-    /// [`ReopeningSource::next_frame_until`] with the patience as deadline.
+    /// Waits until a frame or an error reopening cannot cure
+    /// ([`ReopeningSource::next_frame_until`], an hour at a time).
     fn next_frame(&mut self) -> Result<Frame, CameraError> {
         const A_WHILE: Duration = Duration::from_secs(3600);
         loop {
-            let patience = self.patience.unwrap_or(A_WHILE);
-            match self.next_frame_until(Instant::now() + patience) {
-                Err(CameraError::NoFrameBefore { .. }) if self.patience.is_none() => continue,
+            match self.next_frame_until(Instant::now() + A_WHILE) {
+                Err(CameraError::NoFrameBefore { .. }) => continue,
                 result => return result,
             }
         }
