@@ -16,7 +16,7 @@ use super::notify::{watchdog_interval, Notifier};
 use super::session::{JointHistory, Offer, ViewCollector};
 use super::trigger::{self, CalibrationClaim, TriggerSender, TriggerSource};
 use crate::calibration::{calibrate, Calibration, CalibrationError};
-use crate::debug::{DebugDir, DebugSink, NoDebug};
+use crate::debug::{DebugDir, NoDebug};
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::Intrinsics;
 use crate::robot::camera::{monotonic_now, ReopeningSource};
@@ -569,8 +569,8 @@ pub async fn serve(
     };
     let _output_lock = match dir.is_dir() {
         true => Some(
-            trigger::InstanceLock::acquire(
-                &trigger::lock_path_beside(&history),
+            crate::lock::InstanceLock::acquire(
+                &crate::lock::lock_path_beside(&history),
                 &format!(
                     "the offsets file {}",
                     crate::files::echo_path(&config.output.path)
@@ -807,9 +807,6 @@ pub fn read_fresh(
         }
     }
 }
-
-#[allow(dead_code)]
-fn _assert_sink_object_safe(_: &mut dyn DebugSink) {}
 
 #[cfg(test)]
 mod tests {

@@ -14,7 +14,7 @@ use crate::common::{self, runtime};
 
 fn config(dir: &Path, tag: &str) -> DaemonConfig {
     let mut c = DaemonConfig::default();
-    c.camera.source = nao_camcal::daemon::config::FrameSourceKind::Sim;
+    c.camera.source = nao_camcal::robot::camera::FrameSourceKind::Sim;
     c.camera.sim_socket = dir.join("frames.sock");
     // The simulated camera renders each frame on request: with both cores busy a frame can
     // take over the default 1 s stall limit, which would fail the camera, not the test's point.

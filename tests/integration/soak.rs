@@ -5,10 +5,11 @@
 //! `cargo test --release --test integration -- --ignored --nocapture soak::`
 //! (SOAK_TRIGGERS=N for fewer).
 
-use nao_camcal::daemon::config::{DaemonConfig, FrameSourceKind};
+use nao_camcal::daemon::config::DaemonConfig;
 use nao_camcal::daemon::notify::Notifier;
 use nao_camcal::daemon::service::{serve, Context, Outcome, RunLimits};
 use nao_camcal::daemon::trigger::send_trigger;
+use nao_camcal::robot::camera::FrameSourceKind;
 use nao_camcal::sim::robot::{HeadScript, SimRobot, SimTruth, SimWorld};
 use std::time::{Duration, Instant};
 
