@@ -49,7 +49,7 @@ pub(super) fn hypotheses(
             .collect::<Vec<_>>(),
     );
     let starts = |i: usize, start: Isometry<World, Camera>| {
-        coarse_from(input, &CoarseParams::default(), i, &start, &mut NoDebug)
+        coarse_from(input, &input.params.coarse, i, &start, &mut NoDebug)
     };
     let by_eye = if layout.fits_heading() && input.views.len() > 1 {
         placement_hypotheses(input, &results, pivot, &starts)
@@ -145,7 +145,7 @@ fn from_nominal_poses(
     input: &CalibrationInput,
     debug: &mut dyn DebugSink,
 ) -> Vec<Result<CoarseView, String>> {
-    let params = CoarseParams::default();
+    let params = input.params.coarse;
     let of = |i: usize, sink: &mut dyn DebugSink| {
         coarse_from(input, &params, i, &input.views[i].nominal, sink)
     };

@@ -8,7 +8,7 @@ use super::fit::{FitParams, Layout, Nominal, Problem};
 use super::refine::{first_window_share, refine, Refined};
 use super::*;
 use crate::geometry::CameraView;
-use crate::pipeline::measure::{FrameSampler, MeasureParams};
+use crate::pipeline::measure::FrameSampler;
 use nalgebra::{DVector, Vector3};
 use tracing::info;
 
@@ -68,7 +68,7 @@ pub(super) fn fine_fit(
                 nominals,
                 layout,
                 &r.fit.theta,
-                &MeasureParams::default(),
+                &input.params.measure,
                 r.samples,
             );
             (wide > support(r) + input.params.support_margin)
@@ -228,7 +228,7 @@ fn followed_levers(
     frames: &[FrameSampler],
     refined: &Refined,
 ) -> Vec<Refined> {
-    let params = FitParams::default();
+    let params = input.params.fit;
     let problem = Problem {
         intrinsics: &input.intrinsics,
         nominals,
@@ -307,8 +307,8 @@ fn refine_from(
         nominals,
         layout,
         start,
-        &MeasureParams::default(),
-        &FitParams::default(),
+        &input.params.measure,
+        &input.params.fit,
     )
     .ok_or_else(|| "too few points measured on the field lines for the fine fit".to_string())?;
     if !refined.fit.rms_px.is_finite() {
@@ -340,7 +340,7 @@ fn carry_over(
     coarse: &[Option<Isometry<World, Camera>>],
     start: &DVector<f64>,
 ) -> DVector<f64> {
-    let params = MeasureParams::default();
+    let params = input.params.measure;
     let observations: Vec<_> = coarse
         .iter()
         .enumerate()
@@ -358,7 +358,7 @@ fn carry_over(
     let loose = FitParams {
         huber_px: 1e3,
         reject_scales: 1e3,
-        ..FitParams::default()
+        ..input.params.fit
     };
     super::fit::fit(
         &input.intrinsics,

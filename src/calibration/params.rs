@@ -6,9 +6,20 @@
 //! Pixel bounds elsewhere are stated for a 640 px wide frame and scaled with
 //! [`crate::geometry::resolution_scale`].
 
-/// The steps' tuning (coarse hypotheses, fine restarts, the choice, the left-out views).
-#[derive(Debug, Clone, Copy, PartialEq)]
+use super::fit::FitParams;
+use super::view::CoarseParams;
+use crate::pipeline::measure::MeasureParams;
+
+/// The steps' tuning (coarse hypotheses, fine restarts, the choice, the left-out views), and
+/// the stages' settings the steps hand down.
+#[derive(Debug, Clone, Copy)]
 pub struct CalibrationParams {
+    /// The coarse stages of one view (alignment, line passes, their own tuning).
+    pub coarse: CoarseParams,
+    /// The stripe measurement of the fine stage.
+    pub measure: MeasureParams,
+    /// The robust fit of the fine stage.
+    pub fit: FitParams,
     /// Most placement hypotheses tried, one per distinct confident view: each costs every
     /// other view's coarse stages again.
     pub max_placement_guesses: usize,
@@ -56,6 +67,9 @@ pub struct CalibrationParams {
 impl Default for CalibrationParams {
     fn default() -> Self {
         Self {
+            coarse: CoarseParams::default(),
+            measure: MeasureParams::default(),
+            fit: FitParams::default(),
             max_placement_guesses: 3,
             height_steps_sigma: [-1.5, -0.75, 0.75, 1.5],
             max_height_step_mm: 60.0,

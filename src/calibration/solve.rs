@@ -100,7 +100,7 @@ fn second_chance(
     }
     let nominal_only = CoarseParams {
         nominal_only: true,
-        ..CoarseParams::default()
+        ..input.params.coarse
     };
     let poses: Vec<_> = views
         .usable

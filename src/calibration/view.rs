@@ -38,6 +38,72 @@ pub struct CoarseParams {
     /// Pass 1 from the nominal pose only, not from the edge alignment (the second chance
     /// when a fit from the alignment was refused).
     pub nominal_only: bool,
+    /// The passes' own tuning.
+    pub passes: PassTuning,
+}
+
+/// The coarse passes' own tuning: where each pass looks, and when one is sure enough.
+#[derive(Debug, Clone, Copy)]
+pub struct PassTuning {
+    /// How far beyond the field lines the first pass' bird's-eye view reaches (mm).
+    pub first_pass_margin_mm: f64,
+    /// How far from the camera the first pass' bird's-eye view reaches (mm).
+    pub first_pass_reach_mm: f64,
+    /// Fewest matched lines for a view to go on to the fine stage.
+    pub min_matched_lines: usize,
+    /// Search half-width of the second pass' matching (deg): the first pass is close already.
+    pub second_pass_range_deg: f64,
+    /// An edge alignment over at least this many model points is the coarse pose when the line
+    /// passes are not sure. Its score does not decide: shadows and boards spoil the score of a
+    /// right alignment as much as of a wrong one; the fine fit and the gate tell them apart.
+    pub alignment_accept_points: usize,
+    /// Refined alignment candidates searched when the line passes are unsure, for runners-up: in
+    /// a harsh hall the right pose can rank fifth (test
+    /// `an_alignment_ranked_fifth_is_a_hypothesis_when_the_line_passes_are_unsure`).
+    pub unsure_alignment_candidates: usize,
+    /// A runner-up scores at most this multiple of the alignment's score.
+    pub runner_up_score_ratio: f64,
+    /// A runner-up lies at least this far from the alignment and the other runners-up (deg):
+    /// fine fits from starts half a degree apart can end in different places.
+    pub runner_up_apart_deg: f64,
+    /// A line match from the aligned pose that ends farther than this from it (deg) keeps the
+    /// alignment as the alternative hypothesis.
+    pub moved_from_alignment_deg: f64,
+    /// Search half-width of pass 1's matching after the alignment (deg): the alignment lands
+    /// within a few tenths of a degree where it is right; 1.5° (not 2°) left every suite result as
+    /// it was or better and halved the grid.
+    pub aligned_range_deg: f64,
+    /// Pitch tilts of the nominal pose tried for pass 1 when the aligned start does not match
+    /// confidently, in order (deg).
+    pub first_pass_tilts_deg: [f64; 3],
+    /// A confident pass from the alignment that scores this well (px) needs no second pass.
+    pub settled_score_px: f64,
+    /// Largest rotation (deg) by which PnP may move the matching's pose: PnP on few,
+    /// interpolated points can run off where the line matching is sure.
+    pub pnp_max_rotation_deg: f64,
+    /// Largest shift (mm) by which PnP may move the matching's pose.
+    pub pnp_max_shift_mm: f64,
+}
+
+impl Default for PassTuning {
+    fn default() -> Self {
+        Self {
+            first_pass_margin_mm: 2500.0,
+            first_pass_reach_mm: 12000.0,
+            min_matched_lines: 3,
+            second_pass_range_deg: 1.5,
+            alignment_accept_points: 50,
+            unsure_alignment_candidates: 6,
+            runner_up_score_ratio: 1.25,
+            runner_up_apart_deg: 0.25,
+            moved_from_alignment_deg: 0.5,
+            aligned_range_deg: 1.5,
+            first_pass_tilts_deg: [0.0, 3.5, -3.5],
+            settled_score_px: 2.5,
+            pnp_max_rotation_deg: 2.0,
+            pnp_max_shift_mm: 150.0,
+        }
+    }
 }
 
 /// What the coarse stages made of one view.
@@ -74,17 +140,6 @@ impl CoarseView {
             .chain(self.runners_up.iter().flatten().copied())
     }
 }
-
-/// How far beyond the field lines the first pass' bird's-eye view reaches (mm).
-const FIRST_PASS_MARGIN_MM: f64 = 2500.0;
-/// How far from the camera the first pass' bird's-eye view reaches (mm).
-const FIRST_PASS_REACH_MM: f64 = 12000.0;
-
-/// Fewest matched lines for a view to go on to the fine stage.
-const MIN_MATCHED_LINES: usize = 3;
-
-/// Search half-width of the second pass' matching (deg): the first pass is close already.
-const SECOND_PASS_RANGE_DEG: f64 = 1.5;
 
 /// Runs both passes of the inner pipeline on one view.
 #[allow(clippy::too_many_arguments)] // one view's inputs; a struct would only rename them
@@ -145,19 +200,20 @@ pub fn coarse_pose(
         debug,
     );
     // An alignment over too few model points means little; otherwise it is a candidate.
-    let candidate = alignment.filter(|a| a.points >= ALIGNMENT_ACCEPT_POINTS);
+    let candidate = alignment.filter(|a| a.points >= params.passes.alignment_accept_points);
     // Where a confident line match moved away from the alignment (from the nominal pose, or
     // from the aligned pose by more than a refinement's worth), the alignment stays the
     // alternative: a match in a hall full of shadow edges can slide onto them, and one among
     // balls lying on the lines onto a ball's rim, while the whole-model alignment was right.
     let moved_from = |a: Option<Alignment>, b: &CoarseView, from_alignment: bool| {
-        a.map(|a| a.pose)
-            .filter(|p| !from_alignment || apart_deg(p, &b.pose) > MOVED_FROM_ALIGNMENT_DEG)
+        a.map(|a| a.pose).filter(|p| {
+            !from_alignment || apart_deg(p, &b.pose) > params.passes.moved_from_alignment_deg
+        })
     };
     let (first, alternative) = match (best, candidate) {
         // From the aligned pose, pass 1 already warped with a nearly true pose, which is
         // what the thesis' second pass is for: a second one would only repeat it.
-        (Some((b, true)), a) if b.confident() && b.score_px <= SETTLED_SCORE_PX => {
+        (Some((b, true)), a) if b.confident() && b.score_px <= params.passes.settled_score_px => {
             return Ok(CoarseView {
                 from_alignment: true,
                 alternative: moved_from(a, &b, true),
@@ -216,7 +272,7 @@ fn second_pass(
     debug: &mut dyn DebugSink,
 ) -> CoarseView {
     let mut p = *params;
-    p.matching.rotation_range_deg = SECOND_PASS_RANGE_DEG;
+    p.matching.rotation_range_deg = params.passes.second_pass_range_deg;
     p.matching.grid_step_deg = [0.5, 0.25, 0.5];
     let view = CameraView::new(*intrinsics, first.pose);
     let result = match one_pass(frame, model, edges, &view, &p, index, "2", debug) {
@@ -246,12 +302,12 @@ fn first_pass_starts(
     let mut starts: Vec<Start> = Vec::new();
     if let Some(pose) = alignment.map(|a| a.pose) {
         let mut m = params.matching;
-        m.rotation_range_deg = ALIGNED_RANGE_DEG;
+        m.rotation_range_deg = params.passes.aligned_range_deg;
         m.grid_step_deg = [0.5, 0.25, 0.5];
         starts.push(("1".to_string(), pose, m));
         starts.push((WIDE_ALIGNED_PASS.to_string(), pose, m));
     }
-    for tilt in FIRST_PASS_TILTS_DEG {
+    for tilt in params.passes.first_pass_tilts_deg {
         let pose = *nominal * Isometry::rotation(EulerZyx::from_degrees(0.0, tilt, 0.0).rotation());
         starts.push((format!("{NOMINAL_PASS}{tilt:+}"), pose, params.matching));
     }
@@ -338,12 +394,14 @@ fn from_unsure_alignment(
     let ranked = match search {
         Some(s) => {
             let mut all = first_refined.to_vec();
-            all.extend(s.refine(params.align.candidates..UNSURE_ALIGNMENT_CANDIDATES));
+            all.extend(
+                s.refine(params.align.candidates..params.passes.unsure_alignment_candidates),
+            );
             s.alignment(&all).map_or(a.ranked, |w| w.ranked)
         }
         None => a.ranked,
     };
-    let runners_up = runners_up(&a, &ranked);
+    let runners_up = runners_up(&a, &ranked, params);
     info!(
         view = index,
         score_px = a.score_px,
@@ -362,39 +420,25 @@ fn from_unsure_alignment(
     }
 }
 
-/// An edge alignment over at least this many model points is the coarse pose when the line
-/// passes are not sure. Its score does not decide: shadows and boards spoil the score of a
-/// right alignment as much as of a wrong one; the fine fit and the gate tell them apart.
-const ALIGNMENT_ACCEPT_POINTS: usize = 50;
-
-/// Refined alignment candidates searched when the line passes are unsure, for runners-up: in
-/// a harsh hall the right pose can rank fifth (test
-/// `an_alignment_ranked_fifth_is_a_hypothesis_when_the_line_passes_are_unsure`).
-const UNSURE_ALIGNMENT_CANDIDATES: usize = 6;
-
 /// Runners-up of an alignment passed on at most.
 pub const RUNNERS_UP: usize = 3;
-/// A runner-up scores at most this multiple of the alignment's score.
-const RUNNER_UP_SCORE_RATIO: f64 = 1.25;
-/// A runner-up lies at least this far from the alignment and the other runners-up (deg):
-/// fine fits from starts half a degree apart can end in different places.
-const RUNNER_UP_APART_DEG: f64 = 0.25;
 
 /// The candidates of `ranked` (best first) that score nearly as well as `best` and lie
 /// elsewhere: each one more hypothesis for the fine stage.
 fn runners_up(
     best: &Alignment,
     ranked: &[Option<(f64, Isometry<World, Camera>)>],
+    params: &CoarseParams,
 ) -> [Option<Isometry<World, Camera>>; RUNNERS_UP] {
     let mut kept = vec![best.pose];
     for (score, pose) in ranked.iter().flatten() {
         if kept.len() > RUNNERS_UP {
             break;
         }
-        if *score <= best.score_px * RUNNER_UP_SCORE_RATIO
+        if *score <= best.score_px * params.passes.runner_up_score_ratio
             && kept
                 .iter()
-                .all(|k| apart_deg(k, pose) >= RUNNER_UP_APART_DEG)
+                .all(|k| apart_deg(k, pose) >= params.passes.runner_up_apart_deg)
         {
             kept.push(*pose);
         }
@@ -406,10 +450,6 @@ fn runners_up(
     out
 }
 
-/// A line match from the aligned pose that ends farther than this from it (deg) keeps the
-/// alignment as the alternative hypothesis.
-const MOVED_FROM_ALIGNMENT_DEG: f64 = 0.5;
-
 /// Rotation between two poses (deg).
 fn apart_deg(a: &Isometry<World, Camera>, b: &Isometry<World, Camera>) -> f64 {
     rotation_angle_between(&a.inner.rotation, &b.inner.rotation).to_degrees()
@@ -420,16 +460,6 @@ fn apart_deg(a: &Isometry<World, Camera>, b: &Isometry<World, Camera>) -> f64 {
 const NOMINAL_PASS: &str = "1nominal";
 const WIDE_ALIGNED_PASS: &str = "1wide";
 
-/// Search half-width of pass 1's matching after the alignment (deg): the alignment lands
-/// within a few tenths of a degree where it is right; 1.5° (not 2°) left every suite result as
-/// it was or better and halved the grid.
-const ALIGNED_RANGE_DEG: f64 = 1.5;
-
-/// Pitch tilts of the nominal pose tried for pass 1 when the aligned start does not match
-/// confidently, in order (deg).
-const FIRST_PASS_TILTS_DEG: [f64; 3] = [0.0, 3.5, -3.5];
-/// A confident pass from the alignment that scores this well (px) needs no second pass.
-const SETTLED_SCORE_PX: f64 = 2.5;
 /// A pass is confident with this many matched lines at this mean distance (px) or better.
 const CONFIDENT_LINES: usize = 4;
 const CONFIDENT_SCORE_PX: f64 = 2.0;
@@ -501,7 +531,7 @@ fn one_pass(
             "more lines survived than the model explains; kept the assignment that fits best"
         );
     }
-    if matching.matches.len() < MIN_MATCHED_LINES {
+    if matching.matches.len() < params.passes.min_matched_lines {
         return Err(format!(
             "only {} of {} detected lines match the field model (pass {pass}): the view shows too few field lines, or the nominal pose is off by more than the search covers",
             matching.matches.len(),
@@ -553,7 +583,10 @@ fn one_pass(
 fn birds_eye_params(model: &FieldModel, params: &CoarseParams, pass: &str) -> BirdsEyeParams {
     let d = &model.dimensions;
     let (margin, reach) = if pass.starts_with(NOMINAL_PASS) || pass == WIDE_ALIGNED_PASS {
-        (FIRST_PASS_MARGIN_MM, FIRST_PASS_REACH_MM)
+        (
+            params.passes.first_pass_margin_mm,
+            params.passes.first_pass_reach_mm,
+        )
     } else {
         (d.border_strip_width_mm, params.birds_eye.max_distance_mm)
     };
@@ -580,7 +613,7 @@ fn pnp_or_matching(
 ) -> Isometry<World, Camera> {
     let matched_view = CameraView::new(view.intrinsics, *matching);
     match solve_pnp(points, &matched_view, &params.pnp) {
-        Ok(pnp) if pnp_agrees(&pnp.pose, matching) => {
+        Ok(pnp) if pnp_agrees(&pnp.pose, matching, params) => {
             debug!(
                 view = index,
                 pass,
@@ -604,15 +637,14 @@ fn pnp_or_matching(
     }
 }
 
-/// Largest rotation (deg) and shift (mm) by which PnP may move the matching's pose: PnP on
-/// few, interpolated points can run off where the line matching is sure.
-const PNP_MAX_ROTATION_DEG: f64 = 2.0;
-const PNP_MAX_SHIFT_MM: f64 = 150.0;
-
-fn pnp_agrees(pnp: &Isometry<World, Camera>, matching: &Isometry<World, Camera>) -> bool {
+fn pnp_agrees(
+    pnp: &Isometry<World, Camera>,
+    matching: &Isometry<World, Camera>,
+    params: &CoarseParams,
+) -> bool {
     let rot = apart_deg(pnp, matching);
     let shift = (pnp.inner.translation.vector - matching.inner.translation.vector).norm();
-    rot <= PNP_MAX_ROTATION_DEG && shift <= PNP_MAX_SHIFT_MM
+    rot <= params.passes.pnp_max_rotation_deg && shift <= params.passes.pnp_max_shift_mm
 }
 
 #[cfg(test)]
@@ -648,7 +680,7 @@ mod tests {
             points: 100,
             ranked,
         };
-        let got = runners_up(&best, &ranked);
+        let got = runners_up(&best, &ranked, &CoarseParams::default());
         let want = [
             turned(&base, 1.1, 0.0),
             turned(&base, -1.0, 0.0),
@@ -666,6 +698,9 @@ mod tests {
             ranked: far,
             ..best
         };
-        assert_eq!(runners_up(&lone, &lone.ranked), [None; RUNNERS_UP]);
+        assert_eq!(
+            runners_up(&lone, &lone.ranked, &CoarseParams::default()),
+            [None; RUNNERS_UP]
+        );
     }
 }
