@@ -98,10 +98,6 @@ impl<F> Point<F> {
     pub fn z(&self) -> f64 {
         self.inner.z
     }
-    /// The displacement from `other` to `self`.
-    pub fn minus(&self, other: &Point<F>) -> Vector<F> {
-        Vector::wrap(self.inner - other.inner)
-    }
     /// The point moved by `v`.
     pub fn plus(&self, v: &Vector<F>) -> Point<F> {
         Point::wrap(self.inner + v.inner)
@@ -156,10 +152,6 @@ impl<To, From> Isometry<To, From> {
     /// The position of `From`'s origin in `To`.
     pub fn origin(&self) -> Point<To> {
         Point::wrap(Point3::from(self.inner.translation.vector))
-    }
-    /// Maps a direction (rotation only).
-    pub fn rotate(&self, v: &Vector<From>) -> Vector<To> {
-        Vector::wrap(self.inner.rotation * v.inner)
     }
 }
 

@@ -57,6 +57,7 @@ impl ColourImage {
     }
 
     /// From luma alone (no colour tests).
+    #[cfg(test)]
     pub fn from_luma(luma: GrayImage) -> Self {
         Self { luma, chroma: None }
     }

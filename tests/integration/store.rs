@@ -622,7 +622,12 @@ fn kill_writers_repeatedly(format: OutputFormat, kills: u64) {
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
 
-        let now = sequence_of(&out.path, format).expect("the offsets file exists");
+        let Some(now) = sequence_of(&out.path, format) else {
+            // Killed inside the first write ever, after its pending line and before its
+            // rename: there was no file, and there is none now.
+            assert!(previous.is_none(), "round {round}: the offsets file vanished");
+            continue;
+        };
         if format == OutputFormat::Toml {
             let old = previous == Some(now);
             let new = (start..start + PER_CHILD).contains(&now);
