@@ -74,31 +74,11 @@ pub(super) fn choose(
         .flatten()
         .map(|r| (support(&r), r))
         .collect();
-    let seen = |r: &Refined| {
-        super::gate::seen_points_per_direction(model, &r.observations, &r.fit.weights, &r.contrast)
-    };
     let passable = |(_, r): &(f64, Refined)| {
         is_passable(model, gate, rms_bound_px, r) && determines_rotation(gate, r)
     };
     for (k, fit) in ok.iter().enumerate() {
-        let [along, across] = seen(&fit.1);
-        let offset = Offset::of(&layout.offset(&fit.1.fit.theta));
-        let [dx, dy] = layout.placement(&fit.1.fit.theta);
-        info!(
-            hypothesis = k,
-            yaw_deg = offset.yaw_deg,
-            pitch_deg = offset.pitch_deg,
-            roll_deg = offset.roll_deg,
-            dx_mm = dx,
-            dy_mm = dy,
-            height_mm = layout.height(&fit.1.fit.theta),
-            support = fit.0,
-            rms_px = fit.1.fit.rms_px,
-            seen_along = along,
-            seen_across = across,
-            passable = passable(fit),
-            "fine fit of a hypothesis"
-        );
+        log_hypothesis(model, layout, k, fit, passable(fit));
     }
     // A passable fit beats one that is not; then clearly better support wins, and about
     // equal support, the lower RMS.
@@ -149,6 +129,35 @@ pub(super) fn choose(
         }
     }
     Ok(best)
+}
+
+/// One hypothesis' fine fit in the log: its answer, support, RMS and seen stripes.
+fn log_hypothesis(
+    model: &FieldModel,
+    layout: &Layout,
+    k: usize,
+    (support, r): &(f64, Refined),
+    passable: bool,
+) {
+    let [along, across] =
+        super::gate::seen_points_per_direction(model, &r.observations, &r.fit.weights, &r.contrast);
+    let offset = Offset::of(&layout.offset(&r.fit.theta));
+    let [dx, dy] = layout.placement(&r.fit.theta);
+    info!(
+        hypothesis = k,
+        yaw_deg = offset.yaw_deg,
+        pitch_deg = offset.pitch_deg,
+        roll_deg = offset.roll_deg,
+        dx_mm = dx,
+        dy_mm = dy,
+        height_mm = layout.height(&r.fit.theta),
+        support,
+        rms_px = r.fit.rms_px,
+        seen_along = along,
+        seen_across = across,
+        passable,
+        "fine fit of a hypothesis"
+    );
 }
 
 #[cfg(test)]

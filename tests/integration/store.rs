@@ -625,7 +625,10 @@ fn kill_writers_repeatedly(format: OutputFormat, kills: u64) {
         let Some(now) = sequence_of(&out.path, format) else {
             // Killed inside the first write ever, after its pending line and before its
             // rename: there was no file, and there is none now.
-            assert!(previous.is_none(), "round {round}: the offsets file vanished");
+            assert!(
+                previous.is_none(),
+                "round {round}: the offsets file vanished"
+            );
             continue;
         };
         if format == OutputFormat::Toml {
