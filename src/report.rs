@@ -95,6 +95,9 @@ pub struct ViewJson {
     /// Why it was left out.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+    /// The kind of failure (`"no_coarse_pose"`, `"disagrees"`, …), beside the message.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure_reason: Option<&'static str>,
 }
 
 impl ViewJson {
@@ -107,7 +110,8 @@ impl ViewJson {
             lines: v.lines,
             points: v.points,
             reprojection_rms_px: v.reprojection_rms_px,
-            failure: v.failure.clone(),
+            failure: v.failure.as_ref().map(|f| f.message.clone()),
+            failure_reason: v.failure.as_ref().map(|f| f.kind.name()),
         }
     }
 }
@@ -319,7 +323,10 @@ fn view_line(v: &ViewReport) -> String {
             v.name, v.lines, v.points
         )
     } else {
-        let why = v.failure.as_deref().unwrap_or("no reason given");
+        let why = v
+            .failure
+            .as_ref()
+            .map_or("no reason given", |f| f.message.as_str());
         format!("{}: not used ({why})", v.name)
     }
 }
@@ -386,7 +393,10 @@ mod tests {
                     lines: 1,
                     points: 0,
                     reprojection_rms_px: None,
-                    failure: Some("too few lines: 1, need 2 directions".into()),
+                    failure: Some(crate::calibration::ViewFailure::new(
+                        crate::calibration::ViewFailureKind::NoCoarsePose,
+                        "too few lines: 1, need 2 directions",
+                    )),
                 },
             ],
         }
@@ -421,6 +431,8 @@ mod tests {
             .as_str()
             .unwrap()
             .contains("too few lines"));
+        assert_eq!(v["views"][1]["failure_reason"], "no_coarse_pose");
+        assert!(view.get("failure_reason").is_none());
     }
 
     #[test]

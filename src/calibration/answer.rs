@@ -118,7 +118,10 @@ fn view_figures(reports: &mut [ViewReport], usable: &[(usize, CoarseView)], refi
         reports[*i].points = n;
         reports[*i].reprojection_rms_px = (n > 0).then(|| (sum / n as f64).sqrt());
         if n == 0 {
-            reports[*i].failure = Some("no line points fitted".to_string());
+            reports[*i].failure = Some(ViewFailure::new(
+                ViewFailureKind::NoPointsFitted,
+                "no line points fitted",
+            ));
         }
     }
 }

@@ -84,7 +84,10 @@ pub(super) fn hypotheses(
         return Err(CalibrationError::NoUsableView {
             reasons: reports
                 .iter()
-                .map(|r| format!("{}: {}", r.name, r.failure.clone().unwrap_or_default()))
+                .map(|r| match &r.failure {
+                    Some(f) => format!("{}: {f}", r.name),
+                    None => format!("{}: ", r.name),
+                })
                 .collect(),
         });
     }
@@ -123,20 +126,20 @@ pub(super) fn coarse_from(
     i: usize,
     start: &Isometry<World, Camera>,
     sink: &mut dyn DebugSink,
-) -> Result<CoarseView, String> {
+) -> Result<CoarseView, ViewFailure> {
     let v = &input.views[i];
-    check_view(input, v).and_then(|()| {
-        coarse_pose(
-            &v.frame,
-            &input.intrinsics,
-            &input.field,
-            input.field.straight_edges(),
-            start,
-            params,
-            i,
-            sink,
-        )
-    })
+    check_view(input, v).map_err(|reason| ViewFailure::new(ViewFailureKind::Input, reason))?;
+    coarse_pose(
+        &v.frame,
+        &input.intrinsics,
+        &input.field,
+        input.field.straight_edges(),
+        start,
+        params,
+        i,
+        sink,
+    )
+    .map_err(|reason| ViewFailure::new(ViewFailureKind::NoCoarsePose, reason))
 }
 
 /// Every view's coarse stages from its nominal pose. Views are independent here: without
@@ -144,7 +147,7 @@ pub(super) fn coarse_from(
 fn from_nominal_poses(
     input: &CalibrationInput,
     debug: &mut dyn DebugSink,
-) -> Vec<Result<CoarseView, String>> {
+) -> Vec<Result<CoarseView, ViewFailure>> {
     let params = input.params.coarse;
     let of = |i: usize, sink: &mut dyn DebugSink| {
         coarse_from(input, &params, i, &input.views[i].nominal, sink)
@@ -159,8 +162,12 @@ fn from_nominal_poses(
         handles
             .into_iter()
             .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err("the view's coarse stage panicked".to_string()))
+                h.join().unwrap_or_else(|_| {
+                    Err(ViewFailure::new(
+                        ViewFailureKind::NoCoarsePose,
+                        "the view's coarse stage panicked",
+                    ))
+                })
             })
             .collect()
     })
@@ -243,7 +250,7 @@ fn candidate_hypotheses(
 fn height_hypotheses(
     input: &CalibrationInput,
     sigma: f64,
-    coarse_at: &(dyn Fn(usize, Isometry<World, Camera>) -> Result<CoarseView, String> + Sync),
+    coarse_at: &(dyn Fn(usize, Isometry<World, Camera>) -> Result<CoarseView, ViewFailure> + Sync),
 ) -> Vec<Vec<Option<CoarseView>>> {
     let n = input.views.len();
     // Within ±1.5σ, no two starts further apart than the widest step.
@@ -314,18 +321,18 @@ fn height_hypotheses(
 /// the first coarse stages started there.
 fn placement_hypotheses(
     input: &CalibrationInput,
-    first: &[Result<CoarseView, String>],
+    first: &[Result<CoarseView, ViewFailure>],
     pivot: [f64; 2],
-    coarse_at: &(dyn Fn(usize, Isometry<World, Camera>) -> Result<CoarseView, String> + Sync),
+    coarse_at: &(dyn Fn(usize, Isometry<World, Camera>) -> Result<CoarseView, ViewFailure> + Sync),
 ) -> Vec<Vec<Option<CoarseView>>> {
     let n = input.views.len();
     let nominal = |i: usize| input.views[i].nominal;
-    let run = |starts: Vec<(usize, Isometry<World, Camera>)>| -> Vec<(usize, Result<CoarseView, String>)> {
+    let run = |starts: Vec<(usize, Isometry<World, Camera>)>| -> Vec<(usize, Result<CoarseView, ViewFailure>)> {
         let results = crate::pipeline::parallel::map(starts.len(), |k| coarse_at(starts[k].0, starts[k].1));
         starts.iter().map(|(i, _)| *i).zip(results).collect()
     };
     let confident_of =
-        |results: Vec<(usize, Result<CoarseView, String>)>| -> Vec<(usize, CoarseView)> {
+        |results: Vec<(usize, Result<CoarseView, ViewFailure>)>| -> Vec<(usize, CoarseView)> {
             results
                 .into_iter()
                 .filter_map(|(i, r)| r.ok().filter(|c| c.confident()).map(|c| (i, c)))

@@ -122,7 +122,7 @@ pub(super) fn drop_disagreeing_views(
             let off = angle(&medoid, offset);
             let reason = format!("its line matching disagrees with the other views by {off:.1}°");
             info!(view = %input.views[i].name, %reason, "view left out");
-            reports[i].failure = Some(reason);
+            reports[i].failure = Some(ViewFailure::new(ViewFailureKind::Disagrees, reason));
             (i, coarse)
         })
         .collect()

@@ -259,7 +259,58 @@ pub struct ViewReport {
     /// RMS of its final residuals (px), if it got that far.
     pub reprojection_rms_px: Option<f64>,
     /// Why it was left out.
-    pub failure: Option<String>,
+    pub failure: Option<ViewFailure>,
+}
+
+/// Why a view was left out of the fit: the kind, for tests, the JSON's `failure_reason` and
+/// the journal; the message, one line for a person.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewFailure {
+    /// What kept the view out.
+    pub kind: ViewFailureKind,
+    /// The one-line message.
+    pub message: String,
+}
+
+impl ViewFailure {
+    /// A failure of `kind` with its message.
+    pub fn new(kind: ViewFailureKind, message: impl Into<String>) -> Self {
+        Self {
+            kind,
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for ViewFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// The kinds of view failure, named in the JSON as [`ViewFailureKind::name`] gives them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViewFailureKind {
+    /// The view does not fit the input: its frame's size, or a body fit without its joints.
+    Input,
+    /// The coarse stages found no pose: too few lines matched, or a stage failed.
+    NoCoarsePose,
+    /// Its coarse pose implies an offset far from the other views'.
+    Disagrees,
+    /// The fine fit kept none of its points.
+    NoPointsFitted,
+}
+
+impl ViewFailureKind {
+    /// The kind's name in the JSON and the journal.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Input => "input",
+            Self::NoCoarsePose => "no_coarse_pose",
+            Self::Disagrees => "disagrees",
+            Self::NoPointsFitted => "no_points_fitted",
+        }
+    }
 }
 
 impl ViewReport {

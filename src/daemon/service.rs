@@ -475,7 +475,13 @@ fn log_view(v: &crate::calibration::ViewReport) {
             v.points,
             v.reprojection_rms_px.unwrap_or(f64::NAN)
         ),
-        Some(why) => info!(view = %v.name, reason = %why, "{} left out: {why}", v.name),
+        Some(why) => info!(
+            view = %v.name,
+            reason = %why,
+            failure_reason = why.kind.name(),
+            "{} left out: {why}",
+            v.name
+        ),
     }
 }
 

@@ -624,14 +624,26 @@ fn an_answer_that_a_left_out_view_contradicts_on_its_own_is_refused() {
     };
     input.views[2].nominal = stale.apply(&input.views[2].nominal);
     input.views[2].torso = None;
-    let reason = calibrate(&input, &mut NoDebug)
+    let error = calibrate(&input, &mut NoDebug)
         .map(|c| c.offset)
-        .expect_err("the stale view contradicts the others")
-        .to_string();
+        .expect_err("the stale view contradicts the others");
+    let CalibrationError::Gate { reason, views } = &error else {
+        panic!("refused for another reason: {error}");
+    };
+    use nao_camcal::calibration::gate::RefusalKind;
+    use nao_camcal::calibration::ViewFailureKind;
+    assert_eq!(reason.kind, RefusalKind::Contradicted, "{reason}");
     assert!(
-        reason.contains("view frame-2.png was left out for disagreeing, yet calibrates alone"),
+        reason
+            .message
+            .contains("view frame-2.png was left out for disagreeing, yet calibrates alone"),
         "{reason}"
     );
+    let failure = views[2]
+        .failure
+        .as_ref()
+        .expect("the stale view was left out");
+    assert_eq!(failure.kind, ViewFailureKind::Disagrees, "{failure}");
 }
 
 /// Four views of a robot off its placement (`render --views 4 --placement free --seed 51306`):
