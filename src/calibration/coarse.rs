@@ -339,7 +339,7 @@ fn placement_hypotheses(
                 .collect()
         };
     let mut confident = confident_of(first.iter().cloned().enumerate().collect());
-    for turn in super::placement::TURNED_STARTS_DEG {
+    for turn in input.params.turned_starts_deg {
         if !confident.is_empty() {
             break;
         }
@@ -360,12 +360,18 @@ fn placement_hypotheses(
         shift: [0.0, 0.0],
         offset: UnitQuaternion::identity(),
     };
+    let (same_heading, same_shift) = (
+        input.params.same_guess_heading_deg,
+        input.params.same_guess_shift_mm,
+    );
     let mut guesses: Vec<(usize, CoarseView, PlacementGuess)> = Vec::new();
     for (i, c) in confident {
         let guess = PlacementGuess::of(&nominal(i), &c.pose, pivot);
         if guesses.len() < input.params.max_placement_guesses
-            && !guess.same_as(&at_nominal)
-            && !guesses.iter().any(|(_, _, g)| guess.same_as(g))
+            && !guess.same_as(&at_nominal, same_heading, same_shift)
+            && !guesses
+                .iter()
+                .any(|(_, _, g)| guess.same_as(g, same_heading, same_shift))
         {
             info!(
                 view = %input.views[i].name,

@@ -236,19 +236,24 @@ fn followed_levers(
         layout,
         params: &params,
     };
-    super::levers::levers(&problem, &refined.fit.theta, &refined.fit.weights)
-        .into_iter()
-        .filter_map(|lever| {
-            info!(
-                feature = ?lever.feature,
-                points = lever.points,
-                moved_deg = lever.moved_deg,
-                sigmas = lever.sigmas,
-                "a few points hold the fit; fitting again from where it would be without them"
-            );
-            refine_from(input, layout, nominals, frames, &lever.start).ok()
-        })
-        .collect()
+    super::levers::levers(
+        &problem,
+        &refined.fit.theta,
+        &refined.fit.weights,
+        &input.params.levers,
+    )
+    .into_iter()
+    .filter_map(|lever| {
+        info!(
+            feature = ?lever.feature,
+            points = lever.points,
+            moved_deg = lever.moved_deg,
+            sigmas = lever.sigmas,
+            "a few points hold the fit; fitting again from where it would be without them"
+        );
+        refine_from(input, layout, nominals, frames, &lever.start).ok()
+    })
+    .collect()
 }
 
 /// For one view with its translation fitted: the fine stage with the rotation alone (the

@@ -19,18 +19,34 @@ use super::fit::{weighted_rows, Problem};
 use crate::pipeline::measure::Feature;
 use nalgebra::{DMatrix, DVector};
 
-/// A step longer than this many of its σ, in some angle, marks a lever.
-const LEVER_SIGMAS: f64 = 3.0;
-/// ...and longer than this in angle (deg): shorter moves change no answer that matters.
-const LEVER_MIN_DEG: f64 = 0.1;
-/// ...and shorter than this (deg): a longer step is beyond where one Gauss-Newton step
-/// from the answer means anything (and beyond what the fine stage may move).
-const LEVER_MAX_DEG: f64 = 2.0;
-/// A shape whose leaving out leaves an angle's σ above this (deg) carries the view: it is
-/// no lever, and the step without it no answer.
-const REST_MAX_SIGMA_DEG: f64 = 0.5;
-/// Most levers followed, the longest steps first.
-const MAX_LEVERS: usize = 2;
+/// What makes a lever and how many are followed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeverParams {
+    /// A step longer than this many of its σ, in some angle, marks a lever.
+    pub sigmas: f64,
+    /// ...and longer than this in angle (deg): shorter moves change no answer that matters.
+    pub min_deg: f64,
+    /// ...and shorter than this (deg): a longer step is beyond where one Gauss-Newton step
+    /// from the answer means anything (and beyond what the fine stage may move).
+    pub max_deg: f64,
+    /// A shape whose leaving out leaves an angle's σ above this (deg) carries the view: it
+    /// is no lever, and the step without it no answer.
+    pub rest_max_sigma_deg: f64,
+    /// Most levers followed, the longest steps first: each costs a fine stage.
+    pub max_levers: usize,
+}
+
+impl Default for LeverParams {
+    fn default() -> Self {
+        Self {
+            sigmas: 3.0,
+            min_deg: 0.1,
+            max_deg: 2.0,
+            rest_max_sigma_deg: 0.5,
+            max_levers: 2,
+        }
+    }
+}
 
 /// A painted shape whose points hold the answer.
 #[derive(Debug, Clone)]
@@ -48,8 +64,13 @@ pub(super) struct Lever {
 }
 
 /// The shapes of `problem` whose points, left out, move the fit at `theta` (with robust
-/// weights `w`) far beyond their σ; at most [`MAX_LEVERS`], the longest steps first.
-pub(super) fn levers(problem: &Problem, theta: &DVector<f64>, w: &[f64]) -> Vec<Lever> {
+/// weights `w`) far beyond their σ; at most `params.max_levers`, the longest steps first.
+pub(super) fn levers(
+    problem: &Problem,
+    theta: &DVector<f64>,
+    w: &[f64],
+    params: &LeverParams,
+) -> Vec<Lever> {
     let r = problem.residuals(theta);
     let j = problem.jacobian(theta, &r);
     let n = j.ncols();
@@ -92,7 +113,7 @@ pub(super) fn levers(problem: &Problem, theta: &DVector<f64>, w: &[f64]) -> Vec<
         let rest_sigma_deg = (0..3)
             .map(|k| (rest_inv[(k, k)] * s2).max(0.0).sqrt().to_degrees())
             .fold(0.0f64, f64::max);
-        if rest_sigma_deg > REST_MAX_SIGMA_DEG {
+        if rest_sigma_deg > params.rest_max_sigma_deg {
             continue;
         }
         let step = &rest_inv * g_f;
@@ -105,7 +126,7 @@ pub(super) fn levers(problem: &Problem, theta: &DVector<f64>, w: &[f64]) -> Vec<
             * problem.layout.offset(&start).inner.rotation)
             .angle()
             .to_degrees();
-        if sigmas > LEVER_SIGMAS && moved_deg > LEVER_MIN_DEG && moved_deg < LEVER_MAX_DEG {
+        if sigmas > params.sigmas && moved_deg > params.min_deg && moved_deg < params.max_deg {
             found.push(Lever {
                 feature,
                 points: rows.len(),
@@ -116,7 +137,7 @@ pub(super) fn levers(problem: &Problem, theta: &DVector<f64>, w: &[f64]) -> Vec<
         }
     }
     found.sort_by(|a, b| b.moved_deg.total_cmp(&a.moved_deg));
-    found.truncate(MAX_LEVERS);
+    found.truncate(params.max_levers);
     found
 }
 
@@ -193,7 +214,12 @@ mod tests {
                 layout: &SIX_DOF,
                 params: &params,
             };
-            levers(&problem, &result.theta, &result.weights)
+            levers(
+                &problem,
+                &result.theta,
+                &result.weights,
+                &LeverParams::default(),
+            )
         }
     }
 

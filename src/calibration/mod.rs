@@ -17,6 +17,7 @@ pub mod fit;
 pub mod gate;
 mod left_out;
 mod levers;
+pub use levers::LeverParams;
 mod params;
 pub use params::CalibrationParams;
 pub mod placement;

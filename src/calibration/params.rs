@@ -7,6 +7,7 @@
 //! [`crate::geometry::resolution_scale`].
 
 use super::fit::FitParams;
+use super::levers::LeverParams;
 use super::view::CoarseParams;
 use crate::pipeline::measure::MeasureParams;
 
@@ -20,6 +21,16 @@ pub struct CalibrationParams {
     pub measure: MeasureParams,
     /// The robust fit of the fine stage.
     pub fit: FitParams,
+    /// What makes a lever of a 6-DoF fit, followed from where the fit would be without it.
+    pub levers: LeverParams,
+    /// Headings (deg) of the extra starts tried when no view matched confidently from the
+    /// nominal pose: the coarse stages search about ±5.5° around a start.
+    pub turned_starts_deg: [f64; 2],
+    /// Placement guesses that differ by less than this heading (deg) and this shift (mm)
+    /// are one guess: more would repeat the same coarse stages.
+    pub same_guess_heading_deg: f64,
+    /// Placement guesses closer than this (mm) with headings as close are one guess.
+    pub same_guess_shift_mm: f64,
     /// Most placement hypotheses tried, one per distinct confident view: each costs every
     /// other view's coarse stages again.
     pub max_placement_guesses: usize,
@@ -70,6 +81,10 @@ impl Default for CalibrationParams {
             coarse: CoarseParams::default(),
             measure: MeasureParams::default(),
             fit: FitParams::default(),
+            levers: LeverParams::default(),
+            turned_starts_deg: [10.0, -10.0],
+            same_guess_heading_deg: 1.5,
+            same_guess_shift_mm: 60.0,
             max_placement_guesses: 3,
             height_steps_sigma: [-1.5, -0.75, 0.75, 1.5],
             max_height_step_mm: 60.0,

@@ -26,10 +26,6 @@ pub struct PlacementGuess {
 pub(super) const MAX_HEADING_DEG: f64 = 25.0;
 pub(super) const HEADING_STEP_DEG: f64 = 0.25;
 
-/// Guesses that differ by less than these are one guess (deg, mm).
-const SAME_HEADING_DEG: f64 = 1.5;
-const SAME_SHIFT_MM: f64 = 60.0;
-
 impl PlacementGuess {
     /// The guess one view's coarse pose gives: the heading that leaves the smallest offset
     /// rotation (the part of the offset about the vertical cannot be told from a heading in
@@ -70,11 +66,11 @@ impl PlacementGuess {
         correction(self.heading, self.shift, pivot) * *nominal * Isometry::rotation(self.offset)
     }
 
-    /// Whether two guesses put the robot at about the same place.
-    pub fn same_as(&self, other: &PlacementGuess) -> bool {
+    /// Whether two guesses put the robot at about the same place: closer than
+    /// `heading_deg` and `shift_mm` (`CalibrationParams::same_guess_*`).
+    pub fn same_as(&self, other: &PlacementGuess, heading_deg: f64, shift_mm: f64) -> bool {
         let apart = (self.shift[0] - other.shift[0]).hypot(self.shift[1] - other.shift[1]);
-        (self.heading - other.heading).abs().to_degrees() < SAME_HEADING_DEG
-            && apart < SAME_SHIFT_MM
+        (self.heading - other.heading).abs().to_degrees() < heading_deg && apart < shift_mm
     }
 }
 
@@ -94,10 +90,6 @@ pub fn correction(heading: f64, shift: [f64; 2], pivot: [f64; 2]) -> Isometry<Wo
     theta[layout.heading_index()] = heading;
     layout.placement_correction(&theta, pivot)
 }
-
-/// Headings (deg) of the extra starts tried when no view was matched confidently from the
-/// nominal pose: the coarse stages search about ±5.5° around a start.
-pub const TURNED_STARTS_DEG: [f64; 2] = [10.0, -10.0];
 
 #[cfg(test)]
 mod tests {
