@@ -2,8 +2,8 @@
 //! (one 640×480 view, one 1280×960 view, a 10-view scene), release build on this machine.
 //! Speed is measured here, never asserted in unit tests.
 
-use crate::calibration::fit::{FitParams, Layout, Nominal};
-use crate::calibration::refine::refine;
+use crate::calibration::fit::{Layout, Nominal};
+use crate::calibration::refine::{refine, FineParams};
 use crate::calibration::view::{coarse_pose, CoarseParams};
 use crate::calibration::{calibrate, CalibrationInput, Freedom};
 use crate::debug::NoDebug;
@@ -128,8 +128,7 @@ pub fn run(runs: usize) -> Result<String, String> {
                 &[Nominal::plain(v.nominal)],
                 &layout,
                 &start,
-                &MeasureParams::default(),
-                &FitParams::default(),
+                &FineParams::default(),
             );
         });
         out.push_str(&format!("  fine stage (i rounds, fit) {}\n", ms(t)));

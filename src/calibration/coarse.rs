@@ -108,7 +108,7 @@ pub(super) fn hypotheses(
         &nominals,
         &by_eye,
         &by_height,
-        input.params.max_view_disagreement_deg,
+        &input.params,
     );
     Ok(Coarse {
         reports,
@@ -181,7 +181,7 @@ fn gather(
     nominals: &[Nominal],
     by_eye: &[Vec<Option<CoarseView>>],
     by_height: &[Vec<Option<CoarseView>>],
-    max_disagreement_deg: f64,
+    params: &CalibrationParams,
 ) -> Vec<Hypothesis> {
     let coarse: Vec<Option<CoarseView>> = usable.iter().map(|(_, c)| Some(*c)).collect();
     let mut hypotheses = candidate_hypotheses(&coarse);
@@ -197,7 +197,7 @@ fn gather(
         );
         let cameras: Vec<_> = nominals.iter().map(|n| n.camera).collect();
         for poses in &mut hypotheses {
-            leave_out_disagreeing(layout, &cameras, poses, max_disagreement_deg);
+            leave_out_disagreeing(layout, &cameras, poses, params);
         }
     }
     hypotheses
@@ -366,7 +366,7 @@ fn placement_hypotheses(
     );
     let mut guesses: Vec<(usize, CoarseView, PlacementGuess)> = Vec::new();
     for (i, c) in confident {
-        let guess = PlacementGuess::of(&nominal(i), &c.pose, pivot);
+        let guess = PlacementGuess::of(&nominal(i), &c.pose, pivot, &input.params.heading_search);
         if guesses.len() < input.params.max_placement_guesses
             && !guess.same_as(&at_nominal, same_heading, same_shift)
             && !guesses

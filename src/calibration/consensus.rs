@@ -3,7 +3,7 @@
 //! them agree best; and the fine stage's start, the mean of the offsets the views imply.
 
 use super::fit::Layout;
-use super::placement::{HEADING_STEP_DEG, MAX_HEADING_DEG};
+use super::placement::HeadingSearch;
 use super::view::CoarseView;
 use super::*;
 use nalgebra::{DVector, UnitQuaternion, Vector3};
@@ -16,7 +16,7 @@ pub(super) fn leave_out_disagreeing(
     layout: &Layout,
     nominals: &[Isometry<World, Camera>],
     poses: &mut [Option<Isometry<World, Camera>>],
-    max_disagreement_deg: f64,
+    params: &CalibrationParams,
 ) {
     let (cameras, posed): (Vec<_>, Vec<_>) = nominals
         .iter()
@@ -26,11 +26,11 @@ pub(super) fn leave_out_disagreeing(
     if posed.len() < 3 {
         return;
     }
-    let heading = coarse_heading(layout, &cameras, &posed);
+    let heading = coarse_heading(layout, &cameras, &posed, &params.heading_search);
     let offsets = implied_offsets(&cameras, &posed, heading);
     let (centre, _) = medoid(&offsets);
     for (pose, offset) in poses.iter_mut().filter(|p| p.is_some()).zip(&offsets) {
-        if angle_deg(&centre, offset) > max_disagreement_deg {
+        if angle_deg(&centre, offset) > params.max_view_disagreement_deg {
             *pose = None;
         }
     }
@@ -73,15 +73,16 @@ pub(super) fn coarse_heading(
     layout: &Layout,
     nominals: &[Isometry<World, Camera>],
     poses: &[Isometry<World, Camera>],
+    search: &HeadingSearch,
 ) -> f64 {
     if !layout.fits_heading() || poses.len() < 2 {
         return 0.0;
     }
-    let steps = (MAX_HEADING_DEG / HEADING_STEP_DEG).round() as i32;
+    let steps = search.steps();
     let mut best = (0.0, medoid(&implied_offsets(nominals, poses, 0.0)).1);
     // Outward from zero, so a flat spread keeps the smallest turn.
     for k in (1..=steps).flat_map(|k| [k, -k]) {
-        let heading = (k as f64 * HEADING_STEP_DEG).to_radians();
+        let heading = (k as f64 * search.step_deg).to_radians();
         let spread = medoid(&implied_offsets(nominals, poses, heading)).1;
         if spread < best.1 - 1e-3 * poses.len() as f64 {
             best = (heading, spread);
@@ -107,7 +108,7 @@ pub(super) fn drop_disagreeing_views(
         .map(|(i, _)| input.views[*i].nominal)
         .collect();
     let poses: Vec<_> = usable.iter().map(|(_, c)| c.pose).collect();
-    let heading = coarse_heading(layout, &nominal, &poses);
+    let heading = coarse_heading(layout, &nominal, &poses, &input.params.heading_search);
     let offsets = implied_offsets(&nominal, &poses, heading);
     let angle = angle_deg;
     let (medoid, _) = medoid(&offsets);

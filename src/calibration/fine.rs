@@ -38,7 +38,7 @@ pub(super) fn fine_fit(
         return vec![Err("no view kept a coarse pose".to_string())];
     }
     let cameras: Vec<_> = nominals_posed.iter().map(|n| n.camera).collect();
-    let heading = coarse_heading(layout, &cameras, &posed);
+    let heading = coarse_heading(layout, &cameras, &posed, &input.params.heading_search);
     let offsets: Vec<_> = posed
         .iter()
         .zip(&nominals_posed)
@@ -68,7 +68,7 @@ pub(super) fn fine_fit(
                 nominals,
                 layout,
                 &r.fit.theta,
-                &input.params.measure,
+                &input.params.fine,
                 r.samples,
             );
             (wide > support(r) + input.params.support_margin)
@@ -228,7 +228,7 @@ fn followed_levers(
     frames: &[FrameSampler],
     refined: &Refined,
 ) -> Vec<Refined> {
-    let params = input.params.fit;
+    let params = input.params.fine.fit;
     let problem = Problem {
         intrinsics: &input.intrinsics,
         nominals,
@@ -312,8 +312,7 @@ fn refine_from(
         nominals,
         layout,
         start,
-        &input.params.measure,
-        &input.params.fit,
+        &input.params.fine,
     )
     .ok_or_else(|| "too few points measured on the field lines for the fine fit".to_string())?;
     if !refined.fit.rms_px.is_finite() {
@@ -345,7 +344,7 @@ fn carry_over(
     coarse: &[Option<Isometry<World, Camera>>],
     start: &DVector<f64>,
 ) -> DVector<f64> {
-    let params = input.params.measure;
+    let params = input.params.fine.measure;
     let observations: Vec<_> = coarse
         .iter()
         .enumerate()
@@ -363,7 +362,7 @@ fn carry_over(
     let loose = FitParams {
         huber_px: 1e3,
         reject_scales: 1e3,
-        ..input.params.fit
+        ..input.params.fine.fit
     };
     super::fit::fit(
         &input.intrinsics,

@@ -6,10 +6,10 @@
 //! Pixel bounds elsewhere are stated for a 640 px wide frame and scaled with
 //! [`crate::geometry::resolution_scale`].
 
-use super::fit::FitParams;
 use super::levers::LeverParams;
+use super::placement::HeadingSearch;
+use super::refine::FineParams;
 use super::view::CoarseParams;
-use crate::pipeline::measure::MeasureParams;
 
 /// The steps' tuning (coarse hypotheses, fine restarts, the choice, the left-out views), and
 /// the stages' settings the steps hand down.
@@ -17,10 +17,11 @@ use crate::pipeline::measure::MeasureParams;
 pub struct CalibrationParams {
     /// The coarse stages of one view (alignment, line passes, their own tuning).
     pub coarse: CoarseParams,
-    /// The stripe measurement of the fine stage.
-    pub measure: MeasureParams,
-    /// The robust fit of the fine stage.
-    pub fit: FitParams,
+    /// The fine stage: its rounds' windows, the stripe measurement and the robust fit.
+    pub fine: FineParams,
+    /// The grid a robot's heading error is searched on (placement guesses, the views'
+    /// consensus).
+    pub heading_search: HeadingSearch,
     /// What makes a lever of a 6-DoF fit, followed from where the fit would be without it.
     pub levers: LeverParams,
     /// Headings (deg) of the extra starts tried when no view matched confidently from the
@@ -79,8 +80,8 @@ impl Default for CalibrationParams {
     fn default() -> Self {
         Self {
             coarse: CoarseParams::default(),
-            measure: MeasureParams::default(),
-            fit: FitParams::default(),
+            fine: FineParams::default(),
+            heading_search: HeadingSearch::default(),
             levers: LeverParams::default(),
             turned_starts_deg: [10.0, -10.0],
             same_guess_heading_deg: 1.5,

@@ -21,10 +21,32 @@ pub struct PlacementGuess {
     pub offset: UnitQuaternion<f64>,
 }
 
-/// Largest heading correction a guess may take, or the views' coarse poses are searched
-/// for (deg), and the step it is searched with.
-pub(super) const MAX_HEADING_DEG: f64 = 25.0;
-pub(super) const HEADING_STEP_DEG: f64 = 0.25;
+/// The grid a robot's heading error is searched on, by a placement guess and by the views'
+/// consensus: up to `max_deg` either way (a robot set down by eye is off by up to ±15°), in
+/// steps of `step_deg` (well under what the coarse stages tell apart).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingSearch {
+    /// Largest heading error searched (deg).
+    pub max_deg: f64,
+    /// The search step (deg).
+    pub step_deg: f64,
+}
+
+impl Default for HeadingSearch {
+    fn default() -> Self {
+        Self {
+            max_deg: 25.0,
+            step_deg: 0.25,
+        }
+    }
+}
+
+impl HeadingSearch {
+    /// Steps either side of zero.
+    pub fn steps(&self) -> i32 {
+        (self.max_deg / self.step_deg).round() as i32
+    }
+}
 
 impl PlacementGuess {
     /// The guess one view's coarse pose gives: the heading that leaves the smallest offset
@@ -34,14 +56,15 @@ impl PlacementGuess {
         nominal: &Isometry<World, Camera>,
         coarse: &Isometry<World, Camera>,
         pivot: [f64; 2],
+        search: &HeadingSearch,
     ) -> Self {
         let offset_under = |heading: f64| {
             let unturn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -heading);
             nominal.inner.rotation.inverse() * unturn * coarse.inner.rotation
         };
-        let steps = (MAX_HEADING_DEG / HEADING_STEP_DEG).round() as i32;
+        let steps = search.steps();
         let heading = (-steps..=steps)
-            .map(|k| (k as f64 * HEADING_STEP_DEG).to_radians())
+            .map(|k| (k as f64 * search.step_deg).to_radians())
             .min_by(|a, b| {
                 offset_under(*a)
                     .angle()
@@ -119,7 +142,12 @@ mod tests {
         };
         let true_pose = |n: &Isometry<World, Camera>| truth * *n * offset;
         let reference = nominal(-30.0, 18.0);
-        let guess = PlacementGuess::of(&reference, &true_pose(&reference), pivot);
+        let guess = PlacementGuess::of(
+            &reference,
+            &true_pose(&reference),
+            pivot,
+            &HeadingSearch::default(),
+        );
         for (yaw, pitch, within_deg) in [(30.0, 18.0, 1e-3), (10.0, 8.0, 1.0)] {
             let n = nominal(yaw, pitch);
             let predicted = guess.predict(&n, pivot);

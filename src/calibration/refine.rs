@@ -10,17 +10,38 @@ use crate::pipeline::contrast::{stripe_contrast, ContrastParams, StripeContrast}
 use crate::pipeline::measure::{measure_stripes, model_points, FrameSampler, MeasureParams};
 use nalgebra::DVector;
 
-/// Search windows of the successive rounds at 640 px width (px); scaled with the width. The
-/// last window is measured twice: once more at the converged pose, so that which points the
-/// final fit sees no longer depends on where the coarse stages started it (suite: the
-/// rotation-only median moved by up to 0.006° with the start before).
-pub const WINDOWS_PX: [f64; 5] = [8.0, 5.0, 3.0, 2.0, 2.0];
+/// The fine stage's settings: its rounds' schedule, the stripe measurement and the fit.
+#[derive(Debug, Clone, Copy)]
+pub struct FineParams {
+    /// The stripe measurement (its window is set per round).
+    pub measure: MeasureParams,
+    /// The robust fit.
+    pub fit: FitParams,
+    /// Search windows of the successive rounds at 640 px width (px); scaled with the width.
+    /// Shrinking windows keep a measurement from jumping to a neighbouring line once the
+    /// model is near. The last window is measured twice: once more at the converged pose, so
+    /// that which points the final fit sees no longer depends on where the coarse stages
+    /// started it.
+    pub windows_px: [f64; 5],
+    /// How much wider the early rounds space their samples than the last two: they only
+    /// bring the model near, at half the cost.
+    pub early_spacing_factor: f64,
+    /// Levenberg-Marquardt iterations of the rounds before the last two (without placement,
+    /// which needs every iteration).
+    pub early_iterations: usize,
+}
 
-/// How much wider the early rounds space their samples than the last two.
-const EARLY_SPACING_FACTOR: f64 = 2.0;
-
-/// Levenberg-Marquardt iterations of the rounds before the last (without placement).
-const EARLY_ITERATIONS: usize = 6;
+impl Default for FineParams {
+    fn default() -> Self {
+        Self {
+            measure: MeasureParams::default(),
+            fit: FitParams::default(),
+            windows_px: [8.0, 5.0, 3.0, 2.0, 2.0],
+            early_spacing_factor: 2.0,
+            early_iterations: 6,
+        }
+    }
+}
 
 /// The fine fit over all views, with what it measured.
 #[derive(Debug, Clone)]
@@ -46,9 +67,9 @@ pub fn refine(
     nominals: &[Nominal],
     layout: &Layout,
     start: &DVector<f64>,
-    measure: &MeasureParams,
-    fit_params: &FitParams,
+    params: &FineParams,
 ) -> Option<Refined> {
+    let (measure, fit_params) = (&params.measure, &params.fit);
     // Splits below (the stripe measurement) use the second core only when it is idle.
     let _busy = crate::pipeline::parallel::Busy::enter();
     let scale = intrinsics.resolution_scale();
@@ -65,6 +86,9 @@ pub fn refine(
             ..*fit_params
         },
         fit_params,
+        windows_px: params.windows_px,
+        early_spacing_factor: params.early_spacing_factor,
+        early_iterations: params.early_iterations,
         scale,
     };
     let (last, prior_row_px) = rounds.shrinking_windows(start)?;
@@ -83,6 +107,10 @@ struct Rounds<'a> {
     fit_params: &'a FitParams,
     /// `fit_params` with the robust loss's scale in the frame's pixels.
     scaled: FitParams,
+    /// The rounds' schedule (`FineParams`).
+    windows_px: [f64; 5],
+    early_spacing_factor: f64,
+    early_iterations: usize,
     /// The frame's width over the reference 640 px.
     scale: f64,
 }
@@ -94,7 +122,7 @@ impl Rounds<'_> {
         !(l.translation || l.placement || l.height || l.body)
     }
 
-    /// The rounds of [`WINDOWS_PX`]: stripes measured where the model lies, then fitted;
+    /// The rounds of `FineParams::windows_px`: stripes measured where the model lies, then fitted;
     /// the last round's fit and the prior's weight per row it measured (the frames' noise
     /// per sample). `None` when the first round measured too few points.
     fn shrinking_windows(&self, start: &DVector<f64>) -> Option<(Refined, f64)> {
@@ -104,10 +132,11 @@ impl Rounds<'_> {
         // A stated placement prior weighs against the frames by their noise per sample, which
         // each round measures for the next (the robust loss's scale before the first).
         let mut prior_row_px = self.scaled.huber_px;
-        for (round, window) in WINDOWS_PX.into_iter().enumerate() {
+        let windows = self.windows_px;
+        for (round, window) in windows.into_iter().enumerate() {
             // The early rounds, which only bring the model near, sample half as densely.
-            let sparse = if round + 2 < WINDOWS_PX.len() {
-                EARLY_SPACING_FACTOR
+            let sparse = if round + 2 < windows.len() {
+                self.early_spacing_factor
             } else {
                 1.0
             };
@@ -136,8 +165,8 @@ impl Rounds<'_> {
             // few iterations do that; the last two rounds (the smallest window, then the same
             // once more at the converged pose) converge fully. A placement fit
             // (eight or more parameters, shift and rotation traded off) needs every iteration.
-            let iterations = if round + 2 < WINDOWS_PX.len() && !layout.placement {
-                self.fit_params.iterations.min(EARLY_ITERATIONS)
+            let iterations = if round + 2 < windows.len() && !layout.placement {
+                self.fit_params.iterations.min(self.early_iterations)
             } else {
                 self.fit_params.iterations
             };
@@ -293,12 +322,13 @@ pub fn first_window_share(
     nominals: &[Nominal],
     layout: &Layout,
     theta: &DVector<f64>,
-    measure: &MeasureParams,
+    fine: &FineParams,
     samples: usize,
 ) -> f64 {
+    let measure = &fine.measure;
     let scale = intrinsics.resolution_scale();
     let params = MeasureParams {
-        window_px: WINDOWS_PX[0] * scale,
+        window_px: fine.windows_px[0] * scale,
         spacing_px: measure.spacing_px * scale,
         ..*measure
     };
@@ -383,8 +413,7 @@ mod tests {
                 &[Nominal::plain(nominal)],
                 &layout,
                 &start,
-                &MeasureParams::default(),
-                &FitParams::default(),
+                &FineParams::default(),
             )
             .expect("enough stripe points");
             let fitted = layout.offset(&r.fit.theta);

@@ -83,6 +83,11 @@ pub struct PassTuning {
     pub pnp_max_rotation_deg: f64,
     /// Largest shift (mm) by which PnP may move the matching's pose.
     pub pnp_max_shift_mm: f64,
+    /// A pass is confident with this many matched lines or more: fewer leave the pose open
+    /// to a wrong assignment, so the other starts are tried.
+    pub confident_lines: usize,
+    /// ...at this mean distance of the matched lines from their model edges (px) or better.
+    pub confident_score_px: f64,
 }
 
 impl Default for PassTuning {
@@ -102,6 +107,8 @@ impl Default for PassTuning {
             settled_score_px: 2.5,
             pnp_max_rotation_deg: 2.0,
             pnp_max_shift_mm: 150.0,
+            confident_lines: 4,
+            confident_score_px: 2.0,
         }
     }
 }
@@ -129,6 +136,9 @@ pub struct CoarseView {
     /// Whether a confident first pass from the alignment gave it, so that the passes from
     /// the nominal pose were never tried.
     pub from_alignment: bool,
+    /// Whether the last pass matched enough lines closely enough to be sure of them
+    /// (`PassTuning::confident_lines`, `confident_score_px`); never for the alignment alone.
+    pub sure: bool,
 }
 
 impl CoarseView {
@@ -417,6 +427,7 @@ fn from_unsure_alignment(
         alternative: loose,
         runners_up,
         from_alignment: false,
+        sure: false,
     }
 }
 
@@ -460,14 +471,10 @@ fn apart_deg(a: &Isometry<World, Camera>, b: &Isometry<World, Camera>) -> f64 {
 const NOMINAL_PASS: &str = "1nominal";
 const WIDE_ALIGNED_PASS: &str = "1wide";
 
-/// A pass is confident with this many matched lines at this mean distance (px) or better.
-const CONFIDENT_LINES: usize = 4;
-const CONFIDENT_SCORE_PX: f64 = 2.0;
-
 impl CoarseView {
     /// Whether the last pass matched enough lines closely enough to be sure of them.
     pub fn confident(&self) -> bool {
-        self.lines >= CONFIDENT_LINES && self.matched_px <= CONFIDENT_SCORE_PX
+        self.sure
     }
     /// A confident pass beats any unsure one; then more lines, then the lower score.
     fn better_than(&self, other: &CoarseView) -> bool {
@@ -564,16 +571,20 @@ fn one_pass(
         score_px = matching.score_px,
         "coarse pass"
     );
+    let lines = matching.matches.len();
+    let matched_px =
+        matching.matches.iter().map(|m| m.distance_px).sum::<f64>() / lines.max(1) as f64;
+    let tuning = &params.passes;
     Ok(CoarseView {
         pose,
-        lines: matching.matches.len(),
+        lines,
         corners: points.len(),
         score_px: matching.score_px,
-        matched_px: matching.matches.iter().map(|m| m.distance_px).sum::<f64>()
-            / matching.matches.len().max(1) as f64,
+        matched_px,
         alternative: None,
         runners_up: [None; RUNNERS_UP],
         from_alignment: false,
+        sure: lines >= tuning.confident_lines && matched_px <= tuning.confident_score_px,
     })
 }
 
