@@ -69,7 +69,6 @@ pub fn refine(
     start: &DVector<f64>,
     params: &FineParams,
 ) -> Option<Refined> {
-    let (measure, fit_params) = (&params.measure, &params.fit);
     // Splits below (the stripe measurement) use the second core only when it is idle.
     let _busy = crate::pipeline::parallel::Busy::enter();
     let scale = intrinsics.resolution_scale();
@@ -79,16 +78,12 @@ pub fn refine(
         model,
         nominals,
         layout,
-        measure,
+        params,
         // The robust loss's scale in the frame's pixels.
         scaled: FitParams {
-            huber_px: fit_params.huber_px * scale,
-            ..*fit_params
+            huber_px: params.fit.huber_px * scale,
+            ..params.fit
         },
-        fit_params,
-        windows_px: params.windows_px,
-        early_spacing_factor: params.early_spacing_factor,
-        early_iterations: params.early_iterations,
         scale,
     };
     let (last, prior_row_px) = rounds.shrinking_windows(start)?;
@@ -103,14 +98,10 @@ struct Rounds<'a> {
     model: &'a FieldModel,
     nominals: &'a [Nominal],
     layout: &'a Layout,
-    measure: &'a MeasureParams,
-    fit_params: &'a FitParams,
-    /// `fit_params` with the robust loss's scale in the frame's pixels.
+    /// The schedule, the measurement and the fit.
+    params: &'a FineParams,
+    /// `params.fit` with the robust loss's scale in the frame's pixels.
     scaled: FitParams,
-    /// The rounds' schedule (`FineParams`).
-    windows_px: [f64; 5],
-    early_spacing_factor: f64,
-    early_iterations: usize,
     /// The frame's width over the reference 640 px.
     scale: f64,
 }
@@ -132,18 +123,18 @@ impl Rounds<'_> {
         // A stated placement prior weighs against the frames by their noise per sample, which
         // each round measures for the next (the robust loss's scale before the first).
         let mut prior_row_px = self.scaled.huber_px;
-        let windows = self.windows_px;
+        let windows = self.params.windows_px;
         for (round, window) in windows.into_iter().enumerate() {
             // The early rounds, which only bring the model near, sample half as densely.
             let sparse = if round + 2 < windows.len() {
-                self.early_spacing_factor
+                self.params.early_spacing_factor
             } else {
                 1.0
             };
             let params = MeasureParams {
                 window_px: window * scale,
-                spacing_px: self.measure.spacing_px * scale * sparse,
-                ..*self.measure
+                spacing_px: self.params.measure.spacing_px * scale * sparse,
+                ..self.params.measure
             };
             let measured = crate::pipeline::parallel::map(self.frames.len(), |v| {
                 let view = CameraView::new(*self.intrinsics, layout.pose(&theta, &nominals[v]));
@@ -166,9 +157,9 @@ impl Rounds<'_> {
             // once more at the converged pose) converge fully. A placement fit
             // (eight or more parameters, shift and rotation traded off) needs every iteration.
             let iterations = if round + 2 < windows.len() && !layout.placement {
-                self.fit_params.iterations.min(self.early_iterations)
+                self.params.fit.iterations.min(self.params.early_iterations)
             } else {
-                self.fit_params.iterations
+                self.params.fit.iterations
             };
             let fp = FitParams {
                 iterations,
@@ -208,7 +199,7 @@ impl Rounds<'_> {
                 nominals: self.nominals,
                 observations: &refined.observations,
                 layout: self.layout,
-                params: self.fit_params,
+                params: &self.params.fit,
             };
             refined.fit = shared_line_estimate(&problem, refined.fit.clone());
         }
@@ -220,8 +211,8 @@ impl Rounds<'_> {
     fn at_pose(&self, refined: Refined) -> Refined {
         let theta = &refined.fit.theta;
         let spacing = MeasureParams {
-            spacing_px: self.measure.spacing_px * self.scale,
-            ..*self.measure
+            spacing_px: self.params.measure.spacing_px * self.scale,
+            ..self.params.measure
         };
         let views: Vec<CameraView> = (0..self.frames.len())
             .map(|v| CameraView::new(*self.intrinsics, self.layout.pose(theta, &self.nominals[v])))
