@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod joints;
+pub mod lola;
 
 use std::time::Duration;
 
