@@ -29,6 +29,10 @@ pub enum JointError {
         /// Shared-memory name.
         name: String,
     },
+    /// LoLA's socket (`source = "lola"`): it cannot be reached, it went away, or it sends
+    /// what LoLA does not. The text is the whole message, naming the socket and the fix.
+    #[error("{0}")]
+    Lola(String),
     /// A system call on the object failed (most often: permission denied).
     #[error(
         "joint memory {} cannot be read (backend {backend}): {action} failed: {source}; \

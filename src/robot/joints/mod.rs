@@ -36,7 +36,7 @@ mod shm;
 
 pub use super::monotonic_now;
 pub use camcal::CamcalShmWriter;
-pub use config::{JointBackendKind, JointsConfig};
+pub use config::{JointBackendKind, JointsConfig, DEFAULT_LOLA_SOCKET};
 pub use error::JointError;
 
 use std::time::{Duration, Instant};
@@ -150,6 +150,12 @@ pub trait JointSource: Send {
 /// Opens the configured backend: maps its memory and checks its size and header. Freshness is
 /// checked by each `read`.
 pub fn open(config: &JointsConfig) -> Result<Box<dyn JointSource>, JointError> {
+    if config.source == JointBackendKind::Lola {
+        // LoLA's client also answers every cycle and moves the head: `robot::lola` opens it.
+        return Err(JointError::Lola(
+            "LoLA is not a shared memory: robot::lola::LolaClient opens it".into(),
+        ));
+    }
     let max_age = Duration::from_millis(config.max_age_ms);
     let (backend, default_name) = backend_names(config.source);
     let name = config.shm_name.as_deref().unwrap_or(default_name);
@@ -164,6 +170,7 @@ pub fn open(config: &JointsConfig) -> Result<Box<dyn JointSource>, JointError> {
         JointBackendKind::Naodevils => {
             Box::new(Reader::new(naodevils::NdReader::open(name, max_age)?))
         }
+        JointBackendKind::Lola => unreachable!("returned above"),
     })
 }
 
@@ -173,6 +180,7 @@ pub fn backend_names(kind: JointBackendKind) -> (&'static str, &'static str) {
         JointBackendKind::NaoCamcal => (camcal::BACKEND, camcal::DEFAULT_NAME),
         JointBackendKind::BhumanLbh => (bhuman_lbh::BACKEND, bhuman_lbh::DEFAULT_NAME),
         JointBackendKind::Naodevils => (naodevils::BACKEND, naodevils::DEFAULT_NAME),
+        JointBackendKind::Lola => ("lola", DEFAULT_LOLA_SOCKET),
     }
 }
 

@@ -11,5 +11,4 @@ pub use protocol::{
     take_message, ActuatorMessage, BadMessage, HeadCommand, Leds, Rgb, SensorMessage,
 };
 
-/// LoLA's socket on NAO OS 2.8.
-pub const DEFAULT_SOCKET: &str = "/tmp/robocup";
+pub use crate::robot::joints::DEFAULT_LOLA_SOCKET as DEFAULT_SOCKET;
