@@ -285,7 +285,11 @@ const MAX_IMU_RAD: f32 = std::f32::consts::PI;
 
 /// Refuses a sample holding a value no robot reports: NaN or infinite anywhere the daemon
 /// reads, an angle beyond [`MAX_JOINT_RAD`] / [`MAX_IMU_RAD`]. The first such value is named.
-fn check_values(backend: &'static str, name: &str, sample: &JointSample) -> Result<(), JointError> {
+pub(crate) fn check_values(
+    backend: &'static str,
+    name: &str,
+    sample: &JointSample,
+) -> Result<(), JointError> {
     let bad = |field: String, value: f32, bound_rad: Option<f32>| JointError::BadValue {
         backend,
         name: name.to_string(),
@@ -382,7 +386,7 @@ mod tests {
         let config = JointsConfig {
             source: JointBackendKind::Naodevils,
             shm_name: Some(format!("/nao_camcal_missing_{}", std::process::id())),
-            max_age_ms: 100,
+            ..JointsConfig::default()
         };
         let err = open(&config).err().expect("no such memory");
         assert!(matches!(
