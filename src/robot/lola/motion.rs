@@ -63,8 +63,8 @@ impl HeadMotion {
                 self.stiffness = (self.stiffness + rate).min(drive.stiffness);
                 // Move only once the head is held firmly enough to follow.
                 if self.stiffness >= 0.5 * drive.stiffness {
-                    for axis in 0..2 {
-                        self.move_axis(axis, target[axis], dt, drive);
+                    for (axis, &to) in target.iter().enumerate() {
+                        self.move_axis(axis, to, dt, drive);
                     }
                 }
             }
