@@ -31,6 +31,7 @@ fn config(source: JointBackendKind, name: &str) -> JointsConfig {
         source,
         shm_name: Some(name.to_string()),
         max_age_ms: MAX_AGE_MS,
+        ..JointsConfig::default()
     }
 }
 

@@ -46,6 +46,7 @@ fn layout_size(kind: JointBackendKind) -> usize {
         JointBackendKind::NaoCamcal => CC_SIZE,
         JointBackendKind::BhumanLbh => LBH_SIZE,
         JointBackendKind::Naodevils => ND_SIZE,
+        JointBackendKind::Lola => unreachable!("LoLA is a socket, not a layout"),
     }
 }
 
@@ -67,6 +68,7 @@ fn put_u32(bytes: &mut [u8], offset: usize, value: u32) {
 /// or buffer, so whichever the index picks holds the value.
 fn read_floats(kind: JointBackendKind) -> Vec<(Vec<usize>, u8)> {
     match kind {
+        JointBackendKind::Lola => unreachable!("LoLA is a socket, not a layout"),
         JointBackendKind::NaoCamcal => (0..25)
             .map(|l| (vec![24 + 4 * l], 0))
             .chain((0..2).map(|i| (vec![124 + 4 * i], 1)))
@@ -104,6 +106,7 @@ fn read_floats(kind: JointBackendKind) -> Vec<(Vec<usize>, u8)> {
 fn good_sample(kind: JointBackendKind) -> Vec<u8> {
     let mut bytes = vec![0u8; layout_size(kind)];
     match kind {
+        JointBackendKind::Lola => unreachable!("LoLA is a socket, not a layout"),
         JointBackendKind::NaoCamcal => {
             put_u32(&mut bytes, 0, 0x4A43_434E);
             put_u32(&mut bytes, 4, 1);
@@ -152,6 +155,7 @@ fn stamp(kind: JointBackendKind, bytes: &mut [u8]) {
 /// interpret: changing them makes the change-dated readers accept a sample.
 fn tick_offsets(kind: JointBackendKind) -> Vec<usize> {
     match kind {
+        JointBackendKind::Lola => unreachable!("LoLA is a socket, not a layout"),
         JointBackendKind::NaoCamcal => Vec::new(),
         JointBackendKind::BhumanLbh => (0..3)
             .map(|r| LBH_ROWS + r * LBH_ROW_BYTES + 4 * 137)
@@ -261,6 +265,7 @@ fn read_as(
         source: kind,
         shm_name: Some(object.name.clone()),
         max_age_ms,
+        ..JointsConfig::default()
     };
     let started = Instant::now();
     let result = joints::open(&config).and_then(|mut source| {
