@@ -85,7 +85,7 @@ fn main() -> ExitCode {
         Command::Lines(args) => {
             nao_camcal::inspect::run_lines(&args.frames, args.debug_dir.as_deref())
         }
-        Command::Run(args) => daemon::run(args.config.as_deref(), cli.verbose),
+        Command::Run(args) => daemon::run(args.config.as_deref(), args.standalone, cli.verbose),
         Command::Trigger(args) => daemon::trigger(args.config.as_deref()),
         Command::Joints(args) => daemon::joints(&args.options()),
         Command::Doctor(args) => daemon::doctor(args.config.as_deref()),

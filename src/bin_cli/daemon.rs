@@ -12,6 +12,10 @@ pub struct RunArgs {
     /// /etc/nao-camcal/nao-camcal.toml, then built-in defaults).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Standalone: be LoLA's client and move the head through the poses itself (as
+    /// `[joints] source = "lola"`). Stop the team framework first; the robot must sit.
+    #[arg(long)]
+    pub standalone: bool,
 }
 
 /// `nao-camcal trigger`.
@@ -28,7 +32,7 @@ pub struct JointsArgs {
     /// Configuration file (for the joint backend).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Backend to read instead of the configured one: nao-camcal, bhuman-lbh or naodevils.
+    /// Backend to read instead of the configured one: nao-camcal, bhuman-lbh, naodevils or lola.
     #[arg(long)]
     pub source: Option<String>,
     /// Print JSON instead of a line for a person.

@@ -50,14 +50,17 @@ fn fail(code: u8, message: impl std::fmt::Display) -> ExitCode {
 
 /// Runs the service until SIGTERM, with the config file given, else the first of
 /// [`default_config_paths`] that exists, else the built-in defaults.
-pub fn run(config: Option<&Path>, verbose: u8) -> ExitCode {
+pub fn run(config: Option<&Path>, standalone: bool, verbose: u8) -> ExitCode {
     init_daemon_logging(verbose);
-    let (config, from) = match load_config(config) {
+    let (mut config, from) = match load_config(config) {
         Ok(c) => c,
         // stderr reaches the journal under systemd: one line, not a log record too.
         Err(e) => return fail(2, e),
     };
     tracing::info!(config = %from, "configuration from {from}");
+    if standalone {
+        config.joints.source = JointBackendKind::Lola;
+    }
     let context = match Context::new(config) {
         Ok(c) => c,
         Err(e) => return fail(2, e),
@@ -117,8 +120,9 @@ fn backend_of(name: &str) -> Result<JointBackendKind, String> {
         "nao-camcal" => Ok(JointBackendKind::NaoCamcal),
         "bhuman-lbh" => Ok(JointBackendKind::BhumanLbh),
         "naodevils" => Ok(JointBackendKind::Naodevils),
+        "lola" => Ok(JointBackendKind::Lola),
         other => Err(format!(
-            "unknown joint source \"{other}\": choose nao-camcal, bhuman-lbh or naodevils"
+            "unknown joint source \"{other}\": choose nao-camcal, bhuman-lbh, naodevils or lola"
         )),
     }
 }
@@ -153,7 +157,28 @@ pub fn joints(args: &JointsOptions) -> ExitCode {
 }
 
 fn fresh_sample(config: &DaemonConfig) -> Result<(joints::JointSample, &'static str), String> {
-    let mut source = joints::open(&config.joints).map_err(|e| e.to_string())?;
+    // LoLA is read as its client with the head limp (every command has stiffness 0), and
+    // closed again once the sample is read.
+    let lola = match config.joints.source {
+        JointBackendKind::Lola => Some(
+            crate::robot::lola::LolaClient::connect(
+                &config.joints.lola_socket,
+                crate::robot::lola::HeadDrive {
+                    stiffness: 0.0,
+                    ramp_s: 0.1,
+                    speed_deg_s: 1.0,
+                },
+                Duration::from_millis(config.standalone.watchdog_ms),
+            )
+            .map_err(|e| e.to_string())?,
+        ),
+        _ => None,
+    };
+    let max_age = Duration::from_millis(config.joints.max_age_ms);
+    let mut source: Box<dyn joints::JointSource> = match &lola {
+        Some(client) => Box::new(client.joints(max_age)),
+        None => joints::open(&config.joints).map_err(|e| e.to_string())?,
+    };
     let backend = source.backend();
     let patience = Duration::from_millis(config.joints.max_age_ms.max(100).saturating_mul(2));
     read_fresh(source.as_mut(), patience)

@@ -143,6 +143,8 @@ pub struct DaemonConfig {
     pub output: OutputConfig,
     /// `[debug]`: overlay pictures for review.
     pub debug: DebugConfig,
+    /// `[standalone]`: how the head is moved with `[joints] source = "lola"`.
+    pub standalone: StandaloneConfig,
 }
 
 impl DaemonConfig {
@@ -350,6 +352,60 @@ impl Default for CalibrationConfig {
             body_min_yaw_span_deg: 40.0,
             heading: BodyFit::Auto,
             heading_min_pitch_span_deg: 8.0,
+        }
+    }
+}
+
+/// `[standalone]`: with `[joints] source = "lola"` nao-camcal is LoLA's client and moves the
+/// head itself through every yaw at every pitch, holding it still at each for a view.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StandaloneConfig {
+    /// Head yaws visited (deg, positive looks left).
+    pub yaws_deg: Vec<f64>,
+    /// Head pitches, each visited at every yaw (deg, positive looks down).
+    pub pitches_deg: Vec<f64>,
+    /// Head stiffness while it is moved and held (0 to 1): low, so a hand can overrule it.
+    pub head_stiffness: f32,
+    /// Time to ramp the stiffness from 0 to `head_stiffness`, and back (ms).
+    pub ramp_ms: u64,
+    /// Top head speed (deg/s).
+    pub head_speed_deg_s: f64,
+    /// Longest time for the head to reach a pose before the calibration fails (ms).
+    pub reach_ms: u64,
+    /// Longest time the head is held at a pose waiting for a view before it moves on (ms).
+    pub hold_ms: u64,
+    /// A head goal not renewed for this long is dropped and the head let go (ms).
+    pub watchdog_ms: u64,
+}
+
+impl StandaloneConfig {
+    /// The poses in the order visited: the yaws left to right at the first pitch, back
+    /// right to left at the next, so the head never sweeps across twice.
+    pub fn poses(&self) -> Vec<[f64; 2]> {
+        let mut poses = Vec::new();
+        for (k, &pitch) in self.pitches_deg.iter().enumerate() {
+            let mut yaws = self.yaws_deg.clone();
+            if k % 2 == 1 {
+                yaws.reverse();
+            }
+            poses.extend(yaws.into_iter().map(|yaw| [yaw, pitch]));
+        }
+        poses
+    }
+}
+
+impl Default for StandaloneConfig {
+    fn default() -> Self {
+        Self {
+            yaws_deg: vec![-40.0, -20.0, 0.0, 20.0, 40.0],
+            pitches_deg: vec![10.0, 20.0],
+            head_stiffness: 0.3,
+            ramp_ms: 400,
+            head_speed_deg_s: 60.0,
+            reach_ms: 4000,
+            hold_ms: 3000,
+            watchdog_ms: 1000,
         }
     }
 }

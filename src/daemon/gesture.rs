@@ -97,6 +97,9 @@ enum Phase {
 /// Debounced detector of the calibration gesture, fed with every touch sample.
 #[derive(Debug, Clone)]
 pub struct GestureDetector {
+    /// The front head button must come first (the SPL gesture); standalone mode, whose
+    /// framework is stopped, takes the chest hold alone.
+    head_first: bool,
     chest_hold: Duration,
     head_to_chest: Duration,
     head: Debounced,
@@ -108,11 +111,21 @@ impl GestureDetector {
     /// A detector with the hold and the head-to-chest window of `[trigger]`.
     pub fn new(config: &TriggerConfig) -> Self {
         Self {
+            head_first: true,
             chest_hold: Duration::from_millis(config.chest_hold_ms),
             head_to_chest: Duration::from_millis(config.head_to_chest_ms),
             head: Debounced::default(),
             chest: Debounced::default(),
             phase: Phase::Idle,
+        }
+    }
+
+    /// A detector of the chest button held `chest_hold_ms` alone, for standalone mode: the
+    /// team framework is stopped, so the button has no game role to clash with.
+    pub fn chest_only(config: &TriggerConfig) -> Self {
+        Self {
+            head_first: false,
+            ..Self::new(config)
         }
     }
 
@@ -146,6 +159,10 @@ impl GestureDetector {
             (Phase::Idle | Phase::Armed { .. }, true, true) => {
                 self.phase = Phase::HeadDown;
                 None
+            }
+            (Phase::Idle, false, true) if !self.head_first => {
+                self.phase = Phase::ChestDown { since: edge.at };
+                Some(GestureEvent::ChestHoldStarted)
             }
             (Phase::HeadDown, true, false) => {
                 self.phase = Phase::Armed {
@@ -283,6 +300,29 @@ mod tests {
         // Chest down at 800 ms (first sample 804); the hold completes at 1804, debounce aside.
         let fired = triggers(&events)[0];
         assert!((1800..1830).contains(&fired), "fired at {fired} ms");
+    }
+
+    #[test]
+    fn standalone_takes_the_chest_hold_alone_and_still_times_it() {
+        let config = TriggerConfig::default();
+        let mut d = GestureDetector::chest_only(&config);
+        let mut fired = Vec::new();
+        let mut t = 0;
+        while t <= 4000 {
+            let chest = (500..1700).contains(&t) || (2500..2900).contains(&t);
+            if d.update(Duration::from_millis(t), false, chest) == Some(GestureEvent::Triggered) {
+                fired.push(t);
+            }
+            t += 12;
+        }
+        // Fired once, a second after the first press began; the 0.4 s press is too short.
+        assert_eq!(fired.len(), 1, "{fired:?}");
+        assert!((1500..1560).contains(&fired[0]), "{fired:?}");
+        let mut spl = GestureDetector::new(&config);
+        let none = (0..400).any(|k| {
+            spl.update(Duration::from_millis(k * 12), false, k > 40) == Some(GestureEvent::Triggered)
+        });
+        assert!(!none, "the SPL gesture needs the head button first");
     }
 
     #[test]

@@ -8,4 +8,5 @@ pub mod logging;
 pub mod notify;
 pub mod service;
 pub mod session;
+pub mod standalone;
 pub mod trigger;

@@ -20,7 +20,9 @@ use crate::debug::{DebugDir, NoDebug};
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::Intrinsics;
 use crate::robot::camera::{monotonic_now, ReopeningSource};
-use crate::robot::joints::{self, JointSample, JointSource};
+use crate::robot::joints::{self, JointBackendKind, JointSample, JointSource};
+use crate::robot::lola::{HeadControl, HeadDrive, LolaClient, LolaJoints};
+use super::standalone::{self, leds, HeadTour, TourStep};
 use crate::store::{self, CalibrationRecord, WrittenFiles};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -83,6 +85,8 @@ pub struct Joints {
     /// When the polling thread last went round its loop (ms on CLOCK_MONOTONIC): the
     /// watchdog is fed only while it does.
     heartbeat_ms: std::sync::atomic::AtomicU64,
+    /// Signalled when LoLA is gone for good (standalone mode): the service ends.
+    lola_lost: tokio::sync::Notify,
 }
 
 impl Joints {
@@ -96,6 +100,7 @@ impl Joints {
                 describe_joints(config)
             ))),
             heartbeat_ms: std::sync::atomic::AtomicU64::new(monotonic_ms()),
+            lola_lost: tokio::sync::Notify::new(),
         }
     }
 
@@ -161,10 +166,26 @@ fn monotonic_ms() -> u64 {
 /// Reads the joint memory until `stop`: keeps the history, feeds the gesture detector and
 /// fires gesture triggers. A missing or stale memory is logged once when it starts and once
 /// when it ends, and retried.
-fn poll_joints(context: &Context, joints: &Joints, sender: &TriggerSender, stop: &AtomicBool) {
+///
+/// With `lola` (standalone mode) the samples come from LoLA's client instead, the chest
+/// button alone is the gesture, and a LoLA that is gone ends the polling and, through
+/// `Joints::lola_lost`, the service: LoLA is not reopened behind a framework that may have
+/// taken it.
+fn poll_joints(
+    context: &Context,
+    joints: &Joints,
+    lola: Option<LolaJoints>,
+    sender: &TriggerSender,
+    stop: &AtomicBool,
+) {
     let config = &context.config;
-    let mut gesture = GestureDetector::new(&config.trigger);
-    let mut source: Option<Box<dyn JointSource>> = None;
+    let standalone = lola.is_some();
+    let mut gesture = match standalone {
+        true => GestureDetector::chest_only(&config.trigger),
+        false => GestureDetector::new(&config.trigger),
+    };
+    let mut source: Option<Box<dyn JointSource>> =
+        lola.map(|l| Box::new(l) as Box<dyn JointSource>);
     // Logged once when a kind of problem starts and once when it ends: the text changes
     // (a stale memory's age grows), the kind does not.
     let mut logged: Option<Option<std::mem::Discriminant<joints::JointError>>> = None;
@@ -202,12 +223,17 @@ fn poll_joints(context: &Context, joints: &Joints, sender: &TriggerSender, stop:
                             sample.chest_pressed(),
                         ),
                         sender,
+                        standalone,
                     );
                 }
                 joints.history().push(sample);
             }
             Err(e) => {
                 report(Some(&e));
+                if standalone && !e.is_transient() {
+                    joints.lola_lost.notify_one();
+                    return;
+                }
                 // Stale or busy memory may come back as it is (the readers follow a recreated
                 // segment themselves); anything else is opened anew.
                 if !e.is_transient() {
@@ -221,8 +247,12 @@ fn poll_joints(context: &Context, joints: &Joints, sender: &TriggerSender, stop:
     }
 }
 
-fn on_gesture(event: Option<GestureEvent>, sender: &TriggerSender) {
+fn on_gesture(event: Option<GestureEvent>, sender: &TriggerSender, standalone: bool) {
     match event {
+        Some(GestureEvent::Triggered) if standalone => {
+            info!("chest button held: calibrating");
+            let _ = sender.fire(TriggerSource::Gesture);
+        }
         Some(GestureEvent::Triggered) => {
             info!("calibration gesture seen: front head button, then chest button held");
             // Refusals are logged by the sender.
@@ -237,6 +267,12 @@ fn on_gesture(event: Option<GestureEvent>, sender: &TriggerSender) {
 }
 
 fn describe_joints(config: &DaemonConfig) -> String {
+    if config.joints.source == JointBackendKind::Lola {
+        return format!(
+            "LoLA at {} (standalone: the head moves itself)",
+            crate::files::echo_path(&config.joints.lola_socket)
+        );
+    }
     let (backend, default_name) = joints::backend_names(config.joints.source);
     let name = config.joints.shm_name.as_deref().unwrap_or(default_name);
     format!("{name} (backend {backend})")
@@ -271,9 +307,13 @@ impl Progress<'_> {
 
 /// One calibration: views from the camera while the head stands still at new poses, the
 /// core's fit, the files. Never writes anything unless the result passed the gate.
+///
+/// With `head` (standalone mode) the head is moved through the poses by a [`HeadTour`],
+/// only when the robot sits still, and let go before the fit.
 pub fn calibrate_once(
     context: &Context,
     joints: &Joints,
+    head: Option<&HeadControl>,
     claim: &CalibrationClaim,
     notifier: &Notifier,
     mut camera: ReopeningSource,
@@ -291,6 +331,16 @@ pub fn calibrate_once(
         drop(camera);
         return Outcome::Failed(format!("cannot calibrate without head joints: {problem}"));
     }
+    let mut tour = match head {
+        Some(head) => match standalone::check_sitting_still(&joints.history()) {
+            Ok(()) => Some(HeadTour::start(head.clone(), &config.standalone)),
+            Err(why) => {
+                warn!(reason = "posture", "the head is not moved: {why}");
+                return Outcome::Failed(format!("refused to move the head: {why}"));
+            }
+        },
+        None => None,
+    };
     let started = monotonic_now();
     let deadline = deadline_after(seconds(config.calibration.collect_s));
     let mut collector = ViewCollector::new(&config.calibration, &config.placement);
@@ -301,6 +351,12 @@ pub fn calibrate_once(
     while !collector.is_full() && Instant::now() < deadline {
         if stop.load(Ordering::Relaxed) {
             return Outcome::Failed("the service is stopping".to_string());
+        }
+        match tour.as_mut().map(|t| t.step(collector.views().len())) {
+            None | Some(TourStep::Going) => {}
+            Some(TourStep::Done) => break,
+            // The tour lets the head go as it is dropped.
+            Some(TourStep::Failed(why)) => return Outcome::Failed(why),
         }
         let frame = match camera.next_frame_until(deadline) {
             Ok(f) => f,
@@ -342,6 +398,13 @@ pub fn calibrate_once(
         }
     }
     drop(camera);
+    if let (Some(tour), Some(head)) = (tour.take(), head) {
+        if tour.skipped() > 0 {
+            info!("{} pose(s) gave no view", tour.skipped());
+        }
+        head.set_leds(leds::FITTING);
+        tour.finish();
+    }
     let taken = collector.views().len();
     tracing::debug!(frames, moving, stale, taken, "views collected");
     if taken < config.calibration.min_views.max(1) {
@@ -604,6 +667,13 @@ pub async fn serve(
     }
     let joints = Arc::new(Joints::new(config));
     let stop = Arc::new(AtomicBool::new(false));
+    // Standalone: LoLA is connected now, so that a LoLA that is missing or busy with the
+    // framework is the service's one-line failure at start. Closed (head limp) at the end.
+    let lola = match config.joints.source {
+        JointBackendKind::Lola => Some(connect_lola(config)?),
+        _ => None,
+    };
+    let head = lola.as_ref().map(LolaClient::head);
     let poller = {
         let (context, joints, sender, stop) = (
             context.clone(),
@@ -611,9 +681,12 @@ pub async fn serve(
             sender.clone(),
             stop.clone(),
         );
+        let source = lola
+            .as_ref()
+            .map(|l| l.joints(Duration::from_millis(config.joints.max_age_ms)));
         std::thread::Builder::new()
             .name("joints".into())
-            .spawn(move || poll_joints(&context, &joints, &sender, &stop))
+            .spawn(move || poll_joints(&context, &joints, source, &sender, &stop))
             .map_err(|e| format!("cannot start the joint thread: {e}"))?
     };
     let notifier = Arc::new(notifier);
@@ -641,6 +714,7 @@ pub async fn serve(
         ready_line(&config.trigger, listeners.socket_path())
     );
     let mut outcomes = Vec::new();
+    let mut lost = false;
     loop {
         if limits.calibrations.is_some_and(|n| outcomes.len() >= n) {
             break;
@@ -648,18 +722,21 @@ pub async fn serve(
         let event = tokio::select! {
             e = events.recv() => match e { Some(e) => e, None => break },
             signal = signals.recv() => { info!("{signal}: stopping{}", signal.note()); break }
+            _ = joints.lola_lost.notified() => { lost = true; break }
         };
-        let (task_context, task_joints, task_notifier, task_stop) = (
+        let (task_context, task_joints, task_notifier, task_stop, task_head) = (
             context.clone(),
             joints.clone(),
             notifier.clone(),
             stop.clone(),
+            head.clone(),
         );
         let mut task = tokio::task::spawn_blocking(move || {
             let camera = ReopeningSource::new(&task_context.config.camera);
             let outcome = calibrate_once(
                 &task_context,
                 &task_joints,
+                task_head.as_ref(),
                 &event.claim,
                 &task_notifier,
                 camera,
@@ -681,6 +758,12 @@ pub async fn serve(
         };
         let outcome =
             joined.unwrap_or_else(|e| Outcome::Failed(format!("the calibration panicked: {e}")));
+        if let Some(head) = &head {
+            head.set_leds(match &outcome {
+                Outcome::Written { .. } => leds::DONE,
+                Outcome::Failed(_) => leds::FAILED,
+            });
+        }
         match &outcome {
             Outcome::Written { .. } => {
                 let _ = notifier.status("idle: last calibration written");
@@ -702,7 +785,30 @@ pub async fn serve(
         w.abort();
     }
     let _ = poller.join();
+    // The head is let go and LoLA told so before the connection closes.
+    let gone = head.as_ref().and_then(HeadControl::lost);
+    if let Some(client) = lola {
+        client.close();
+    }
+    if lost {
+        let why = gone.or_else(|| joints.problem()).unwrap_or_default();
+        return Err(format!(
+            "standalone mode ends, LoLA is gone: {why}; nothing more is written (start LoLA, stop any framework that took it, and restart nao-camcal)"
+        ));
+    }
     Ok(outcomes)
+}
+
+/// LoLA's client with the head drive of `[standalone]`.
+fn connect_lola(config: &DaemonConfig) -> Result<LolaClient, String> {
+    let s = &config.standalone;
+    let drive = HeadDrive {
+        stiffness: s.head_stiffness,
+        ramp_s: s.ramp_ms as f64 / 1e3,
+        speed_deg_s: s.head_speed_deg_s,
+    };
+    let watchdog = Duration::from_millis(s.watchdog_ms);
+    LolaClient::connect(&config.joints.lola_socket, drive, watchdog).map_err(|e| e.to_string())
 }
 
 /// The signals that stop the service (and the simulated robot). SIGHUP stops it as SIGTERM

@@ -62,6 +62,11 @@ impl JointHistory {
         }
     }
 
+    /// The samples taken at `from` or later, oldest first.
+    pub fn since(&self, from: Duration) -> impl Iterator<Item = &JointSample> {
+        self.samples.iter().filter(move |s| s.timestamp >= from)
+    }
+
     /// The newest sample.
     pub fn latest(&self) -> Option<&JointSample> {
         self.samples.back()

@@ -56,6 +56,7 @@ pub(super) fn check(c: &DaemonConfig) -> Checked {
     calibration(c)?;
     gate(c)?;
     output(&c.output)?;
+    standalone(c)?;
     if let Some(dir) = &c.debug.dir {
         if dir.as_os_str().is_empty() {
             return Err(problem(
@@ -247,6 +248,96 @@ fn joints(c: &DaemonConfig) -> Checked {
         }
     }
     time_ms(T, "max_age_ms", c.joints.max_age_ms, 10_000)?;
+    socket_path(T, "lola_socket", &c.joints.lola_socket)?;
+    Ok(())
+}
+
+/// The envelope the head's poses must stay in (deg): inside the NAO's head limits (yaw
+/// ±119.5°, pitch −38.5° to +29.5°), with the pitch narrower at wide yaws, where the head
+/// meets the shoulders (docs/nao-facts.md#lola).
+pub const POSE_YAW_MAX_DEG: f64 = 60.0;
+/// Highest head pitch (looking down) a pose may have at `yaw_deg`.
+pub fn pose_pitch_max_deg(yaw_deg: f64) -> f64 {
+    if yaw_deg.abs() <= 20.0 {
+        26.0
+    } else if yaw_deg.abs() <= 45.0 {
+        20.0
+    } else {
+        15.0
+    }
+}
+/// Lowest head pitch (looking up) a pose may have.
+pub const POSE_PITCH_MIN_DEG: f64 = -20.0;
+
+fn standalone(c: &DaemonConfig) -> Checked {
+    const T: &str = "standalone";
+    let s = &c.standalone;
+    for (key, list) in [("yaws_deg", &s.yaws_deg), ("pitches_deg", &s.pitches_deg)] {
+        if list.is_empty() || list.len() > 10 {
+            return Err(problem(
+                T,
+                key,
+                format!("expected 1 to 10 angles, found {}", list.len()),
+            ));
+        }
+    }
+    if let Some(&yaw) = s
+        .yaws_deg
+        .iter()
+        .find(|y| !(y.is_finite() && y.abs() <= POSE_YAW_MAX_DEG))
+    {
+        return Err(problem(
+            T,
+            "yaws_deg",
+            format!("expected head yaws within ±{POSE_YAW_MAX_DEG}°, found {yaw}"),
+        ));
+    }
+    for [yaw, pitch] in s.poses() {
+        let max = pose_pitch_max_deg(yaw);
+        if !(pitch.is_finite() && (POSE_PITCH_MIN_DEG..=max).contains(&pitch)) {
+            return Err(problem(
+                T,
+                "pitches_deg",
+                format!("expected head pitches from {POSE_PITCH_MIN_DEG}° to {max}° at head yaw {yaw}° (the head meets the shoulders beyond), found {pitch}"),
+            ));
+        }
+    }
+    let poses = s.poses().len();
+    if poses > c.calibration.max_views {
+        return Err(problem(
+            T,
+            "yaws_deg",
+            format!(
+                "expected at most [calibration] max_views = {} poses (yaws × pitches), found {poses}",
+                c.calibration.max_views
+            ),
+        ));
+    }
+    if !(s.head_stiffness.is_finite() && s.head_stiffness > 0.0 && s.head_stiffness <= 0.6) {
+        return Err(problem(
+            T,
+            "head_stiffness",
+            format!("expected a stiffness above 0 and at most 0.6 (a hand must overrule the head), found {}", s.head_stiffness),
+        ));
+    }
+    if !(s.head_speed_deg_s.is_finite() && s.head_speed_deg_s >= 5.0 && s.head_speed_deg_s <= 120.0) {
+        return Err(problem(
+            T,
+            "head_speed_deg_s",
+            format!("expected 5 to 120 deg/s, found {}", s.head_speed_deg_s),
+        ));
+    }
+    time_ms(T, "ramp_ms", s.ramp_ms, 5_000)?;
+    time_ms(T, "reach_ms", s.reach_ms, 30_000)?;
+    time_ms(T, "hold_ms", s.hold_ms, 30_000)?;
+    time_ms(T, "watchdog_ms", s.watchdog_ms, 10_000)?;
+    if s.watchdog_ms < 100 {
+        return Err(problem(
+            T,
+            "watchdog_ms",
+            format!("expected at least 100 ms (frames come every 33 ms), found {}", s.watchdog_ms),
+        ));
+    }
     Ok(())
 }
 
