@@ -23,23 +23,7 @@ use crate::geometry::{EulerZyx, Offset};
 pub const MAX_ANGLE_DEG: f64 = 180.0;
 
 /// Why a file in B-Human's syntax was not read, or a calibration not written as one.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{}{problem}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
-pub struct BhumanError {
-    /// 1-based line of the problem, when it has one.
-    pub line: Option<usize>,
-    /// What was expected and found.
-    pub problem: String,
-}
-
-impl BhumanError {
-    fn at(line: usize, problem: impl Into<String>) -> Self {
-        Self {
-            line: Some(line),
-            problem: problem.into(),
-        }
-    }
-}
+pub type BhumanError = super::TeamFileError;
 
 /// The three corrections of the file, in degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -12,8 +12,24 @@ pub enum OutputFormat {
     /// Our TOML (`store/offsets_toml.rs`, docs/conventions.md#units).
     #[default]
     Toml,
-    /// B-Human's `cameraCalibration.cfg`.
+    /// B-Human's `cameraCalibration.cfg` (`store/bhuman.rs`).
     Bhuman,
+    /// HULKs' per-head parameters `head.<head id>.json` (`store/hulks.rs`).
+    Hulks,
+    /// NaoTH's `CameraMatrixOffset.cfg` (`store/naoth.rs`).
+    Naoth,
+}
+
+impl OutputFormat {
+    /// The name in the config file and the history.
+    pub fn name(self) -> &'static str {
+        match self {
+            OutputFormat::Toml => "toml",
+            OutputFormat::Bhuman => "bhuman",
+            OutputFormat::Hulks => "hulks",
+            OutputFormat::Naoth => "naoth",
+        }
+    }
 }
 
 /// `[output]`.
@@ -22,7 +38,7 @@ pub enum OutputFormat {
 pub struct OutputConfig {
     /// The offsets file.
     pub path: PathBuf,
-    /// `"toml"` or `"bhuman"`.
+    /// `"toml"`, `"bhuman"`, `"hulks"` or `"naoth"`.
     pub format: OutputFormat,
     /// Keep the previous file as `<path>.bak`.
     pub backup: bool,

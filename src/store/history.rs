@@ -78,7 +78,7 @@ pub struct HistoryEntry {
     pub source: String,
     /// The offsets file written.
     pub file: PathBuf,
-    /// Its format: `"toml"` or `"bhuman"`.
+    /// Its format: `"toml"`, `"bhuman"`, `"hulks"` or `"naoth"`.
     pub format: &'static str,
     /// The offset (all of it, also what the format cannot hold).
     pub offsets: OffsetJson,
@@ -109,10 +109,7 @@ impl HistoryEntry {
             body_id: record.body_id.clone(),
             source: record.source.clone(),
             file: file.to_path_buf(),
-            format: match format {
-                OutputFormat::Toml => "toml",
-                OutputFormat::Bhuman => "bhuman",
-            },
+            format: format.name(),
             offsets: OffsetJson::of_offset(&c.offset),
             sigma: OffsetJson::of_sigma(&c.sigma),
             quality: QualityJson::of(&c.quality),

@@ -4,8 +4,9 @@
 //! every calibration that ever reached the disk.
 //!
 //! - [`write_offsets`]: the CLI's `--out`, our TOML only.
-//! - [`write_calibration`]: the daemon's, as `[output]` says: our TOML or B-Human's
-//!   `cameraCalibration.cfg`, the previous file kept as `<path>.bak`, one history line.
+//! - [`write_calibration`]: the daemon's, as `[output]` says: our TOML, B-Human's
+//!   `cameraCalibration.cfg`, HULKs' `head.<head id>.json` or NaoTH's
+//!   `CameraMatrixOffset.cfg`, the previous file kept as `<path>.bak`, one history line.
 //! - [`check_target`], [`check_output`], [`check_output_kinds`]: the refusals a write would
 //!   make, made before any work (by `calibrate`, `doctor` and the config's validation).
 //! - [`settle_history`]: what the next write does first, for a start-up.
@@ -25,16 +26,23 @@ mod atomic;
 pub mod bhuman;
 mod config;
 mod history;
+pub mod hulks;
+pub mod naoth;
 mod offsets_toml;
 mod record;
 mod sha256;
 mod target;
+mod team_file;
+#[cfg(test)]
+mod test_support;
 mod time;
 
 pub use atomic::{backup_path, check_target, write_atomically};
 pub use bhuman::{BhumanCalibration, BhumanError};
 pub use config::{OutputConfig, OutputFormat};
 pub use history::{HistoryEntry, LineState, Settled};
+pub use hulks::HulksParameters;
+pub use naoth::NaothOffsets;
 pub use offsets_toml::{OffsetsFile, PlacementRecord};
 pub use record::{
     check_output, check_output_kinds, history_path, settle_history, write_calibration,
@@ -42,6 +50,7 @@ pub use record::{
 };
 pub use sha256::sha256_hex;
 pub use target::{NotAFile, Role, MAX_LINKS};
+pub use team_file::TeamFileError;
 pub use time::rfc3339_utc;
 
 use crate::calibration::Calibration;
@@ -96,8 +105,8 @@ pub enum StoreError {
     /// The record could not be formatted.
     #[error("cannot format offsets: {0}")]
     Format(String),
-    /// The file to replace is in B-Human's format but unreadable; its lower-camera entry
-    /// would be lost.
+    /// The file to replace is unreadable in its team's format; what we keep of it (the
+    /// lower camera, the other keys) would be lost.
     #[error(
         "cannot write offsets to {}: the existing file's entries cannot be read ({problem}); \
          fix it or move it away to start from zero",
@@ -107,6 +116,15 @@ pub enum StoreError {
         /// The offsets file.
         path: PathBuf,
         /// What is wrong with it.
+        problem: String,
+    },
+    /// The offsets file's name does not fit the format or the robot: HULKs reads only
+    /// `head.<head id>.json`, and that of its own head.
+    #[error("cannot write offsets to {}: {problem}", crate::files::echo_path(path))]
+    Misnamed {
+        /// The offsets file.
+        path: PathBuf,
+        /// What is wrong and the fix.
         problem: String,
     },
     /// The history could not be opened or appended to (nothing was written), or its line

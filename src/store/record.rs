@@ -2,8 +2,8 @@
 //! format (replaced atomically, the previous one kept as `<path>.bak`) and its history line.
 //!
 //! The order, so that no calibration is ever on disk without its history line (history.rs):
-//! every path is checked (a regular file or none); the new file's text is made (reading a
-//! B-Human file being replaced); the history's pending lines are settled; the new file is
+//! every path is checked (a regular file or none); the new file's text is made (reading the
+//! team framework's file being replaced, for what it keeps); the history's pending lines are settled; the new file is
 //! staged; its line is appended as pending ([`WriteStep::Pending`]); the old
 //! file becomes the backup ([`WriteStep::BackedUp`]); the new file is renamed in
 //! ([`WriteStep::Replaced`]); the line is settled as written ([`WriteStep::Settled`]). A
@@ -14,7 +14,10 @@ use super::atomic::{backup_path, with_suffix, Staged};
 use super::bhuman::BhumanCalibration;
 use super::config::{OutputConfig, OutputFormat};
 use super::history::{History, HistoryEntry, Settled, MAX_OFFSETS_BYTES};
+use super::hulks::{self, HulksParameters};
+use super::naoth::NaothOffsets;
 use super::target::{read_regular, resolve, resolve_in_directory, NotAFile, Role};
+use super::team_file::TeamFileError;
 use super::{CalibrationRecord, OffsetsFile, StoreError};
 use std::path::{Path, PathBuf};
 
@@ -72,9 +75,15 @@ pub fn check_output_kinds(output: &OutputConfig) -> Result<(), NotAFile> {
     Ok(())
 }
 
-/// [`check_output_kinds`], and every directory the files go in exists: what `doctor`
-/// checks and every write checks first.
+/// [`check_output_kinds`], every directory the files go in exists, and a HULKs file is
+/// named `head.<head id>.json`: what `doctor` checks and every write checks first.
 pub fn check_output(output: &OutputConfig) -> Result<(), StoreError> {
+    if output.format == OutputFormat::Hulks && hulks::head_id_of(&output.path).is_none() {
+        return Err(StoreError::Misnamed {
+            path: output.path.clone(),
+            problem: "HULKs reads only etc/parameters/head.<head id>.json: name the file so".into(),
+        });
+    }
     resolve_in_directory(&output.path, Role::Offsets)?;
     if output.backup {
         resolve_in_directory(&backup_path(&output.path), Role::Backup)?;
@@ -111,12 +120,7 @@ pub fn write_calibration_observed(
 ) -> Result<WrittenFiles, StoreError> {
     let path = output.path.as_path();
     check_output(output)?;
-    let text = match output.format {
-        OutputFormat::Toml => OffsetsFile::of_record(record).to_toml()?,
-        OutputFormat::Bhuman => BhumanCalibration::of_record(record, read_bhuman(path)?.as_ref())
-            .to_cfg()
-            .map_err(|problem| StoreError::Format(problem.to_string()))?,
-    };
+    let text = offsets_text(output.format, path, record)?;
     let history_file = history_path(output);
     let mut history = History::open(&history_file)?;
     history.settle(false)?;
@@ -157,8 +161,58 @@ pub fn write_calibration_observed(
     })
 }
 
-/// The B-Human file being replaced, if there is one.
-fn read_bhuman(path: &Path) -> Result<Option<BhumanCalibration>, StoreError> {
+/// The offsets file's new text in `format`, keeping what the format keeps of the file at
+/// `path` being replaced.
+fn offsets_text(
+    format: OutputFormat,
+    path: &Path,
+    record: &CalibrationRecord,
+) -> Result<String, StoreError> {
+    let unwritable = |problem: TeamFileError| StoreError::Format(problem.to_string());
+    Ok(match format {
+        OutputFormat::Toml => OffsetsFile::of_record(record).to_toml()?,
+        OutputFormat::Bhuman => {
+            let existing = read_existing(path, BhumanCalibration::parse)?;
+            BhumanCalibration::of_record(record, existing.as_ref())
+                .to_cfg()
+                .map_err(unwritable)?
+        }
+        OutputFormat::Hulks => {
+            check_head(path, record)?;
+            read_existing(path, HulksParameters::parse)?
+                .unwrap_or_default()
+                .with_record(record)
+                .map_err(unwritable)?
+                .to_json()
+        }
+        OutputFormat::Naoth => read_existing(path, NaothOffsets::parse)?
+            .unwrap_or_default()
+            .with_record(record)
+            .map_err(unwritable)?
+            .to_cfg(),
+    })
+}
+
+/// Refuses to write into the HULKs file of another head than the robot's, when its head id
+/// is known: HULKs would load the calibration on the wrong robot.
+fn check_head(path: &Path, record: &CalibrationRecord) -> Result<(), StoreError> {
+    match (hulks::head_id_of(path), record.head_id.as_deref()) {
+        (Some(file), Some(robot)) if file != robot => Err(StoreError::Misnamed {
+            path: path.to_path_buf(),
+            problem: format!(
+                "that file belongs to head {file}, but this robot's head is {robot}: set \
+                 [output] path to head.{robot}.json"
+            ),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// The file being replaced, read by `parse`, if there is one.
+fn read_existing<T>(
+    path: &Path,
+    parse: impl FnOnce(&str) -> Result<T, TeamFileError>,
+) -> Result<Option<T>, StoreError> {
     let bytes = match read_regular(path, MAX_OFFSETS_BYTES) {
         Ok(Some(bytes)) => bytes,
         Ok(None) => return Ok(None),
@@ -175,52 +229,17 @@ fn read_bhuman(path: &Path) -> Result<Option<BhumanCalibration>, StoreError> {
         problem,
     };
     let text = String::from_utf8(bytes).map_err(|_| existing("it is not UTF-8 text".into()))?;
-    BhumanCalibration::parse(&text)
-        .map(Some)
-        .map_err(|e| existing(e.to_string()))
+    parse(&text).map(Some).map_err(|e| existing(e.to_string()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calibration::{Calibration, OffsetSigma, Quality};
-    use crate::geometry::Offset;
+    use crate::store::test_support::{offset, output_in, record_of};
     use std::panic::{catch_unwind, AssertUnwindSafe};
-    use std::time::{Duration, UNIX_EPOCH};
 
     fn record(yaw_deg: f64) -> CalibrationRecord {
-        let sigma = OffsetSigma {
-            yaw_deg: 0.02,
-            pitch_deg: 0.01,
-            roll_deg: 0.03,
-            translation_mm: [0.0; 3],
-        };
-        CalibrationRecord {
-            calibration: Calibration {
-                offset: Offset {
-                    yaw_deg,
-                    ..Offset::ZERO
-                },
-                sigma,
-                sigma_frames: sigma,
-                placement_mm: None,
-                placement_sigma_mm: None,
-                placement_heading_deg: None,
-                placement_heading_sigma_deg: None,
-                placement_height_mm: None,
-                body: None,
-                quality: Quality {
-                    reprojection_rms_px: 0.3,
-                    points: 40,
-                    views_used: 2,
-                },
-                views: Vec::new(),
-            },
-            head_id: None,
-            body_id: None,
-            at: UNIX_EPOCH + Duration::from_secs(1_752_485_412),
-            source: "sim".into(),
-        }
+        record_of(offset(yaw_deg, 0.0, 0.0), None)
     }
 
     /// Each line's state and sha256.
@@ -257,7 +276,12 @@ mod tests {
     #[test]
     fn a_writer_stopped_after_any_step_leaves_no_calibration_without_its_line() {
         use WriteStep::*;
-        for format in [OutputFormat::Toml, OutputFormat::Bhuman] {
+        for format in [
+            OutputFormat::Toml,
+            OutputFormat::Bhuman,
+            OutputFormat::Hulks,
+            OutputFormat::Naoth,
+        ] {
             for (stop, then) in [
                 (Pending, "aborted"),
                 (BackedUp, "aborted"),
@@ -265,12 +289,7 @@ mod tests {
                 (Settled, "written"),
             ] {
                 let dir = tempfile::tempdir().unwrap();
-                let out = OutputConfig {
-                    path: dir.path().join("offsets"),
-                    format,
-                    backup: true,
-                    history: None,
-                };
+                let out = output_in(dir.path(), "head.H1.json", format);
                 write_calibration(&out, &record(0.1)).unwrap();
                 let stopped = catch_unwind(AssertUnwindSafe(|| {
                     write_calibration_observed(&out, &record(0.2), |s| {
@@ -334,5 +353,70 @@ mod tests {
         let states: Vec<String> = lines(&out).into_iter().map(|(s, _)| s).collect();
         assert_eq!(states, ["written", "aborted"]);
         file_has_its_line(&out).unwrap();
+    }
+
+    #[test]
+    fn a_hulks_file_of_another_head_or_no_head_is_refused_and_left_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = output_in(
+            dir.path(),
+            "head.P0000074A04S8C700011.json",
+            OutputFormat::Hulks,
+        );
+        let theirs = "{\"player_number\": \"Two\"}\n";
+        std::fs::write(&out.path, theirs).unwrap();
+        let mut other = record(0.4);
+        other.head_id = Some("P0000074A09S31T00003".into());
+        let e = write_calibration(&out, &other).unwrap_err();
+        assert!(
+            e.to_string().ends_with(
+                "that file belongs to head P0000074A04S8C700011, but this robot's head is \
+                 P0000074A09S31T00003: set [output] path to head.P0000074A09S31T00003.json"
+            ),
+            "{e}"
+        );
+        assert_eq!(std::fs::read_to_string(&out.path).unwrap(), theirs);
+        assert!(!history_path(&out).exists());
+
+        let mut own = other;
+        own.head_id = Some("P0000074A04S8C700011".into());
+        write_calibration(&out, &own).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out.path).unwrap()).unwrap();
+        assert_eq!(v["player_number"], "Two");
+        assert_eq!(lines(&out).len(), 1);
+
+        let misnamed = OutputConfig {
+            path: dir.path().join("offsets.json"),
+            ..out
+        };
+        let e = check_output(&misnamed).unwrap_err();
+        assert!(e.to_string().contains("HULKs reads only"), "{e}");
+    }
+
+    #[test]
+    fn an_unreadable_team_file_is_refused_with_its_line_and_left_alone() {
+        for (format, name, text) in [
+            (OutputFormat::Hulks, "head.H1.json", "{\n  \"a\": ,\n}\n"),
+            (
+                OutputFormat::Naoth,
+                "CameraMatrixOffset.cfg",
+                "[CameraMatrixOffset]\nhead_rot.x=x\n",
+            ),
+        ] {
+            let dir = tempfile::tempdir().unwrap();
+            let out = output_in(dir.path(), name, format);
+            std::fs::write(&out.path, text).unwrap();
+            let e = write_calibration(&out, &record(0.1)).unwrap_err();
+            let shown = e.to_string();
+            assert!(matches!(e, StoreError::Existing { .. }), "{shown}");
+            assert!(shown.contains("(line 2: "), "{shown}");
+            assert!(
+                shown.contains(name)
+                    && shown.ends_with("fix it or move it away to start from zero"),
+                "{shown}"
+            );
+            assert_eq!(std::fs::read_to_string(&out.path).unwrap(), text);
+        }
     }
 }

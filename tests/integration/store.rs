@@ -1,11 +1,13 @@
 //! The offsets store on a real file system: files, backups and history after writes, nothing
 //! changed after failed writes, B-Human's format read back by an independent parser, and
-//! writers killed with SIGKILL at random moments never leaving a torn offsets file.
+//! writers killed with SIGKILL at random moments never leaving a torn offsets file (in each
+//! format).
 
 use nao_camcal::calibration::{BodyCorrection, Calibration, OffsetSigma, Quality};
 use nao_camcal::geometry::Offset;
 use nao_camcal::store::{
-    self, bhuman::upper_correction_deg, CalibrationRecord, StoreError, WriteStep,
+    self, bhuman::upper_correction_deg, naoth, CalibrationRecord, HulksParameters, NaothOffsets,
+    StoreError, WriteStep,
 };
 use nao_camcal::store::{OutputConfig, OutputFormat};
 use std::collections::BTreeMap;
@@ -63,8 +65,13 @@ fn record(yaw_deg: f64, body: Option<BodyCorrection>) -> CalibrationRecord {
 }
 
 fn output(dir: &Path, format: OutputFormat) -> OutputConfig {
+    // HULKs reads only the file of the robot's own head.
+    let name = match format {
+        OutputFormat::Hulks => "head.HEAD-7.json",
+        _ => "offsets",
+    };
     OutputConfig {
-        path: dir.join("offsets"),
+        path: dir.join(name),
         format,
         backup: true,
         history: None,
@@ -476,7 +483,7 @@ fn looped_record(seq: u64, format: OutputFormat) -> CalibrationRecord {
             source: format!("loop {seq}"),
         },
         // upper roll and body roll carry it.
-        OutputFormat::Bhuman => {
+        OutputFormat::Bhuman | OutputFormat::Hulks | OutputFormat::Naoth => {
             let r = (seq % 5000) as f64 * 0.001;
             CalibrationRecord {
                 calibration: Calibration {
@@ -494,7 +501,7 @@ fn looped_record(seq: u64, format: OutputFormat) -> CalibrationRecord {
                         1,
                     )
                 },
-                head_id: None,
+                head_id: Some("HEAD-7".into()),
                 body_id: None,
                 at: SystemTime::now(),
                 source: "loop".into(),
@@ -511,15 +518,47 @@ fn child_writes_in_a_loop() {
     let Ok(dir) = std::env::var(CHILD_DIR) else {
         return;
     };
-    let format = match std::env::var(CHILD_FORMAT).unwrap().as_str() {
-        "bhuman" => OutputFormat::Bhuman,
-        _ => OutputFormat::Toml,
-    };
+    let format = format_named(&std::env::var(CHILD_FORMAT).unwrap());
     let start: u64 = std::env::var(CHILD_START).unwrap().parse().unwrap();
     let out = output(Path::new(&dir), format);
     for seq in start.. {
         store::write_calibration(&out, &looped_record(seq, format)).unwrap();
     }
+}
+
+const FORMATS: [OutputFormat; 4] = [
+    OutputFormat::Toml,
+    OutputFormat::Bhuman,
+    OutputFormat::Hulks,
+    OutputFormat::Naoth,
+];
+
+fn format_named(name: &str) -> OutputFormat {
+    FORMATS
+        .into_iter()
+        .find(|f| f.name() == name)
+        .unwrap_or_else(|| panic!("no format {name}"))
+}
+
+/// A team's file already in place before the first write: what must be kept.
+fn seed_team_file(out: &OutputConfig) {
+    let text = match out.format {
+        OutputFormat::Toml => return,
+        OutputFormat::Bhuman => {
+            "cameraRotationCorrections = {\n  upper = {x = 0deg; y = 0deg; z = 0deg;};\n  \
+             lower = {x = 1.25deg; y = -2.5deg; z = 0deg;};\n};\n\
+             bodyRotationCorrection = {x = 0deg; y = 0deg;};\n"
+        }
+        OutputFormat::Hulks => {
+            "{\"camera_matrix_parameters\": {\"vision_top\": {\"extrinsic_rotations\": [0, 0, 0]}},\
+             \"player_number\": \"One\"}\n"
+        }
+        OutputFormat::Naoth => {
+            "[CameraMatrixOffset]\nbody_rot.x=0\ncam_rotnaoth::CameraInfo::Bottom.y=-0.044533\n\
+             cam_rotnaoth::CameraInfo::Top.x=0\n"
+        }
+    };
+    fs::write(&out.path, text).unwrap();
 }
 
 /// The sequence number of a whole offsets file; panics on a torn or mixed one.
@@ -553,6 +592,33 @@ fn sequence_of(path: &Path, format: OutputFormat) -> Option<u64> {
             );
             Some((upper * 1000.0).round() as u64)
         }
+        // A pure roll is HULKs' -z; the body is not in their file.
+        OutputFormat::Hulks => {
+            let file =
+                HulksParameters::parse(&text).unwrap_or_else(|e| panic!("torn file: {e}\n{text}"));
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            assert_eq!(v["player_number"], "One", "kept: {text}");
+            let [x, y, z] = file.top_rotations_deg().expect("the top camera's angles");
+            assert!(x.abs() < 1e-12 && y.abs() < 1e-12, "{text}");
+            Some((-z * 1000.0).round() as u64)
+        }
+        // A pure roll is NaoTH's x, and the body's x the same angle.
+        OutputFormat::Naoth => {
+            let file =
+                NaothOffsets::parse(&text).unwrap_or_else(|e| panic!("torn file: {e}\n{text}"));
+            let rad = |k: &str| -> f64 { file.value(k).expect(k).parse().unwrap() };
+            let roll = rad(naoth::TOP_KEYS[0]).to_degrees();
+            assert!(
+                (rad(naoth::BODY_KEYS[0]).to_degrees() - roll).abs() < 1e-9,
+                "{text}"
+            );
+            assert_eq!(
+                file.value("cam_rotnaoth::CameraInfo::Bottom.y"),
+                Some("-0.044533"),
+                "bottom kept: {text}"
+            );
+            Some((roll * 1000.0).round() as u64)
+        }
     }
 }
 
@@ -572,14 +638,11 @@ fn kill_writers_repeatedly(format: OutputFormat, kills: u64) {
     let dir = tempfile::tempdir().unwrap();
     let out = output(dir.path(), format);
     let history = store::history_path(&out);
-    if format == OutputFormat::Bhuman {
-        fs::write(
-            &out.path,
-            "cameraRotationCorrections = {\n  upper = {x = 0deg; y = 0deg; z = 0deg;};\n  \
-             lower = {x = 1.25deg; y = -2.5deg; z = 0deg;};\n};\n\
-             bodyRotationCorrection = {x = 0deg; y = 0deg;};\n",
-        )
-        .unwrap();
+    seed_team_file(&out);
+    if out.format != OutputFormat::Toml {
+        // Through one write, so that the file a child may be killed before replacing has
+        // its history line like every later one.
+        store::write_calibration(&out, &looped_record(0, format)).unwrap();
     }
     let mut moments = Moments(0x9e37_79b9_7f4a_7c15);
     let mut previous = sequence_of(&out.path, format);
@@ -594,14 +657,7 @@ fn kill_writers_repeatedly(format: OutputFormat, kills: u64) {
             ))
             .args(["--exact", "--ignored", "--test-threads=1"])
             .env(CHILD_DIR, dir.path())
-            .env(
-                CHILD_FORMAT,
-                if format == OutputFormat::Bhuman {
-                    "bhuman"
-                } else {
-                    "toml"
-                },
-            )
+            .env(CHILD_FORMAT, format.name())
             .env(CHILD_START, start.to_string())
             .stdout(Stdio::null())
             .stderr(Stdio::null())
@@ -680,6 +736,12 @@ fn killed_bhuman_writers_never_leave_a_torn_file_nor_lose_the_lower_camera() {
     kill_writers_repeatedly(OutputFormat::Bhuman, 25);
 }
 
+#[test]
+fn killed_hulks_and_naoth_writers_never_leave_a_torn_file_nor_lose_other_keys() {
+    kill_writers_repeatedly(OutputFormat::Hulks, 10);
+    kill_writers_repeatedly(OutputFormat::Naoth, 10);
+}
+
 /// Issue 22 #15: the offsets file on disk has a history line with its SHA-256 (what
 /// `sha256sum` prints) that is not aborted.
 fn file_has_its_line(out: &OutputConfig) -> Result<(), String> {
@@ -734,10 +796,7 @@ fn child_stops_after_a_step() {
     let Ok(dir) = std::env::var(CHILD_DIR) else {
         return;
     };
-    let format = match std::env::var(CHILD_FORMAT).unwrap().as_str() {
-        "bhuman" => OutputFormat::Bhuman,
-        _ => OutputFormat::Toml,
-    };
+    let format = format_named(&std::env::var(CHILD_FORMAT).unwrap());
     let step = step_named(&std::env::var(CHILD_STEP).unwrap());
     let out = output(Path::new(&dir), format);
     let _ = store::write_calibration_observed(&out, &record(2.0, None), |s| {
@@ -758,7 +817,7 @@ fn child_stops_after_a_step() {
 #[test]
 fn a_writer_killed_at_each_step_leaves_no_calibration_without_its_line() {
     let exe = std::env::current_exe().unwrap();
-    for format in [OutputFormat::Toml, OutputFormat::Bhuman] {
+    for format in FORMATS {
         for (step, then) in [
             ("pending", "aborted"),
             ("backed-up", "aborted"),
@@ -775,14 +834,7 @@ fn a_writer_killed_at_each_step_leaves_no_calibration_without_its_line() {
                 ))
                 .args(["--exact", "--ignored", "--nocapture"])
                 .env(CHILD_DIR, dir.path())
-                .env(
-                    CHILD_FORMAT,
-                    if format == OutputFormat::Bhuman {
-                        "bhuman"
-                    } else {
-                        "toml"
-                    },
-                )
+                .env(CHILD_FORMAT, format.name())
                 .env(CHILD_STEP, step)
                 .stdout(Stdio::piped())
                 .stderr(Stdio::null())
