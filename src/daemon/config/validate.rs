@@ -484,6 +484,18 @@ fn gate(c: &DaemonConfig) -> Checked {
 fn output(o: &OutputConfig) -> Checked {
     const T: &str = "output";
     file_path(T, "path", &o.path)?;
+    if o.format == crate::store::OutputFormat::Hulks
+        && crate::store::hulks::head_id_of(&o.path).is_none()
+    {
+        return Err(problem(
+            T,
+            "path",
+            format!(
+                "expected HULKs' per-head file etc/parameters/head.<head id>.json with format = \"hulks\", found {}",
+                crate::files::echo_path(&o.path)
+            ),
+        ));
+    }
     if let Some(history) = &o.history {
         file_path(T, "history", history)?;
         if history == &o.path {
