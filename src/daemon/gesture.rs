@@ -320,7 +320,8 @@ mod tests {
         assert!((1500..1560).contains(&fired[0]), "{fired:?}");
         let mut spl = GestureDetector::new(&config);
         let none = (0..400).any(|k| {
-            spl.update(Duration::from_millis(k * 12), false, k > 40) == Some(GestureEvent::Triggered)
+            spl.update(Duration::from_millis(k * 12), false, k > 40)
+                == Some(GestureEvent::Triggered)
         });
         assert!(!none, "the SPL gesture needs the head button first");
     }

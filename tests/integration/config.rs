@@ -46,6 +46,7 @@ fn the_shipped_file_is_exactly_the_defaults() {
         "calibration",
         "gate",
         "output",
+        "standalone",
     ] {
         let e = error(&format!("[{table}]\nno_such_key = 1\n"));
         let ConfigError::Invalid { problem, .. } = &e else {
@@ -378,4 +379,55 @@ fn a_rule_broken_by_a_default_is_reported_on_the_table_or_the_key_present() {
     // height is absent: the line is the one that opens its table, here a dotted key.
     let e = error("\ncamera.width = 1280\n");
     assert_eq!(line_and_key(&e), (Some(2), "[camera] height"));
+}
+
+#[test]
+fn standalone_poses_and_drive_are_bounded_to_what_a_head_can_do_safely() {
+    let c = parse(
+        "[joints]\nsource = \"lola\"\nlola_socket = \"/tmp/x\"\n\
+         [standalone]\nyaws_deg = [-30.0, 30.0]\npitches_deg = [5.0, 18.0]\n",
+        path(),
+    )
+    .unwrap();
+    assert_eq!(
+        c.standalone.poses(),
+        vec![[-30.0, 5.0], [30.0, 5.0], [30.0, 18.0], [-30.0, 18.0]]
+    );
+    for (text, key, words) in [
+        ("yaws_deg = [-70.0]", "yaws_deg", "within ±60°, found -70"),
+        (
+            "yaws_deg = []",
+            "yaws_deg",
+            "expected 1 to 10 angles, found 0",
+        ),
+        (
+            "pitches_deg = [10.0, 25.0]",
+            "pitches_deg",
+            "from -20° to 20° at head yaw 40°",
+        ),
+        (
+            "head_stiffness = 0.9",
+            "head_stiffness",
+            "a hand must overrule the head",
+        ),
+        ("head_stiffness = 0.0", "head_stiffness", "above 0"),
+        ("head_speed_deg_s = 400.0", "head_speed_deg_s", "5 to 120"),
+        ("watchdog_ms = 50", "watchdog_ms", "at least 100 ms"),
+        ("reach_ms = 0", "reach_ms", "above 0"),
+        (
+            "yaws_deg = [-40.0, -30.0, -20.0, -10.0, 0.0, 10.0]",
+            "yaws_deg",
+            "at most [calibration] max_views = 10 poses",
+        ),
+    ] {
+        let e = error(&format!("[standalone]\n{text}\n"));
+        assert_eq!(
+            line_and_key(&e),
+            (Some(2), format!("[standalone] {key}").as_str())
+        );
+        assert!(e.to_string().contains(words), "{text}: {e}");
+    }
+    let e = error("[output]\nformat = \"hulks\"\npath = \"/tmp/offsets.json\"\n");
+    assert_eq!(line_and_key(&e).1, "[output] path");
+    assert!(e.to_string().contains("head.<head id>.json"), "{e}");
 }

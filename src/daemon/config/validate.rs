@@ -320,7 +320,8 @@ fn standalone(c: &DaemonConfig) -> Checked {
             format!("expected a stiffness above 0 and at most 0.6 (a hand must overrule the head), found {}", s.head_stiffness),
         ));
     }
-    if !(s.head_speed_deg_s.is_finite() && s.head_speed_deg_s >= 5.0 && s.head_speed_deg_s <= 120.0) {
+    if !(s.head_speed_deg_s.is_finite() && s.head_speed_deg_s >= 5.0 && s.head_speed_deg_s <= 120.0)
+    {
         return Err(problem(
             T,
             "head_speed_deg_s",
@@ -335,7 +336,10 @@ fn standalone(c: &DaemonConfig) -> Checked {
         return Err(problem(
             T,
             "watchdog_ms",
-            format!("expected at least 100 ms (frames come every 33 ms), found {}", s.watchdog_ms),
+            format!(
+                "expected at least 100 ms (frames come every 33 ms), found {}",
+                s.watchdog_ms
+            ),
         ));
     }
     Ok(())

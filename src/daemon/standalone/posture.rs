@@ -26,7 +26,9 @@ pub fn check_sitting_still(history: &JointHistory) -> Result<(), String> {
     let Some(latest) = history.latest() else {
         return Err("no joint sample from LoLA yet".into());
     };
-    let Some([roll, pitch]) = latest.imu_angles_rad.map(|a| a.map(|v| f64::from(v).to_degrees()))
+    let Some([roll, pitch]) = latest
+        .imu_angles_rad
+        .map(|a| a.map(|v| f64::from(v).to_degrees()))
     else {
         return Err("LoLA sent no IMU angles".into());
     };
@@ -54,21 +56,32 @@ pub fn check_sitting_still(history: &JointHistory) -> Result<(), String> {
         ));
     }
     let spread = |f: &dyn Fn(&JointSample) -> f64| {
-        let (lo, hi) = window.iter().map(|s| f(s)).fold(
-            (f64::INFINITY, f64::NEG_INFINITY),
-            |(lo, hi), v| (lo.min(v), hi.max(v)),
-        );
+        let (lo, hi) = window
+            .iter()
+            .map(|s| f(s))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            });
         hi - lo
     };
     let imu = |k: usize| {
-        move |s: &JointSample| s.imu_angles_rad.map_or(0.0, |a| f64::from(a[k]).to_degrees())
+        move |s: &JointSample| {
+            s.imu_angles_rad
+                .map_or(0.0, |a| f64::from(a[k]).to_degrees())
+        }
     };
     let mut moving = LEG_JOINTS
         .map(|j| {
             let name = crate::robot::joints::JOINT_NAMES[j];
-            (name, spread(&|s: &JointSample| f64::from(s.positions_rad[j]).to_degrees()))
+            (
+                name,
+                spread(&|s: &JointSample| f64::from(s.positions_rad[j]).to_degrees()),
+            )
         })
-        .chain([("torso roll", spread(&imu(0))), ("torso pitch", spread(&imu(1)))]);
+        .chain([
+            ("torso roll", spread(&imu(0))),
+            ("torso pitch", spread(&imu(1))),
+        ]);
     if let Some((name, by)) = moving.find(|(_, by)| *by > STILL_SPREAD_DEG) {
         return Err(format!(
             "the robot is moving ({name} moved {by:.1}° in the last {} s): let it sit still",
@@ -85,7 +98,14 @@ mod tests {
     /// A sitting robot's sample at `t_ms` (knees 120°, torso upright).
     fn sitting(t_ms: u64) -> JointSample {
         let mut positions = [0.0f32; 25];
-        for (k, deg) in [(9, -55.0f64), (10, 120.0), (11, -65.0), (14, -55.0), (15, 120.0), (16, -65.0)] {
+        for (k, deg) in [
+            (9, -55.0f64),
+            (10, 120.0),
+            (11, -65.0),
+            (14, -55.0),
+            (15, 120.0),
+            (16, -65.0),
+        ] {
             positions[k] = deg.to_radians() as f32;
         }
         JointSample {
@@ -127,18 +147,27 @@ mod tests {
             s.positions_rad[15] = 50f64.to_radians() as f32;
         });
         let why = check_sitting_still(&standing).unwrap_err();
-        assert!(why.contains("the robot stands (knees bent 50° and 50°"), "{why}");
+        assert!(
+            why.contains("the robot stands (knees bent 50° and 50°"),
+            "{why}"
+        );
         let lying = over_two_seconds(|_, s| s.imu_angles_rad = Some([0.0, -1.5]));
-        assert!(check_sitting_still(&lying).unwrap_err().contains("the robot lies"));
+        assert!(check_sitting_still(&lying)
+            .unwrap_err()
+            .contains("the robot lies"));
         let rocking = over_two_seconds(|t, s| {
             s.imu_angles_rad = Some([(t as f32 / 300.0).sin() * 0.05, 0.05]);
         });
         let why = check_sitting_still(&rocking).unwrap_err();
         assert!(why.contains("torso roll moved"), "{why}");
         let knee = over_two_seconds(|t, s| s.positions_rad[15] += (t as f32 / 2500.0) * 0.2);
-        assert!(check_sitting_still(&knee).unwrap_err().contains("r_knee_pitch moved"));
+        assert!(check_sitting_still(&knee)
+            .unwrap_err()
+            .contains("r_knee_pitch moved"));
         let short = history((0..20).map(|k| sitting(1000 + 12 * k)));
-        assert!(check_sitting_still(&short).unwrap_err().contains("not been watched"));
+        assert!(check_sitting_still(&short)
+            .unwrap_err()
+            .contains("not been watched"));
         assert!(check_sitting_still(&history([])).is_err());
     }
 }

@@ -86,11 +86,14 @@ impl HeadTour {
             return TourStep::Failed(format!("the head cannot be moved: {lost}"));
         };
         let [yaw, pitch] = status.measured_deg;
-        let reached =
-            (yaw - pose[0]).abs() <= REACH_TOLERANCE_DEG && (pitch - pose[1]).abs() <= REACH_TOLERANCE_DEG;
+        let reached = (yaw - pose[0]).abs() <= REACH_TOLERANCE_DEG
+            && (pitch - pose[1]).abs() <= REACH_TOLERANCE_DEG;
         match self.phase {
             Phase::Moving { since } if reached => {
-                tracing::debug!(pose = self.index + 1, "head at yaw {yaw:+.1}°, pitch {pitch:+.1}°");
+                tracing::debug!(
+                    pose = self.index + 1,
+                    "head at yaw {yaw:+.1}°, pitch {pitch:+.1}°"
+                );
                 self.phase = Phase::Holding {
                     since: Instant::now(),
                     views,
@@ -130,7 +133,8 @@ impl HeadTour {
 
     fn next(&mut self, views: usize) {
         self.index += 1;
-        self.head.set_leds(leds::calibrating(views, self.poses.len()));
+        self.head
+            .set_leds(leds::calibrating(views, self.poses.len()));
         self.phase = if self.index < self.poses.len() {
             Phase::Moving {
                 since: Instant::now(),
