@@ -126,6 +126,9 @@ pub struct DemoArgs {
     /// Keep the offsets, backup, history (and debug pictures) in this directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Standalone: a sitting robot served over LoLA; the daemon moves its head itself.
+    #[arg(long)]
+    pub lola: bool,
 }
 
 impl DemoArgs {
@@ -134,6 +137,7 @@ impl DemoArgs {
         DemoOptions {
             seed: self.seed,
             out: self.out,
+            lola: self.lola,
         }
     }
 }

@@ -460,6 +460,9 @@ pub struct DemoOptions {
     /// Where the offsets, backup, history and debug pictures are kept (None: a temporary
     /// folder, removed at the end).
     pub out: Option<PathBuf>,
+    /// Standalone: the robot sits and is served over LoLA, and the daemon moves its head
+    /// through the `[standalone]` poses itself after a chest press.
+    pub lola: bool,
 }
 
 /// The simulated robot and the daemon together: gesture, views, offsets; true against
@@ -486,20 +489,45 @@ pub fn demo(args: &DemoOptions, verbose: u8) -> ExitCode {
     if args.out.is_some() {
         config.debug.dir = Some(out.join("debug"));
     }
+    if args.lola {
+        config.joints.source = JointBackendKind::Lola;
+        config.joints.lola_socket = temp.join("robocup");
+        config.calibration.max_views = config.standalone.poses().len();
+    }
     let truth = SimTruth::draw(args.seed);
-    println!(
-        "simulated NAO on its plate at ({:.0}, {:.0}) mm facing {:.0}°, hidden camera offset, placement and torso tilt; it makes the calibration gesture and turns its head through {} poses",
+    let (x, y, theta) = (
         config.placement.x_mm,
         config.placement.y_mm,
         config.placement.theta_deg,
-        HeadScript::default().poses.len()
     );
-    let robot = match SimWorld::new(&config, truth, args.seed)
-        .and_then(|w| SimRobot::start(&config, w, HeadScript::default(), args.seed))
-    {
+    let started = match args.lola {
+        false => {
+            println!(
+                "simulated NAO on its plate at ({x:.0}, {y:.0}) mm facing {theta:.0}°, hidden camera offset, placement and torso tilt; it makes the calibration gesture and turns its head through {} poses",
+                HeadScript::default().poses.len()
+            );
+            SimWorld::new(&config, truth, args.seed)
+                .and_then(|w| SimRobot::start(&config, w, HeadScript::default(), args.seed))
+        }
+        true => {
+            println!(
+                "simulated NAO sitting on its plate at ({x:.0}, {y:.0}) mm facing {theta:.0}°, hidden camera offset, placement and torso tilt, served over LoLA; its chest button is held after 1 s, and the daemon moves its head through {} poses itself",
+                config.standalone.poses().len()
+            );
+            let options = crate::sim::lola::LolaRobotOptions {
+                chest_press_at_s: Some(1.0),
+                ..Default::default()
+            };
+            SimWorld::new(&config, truth, args.seed).and_then(|w| {
+                SimRobot::start_lola(&config, w, options, args.seed, &FrameSink::Socket)
+            })
+        }
+    };
+    let robot = match started {
         Ok(r) => r,
         Err(e) => return fail(1, e),
     };
+    let lola = robot.lola();
     let context = match Context::new(config.clone()) {
         Ok(c) => c,
         Err(e) => return fail(1, e),
@@ -509,7 +537,19 @@ pub fn demo(args: &DemoOptions, verbose: u8) -> ExitCode {
     };
     let outcome =
         runtime().and_then(|rt| rt.block_on(serve(context, Notifier::disabled(), limits)));
+    let log = lola.map(|l| l.log());
     robot.stop();
+    if let Some(log) = &log {
+        println!(
+            "LoLA heard {} commands: stiffness on any joint but the head's {}; head stiffness when the client left {:?}",
+            log.actuator_messages_received,
+            match log.largest_body_stiffness {
+                None => "never above 0".to_string(),
+                Some((joint, s)) => format!("{s} on joint {joint} (A BUG)"),
+            },
+            log.head_stiffness_at_disconnect
+        );
+    }
     let code = match outcome.as_deref() {
         Ok([Outcome::Written { calibration, files }]) => {
             print_comparison(&truth, calibration);

@@ -22,6 +22,7 @@ mod placement_prior;
 mod real_frames;
 mod real_posed;
 mod soak;
+mod standalone;
 mod store;
 
 /// The name libtest gives test `test` of the module at `module` (its `module_path!()`, which
