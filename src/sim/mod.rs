@@ -5,10 +5,15 @@
 mod cases;
 mod cli;
 mod dressing;
+mod head_motor;
 mod lens;
+pub mod lola;
+#[cfg(test)]
+mod lola_tests;
 mod options;
 mod paint;
 mod placement;
+mod posture;
 mod props;
 mod render;
 mod rng;
@@ -29,8 +34,13 @@ mod write;
 pub(crate) use cases::facing_own_goal;
 pub use cli::{run_render, RenderJob};
 pub use dressing::{lab_ball_count, EffectLevel, MAX_HIDDEN_FRACTION};
+pub use head_motor::{
+    ENCODER_NOISE_DEG, HEAD_MAX_SPEED_DEG_S, HEAD_MIN_STIFFNESS, HEAD_PITCH_LIMITS_DEG, HEAD_TAU_S,
+    HEAD_YAW_LIMIT_DEG,
+};
 pub use options::{LightBands, Materials, RenderOptions};
 pub use placement::Site;
+pub use posture::{Posture, SITTING_HIP_HEIGHT_MM, SITTING_LEGS};
 pub use props::{BallProp, BoardProp, PersonProp, Props, RobotProp, BALL_RADIUS_MM};
 pub use render::{render_field, render_frame};
 pub use rng::Rng;

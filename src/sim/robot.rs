@@ -1,19 +1,23 @@
-//! The simulated robot: a NAO standing on its placement plate with a hidden camera offset, a
-//! hidden placement error and a hidden IMU tilt error. It plays a scripted head motion and the
-//! SPL calibration gesture, publishes joints into the `nao-camcal` shared memory at 83 Hz, and
-//! serves frames rendered from the true camera at the current head pose through the frame
-//! socket, or writes them to a V4L2 output node looped to a capture node ([`FrameSink`]).
-//! The daemon reads it through its real backends, exactly as it reads a robot.
+//! The simulated robot: a NAO on its placement plate with a hidden camera offset, a hidden
+//! placement error and a hidden IMU tilt error. Standing, it plays a scripted head motion and
+//! the SPL calibration gesture and publishes joints into the `nao-camcal` shared memory at
+//! 83 Hz; or, sitting or standing, it serves LoLA and its head goes where the client commands
+//! ([`SimRobot::start_lola`], `lola.rs`). Either way it serves frames rendered from the true
+//! camera at the head's true pose through the frame socket, or writes them to a V4L2 output
+//! node looped to a capture node ([`FrameSink`]). The daemon reads it through its real
+//! backends, exactly as it reads a robot.
 
 use super::dressing::{draw_boards, draw_render_options, EffectLevel};
+use super::lola::{LolaHandle, LolaRobotOptions, LolaServer};
 use super::options::RenderOptions;
+use super::posture::Posture;
 use super::props::Props;
 use super::render::render_frame;
 use super::rng::Rng;
 use super::v4l2_output::{yuyv_from_luma, V4l2Output, YuyvFrame};
 use crate::field::{FieldDimensions, FieldModel};
 use crate::geometry::{Camera, CameraView, EulerZyx, Intrinsics, Isometry, Offset, World};
-use crate::kinematics::{BodyState, CameraName, LegJoints, Placement, TorsoSplit};
+use crate::kinematics::{BodyState, CameraName, Placement, TorsoSplit};
 use crate::lock::{lock_path_beside, InstanceLock};
 use crate::robot::camera::{monotonic_now, CameraConfig, FlipMode, Frame, FrameServer};
 use crate::robot::joints::{CamcalShmWriter, JointBackendKind, JointSample, JointsConfig};
@@ -25,7 +29,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// LoLA's cycle: the shared memory is written at this period (83 Hz).
-pub const JOINT_PERIOD: Duration = Duration::from_millis(12);
+pub const JOINT_PERIOD: Duration = super::lola::CYCLE;
 
 /// What the simulated robot hides: the truth a calibration should find.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -242,14 +246,15 @@ impl SimWorld {
         })
     }
 
-    /// The body state the robot's sensors report at a head pose (standing ready, IMU level).
-    pub fn reported_body(head: &HeadState) -> BodyState {
-        BodyState::standing(head.yaw_deg, head.pitch_deg)
+    /// The body state the robot's sensors report at a head pose: the posture's hip height
+    /// and IMU tilt (standing ready: the default height, IMU level).
+    pub fn reported_body(head: &HeadState, posture: Posture) -> BodyState {
+        posture.body(head.yaw_deg, head.pitch_deg)
     }
 
-    /// The true camera pose at a head pose.
-    pub fn true_camera(&self, head: &HeadState) -> Isometry<World, Camera> {
-        let body = Self::reported_body(head);
+    /// The true camera pose at a head pose in a posture.
+    pub fn true_camera(&self, head: &HeadState, posture: Posture) -> Isometry<World, Camera> {
+        let body = Self::reported_body(head, posture);
         let split = TorsoSplit::of(&self.placement, &body, CameraName::Top);
         let [roll, pitch] = self.truth.body_error_deg;
         let tilt = Isometry::rotation(EulerZyx::from_degrees(0.0, pitch, roll).rotation());
@@ -258,8 +263,8 @@ impl SimWorld {
         shift * self.truth.offset.apply(&split.world_from_camera(&tilt))
     }
 
-    /// The frame the true camera sees at a head pose; `seed` varies the noise.
-    pub fn render(&self, head: &HeadState, seed: u64) -> image::GrayImage {
+    /// The frame the true camera sees at a head pose in a posture; `seed` varies the noise.
+    pub fn render(&self, head: &HeadState, posture: Posture, seed: u64) -> image::GrayImage {
         if self.lens_covered {
             let mut rng = Rng::new(seed);
             let (w, h) = (self.intrinsics.width, self.intrinsics.height);
@@ -267,7 +272,7 @@ impl SimWorld {
                 image::Luma([(4.0 + 2.0 * rng.normal()).clamp(0.0, 255.0) as u8])
             });
         }
-        let view = CameraView::new(self.intrinsics, self.true_camera(head));
+        let view = CameraView::new(self.intrinsics, self.true_camera(head, posture));
         render_frame(&self.model, &view, &self.props, &self.options, seed)
     }
 }
@@ -275,21 +280,8 @@ impl SimWorld {
 /// The leg joints of a NAO standing ready (as the default standing height assumes), as
 /// (LoLA index, rad) for slots 7-17, so that the daemon's kinematics read the same hip height.
 pub fn standing_leg_positions_rad() -> [(usize, f32); 11] {
-    let l = LegJoints::READY;
-    let leg = [
-        l.hip_roll_deg,
-        l.hip_pitch_deg,
-        l.knee_pitch_deg,
-        l.ankle_pitch_deg,
-        l.ankle_roll_deg,
-    ];
-    let mut out = [(0, 0.0f32); 11];
-    out[0] = (7, l.hip_yaw_pitch_deg.to_radians() as f32);
-    for (k, deg) in leg.iter().enumerate() {
-        out[1 + k] = (8 + k, deg.to_radians() as f32);
-        out[6 + k] = (13 + k, deg.to_radians() as f32);
-    }
-    out
+    let all = Posture::Standing.joint_positions_rad();
+    std::array::from_fn(|k| (7 + k, all[7 + k]))
 }
 
 /// Where the simulated robot's frames go.
@@ -302,20 +294,39 @@ pub enum FrameSink {
     V4l2Output(PathBuf),
 }
 
+/// Where the head truly is and how the body rests when a frame is taken: the script's pose,
+/// or the LoLA head's.
+type PoseNow = Arc<dyn Fn() -> (HeadState, Posture) + Send + Sync>;
+
+/// A frame sink made ready before any thread starts, so that a wrong node or a socket in use
+/// fails first: the frame socket bound, or the output node open.
+enum FrameOut {
+    Socket(UnixListener, PathBuf),
+    Output(Box<V4l2Output>, PathBuf),
+}
+
 /// How the frames leave the robot: the socket's server, or the render and output threads.
 enum Frames {
     Server(FrameServer, PathBuf),
     Output(Vec<std::thread::JoinHandle<()>>),
 }
 
-/// A running simulated robot: the joint publisher thread and the frame server (or writer).
+/// How the joints leave the robot: the shared-memory publisher thread, or LoLA's server.
+enum Joints {
+    Shm(std::thread::JoinHandle<()>),
+    Lola(LolaServer),
+}
+
+/// A running simulated robot: the joint publisher (or LoLA server) and the frame server (or
+/// writer).
 pub struct SimRobot {
     stop: Arc<AtomicBool>,
-    publisher: Option<std::thread::JoinHandle<()>>,
+    joints: Option<Joints>,
     frames: Option<Frames>,
     /// The hidden truth.
     pub truth: SimTruth,
-    /// The locks on the joint memory and the frame socket, released after the cleanup.
+    /// The locks on the joint memory (or LoLA's socket) and the frame socket, released after
+    /// the cleanup.
     _locks: Vec<InstanceLock>,
 }
 
@@ -347,25 +358,11 @@ impl SimRobot {
         });
         // A second simulator on one config must not take over the first one's memory and
         // socket (and delete them when it ends): each is locked before anything is made.
-        let locks = lock_resources(&config.camera, &shm_name, sink)?;
-        // The output node is opened next: a wrong node fails before anything is created.
-        let output = match sink {
-            FrameSink::Socket => None,
-            FrameSink::V4l2Output(device) => Some(V4l2Output::open(
-                device,
-                config.camera.width,
-                config.camera.height,
-                OUTPUT_BUFFERS,
-            )?),
-        };
-        let listener = match sink {
-            FrameSink::Socket => Some(bind_frame_socket(&config.camera.sim_socket)?),
-            FrameSink::V4l2Output(_) => None,
-        };
+        let mut locks: Vec<InstanceLock> = lock_shm(&shm_name)?.into_iter().collect();
+        let out = prepare_frames(&config.camera, sink, &mut locks)?;
         let mut writer = CamcalShmWriter::create(&shm_name).map_err(|e| e.to_string())?;
         let start = monotonic_now();
         let stop = Arc::new(AtomicBool::new(false));
-        let truth = world.truth;
         let publisher = {
             let (stop, script) = (stop.clone(), script.clone());
             std::thread::Builder::new()
@@ -383,53 +380,67 @@ impl SimRobot {
                 })
                 .map_err(|e| format!("cannot start the joint publisher: {e}"))?
         };
-        let frames = match (listener, output) {
-            (Some(listener), _) => {
-                let mut sequence = 0u32;
-                FrameServer::spawn(listener, move || {
-                    let now = monotonic_now();
-                    let head = script.state_at((now - start).as_secs_f64());
-                    sequence = sequence.wrapping_add(1);
-                    Frame {
-                        luma: world.render(&head, seed.wrapping_add(u64::from(sequence))),
-                        timestamp: now,
-                        sequence,
-                    }
-                })
-                .map(|server| Frames::Server(server, config.camera.sim_socket.clone()))
-                .map_err(|e| format!("cannot start the frame server: {e}"))
-            }
-            (None, Some(output)) => {
-                let upside_down = config.camera.flip != FlipMode::None;
-                let fps = config.camera.fps;
-                spawn_output(output, world, script, start, seed, upside_down, fps, &stop)
-                    .map(Frames::Output)
-            }
-            (None, None) => unreachable!("a sink is either a socket or an output node"),
-        };
-        let frames = match frames {
-            Ok(f) => f,
-            Err(e) => {
-                stop.store(true, Ordering::Relaxed);
-                let _ = publisher.join();
-                return Err(e);
-            }
-        };
-        let to = match sink {
-            FrameSink::Socket => config.camera.sim_socket.display().to_string(),
-            FrameSink::V4l2Output(device) => device.display().to_string(),
-        };
-        tracing::info!(joints = %shm_name, frames = %to, "simulated robot running");
-        Ok(Self {
+        let pose: PoseNow = Arc::new(move || {
+            let head = script.state_at((monotonic_now() - start).as_secs_f64());
+            (head, Posture::Standing)
+        });
+        let running = Running {
             stop,
-            publisher: Some(publisher),
-            frames: Some(frames),
-            truth,
-            _locks: locks,
-        })
+            joints: Joints::Shm(publisher),
+            locks,
+        };
+        running.with_frames(&config, world, out, pose, seed, &shm_name)
     }
 
-    /// Stops the threads and removes the socket (the memory goes with the writer).
+    /// A robot that serves LoLA on `[joints] lola_socket` (its head goes where the client
+    /// commands, [`LolaServer`]) and frames at its head's true pose to `sink`; the options'
+    /// clock starts now. Its handle is [`SimRobot::lola`].
+    pub fn start_lola(
+        settings: impl Into<SimSettings>,
+        world: SimWorld,
+        options: LolaRobotOptions,
+        seed: u64,
+        sink: &FrameSink,
+    ) -> Result<Self, String> {
+        let config = settings.into();
+        if let Some(problem) = options.problem() {
+            return Err(problem);
+        }
+        let socket = config.joints.lola_socket.clone();
+        let what = format!("the LoLA socket {}", crate::files::echo_path(&socket));
+        let fix = "stop that nao-camcal sim first or give this one another [joints] lola_socket";
+        let mut locks = vec![lock_socket(&socket, &what, fix)?];
+        let out = prepare_frames(&config.camera, sink, &mut locks)?;
+        let server = LolaServer::spawn(bind_socket(&socket)?, socket.clone(), options, seed)?;
+        let handle = server.handle();
+        let pose: PoseNow = Arc::new(move || {
+            let ([yaw_deg, pitch_deg], posture) = handle.true_pose();
+            let head = HeadState {
+                yaw_deg,
+                pitch_deg,
+                head_front: false,
+                chest: false,
+            };
+            (head, posture)
+        });
+        let running = Running {
+            stop: Arc::new(AtomicBool::new(false)),
+            joints: Joints::Lola(server),
+            locks,
+        };
+        let joints = format!("LoLA on {}", socket.display());
+        running.with_frames(&config, world, out, pose, seed, &joints)
+    }
+
+    /// The LoLA robot's handle: `None` for the shared-memory one.
+    pub fn lola(&self) -> Option<LolaHandle> {
+        match &self.joints {
+            Some(Joints::Lola(server)) => Some(server.handle()),
+            _ => None,
+        }
+    }
+
+    /// Stops the threads and removes the sockets (the memory goes with the writer).
     pub fn stop(mut self) {
         self.shutdown();
     }
@@ -445,8 +456,12 @@ impl SimRobot {
 
     fn shutdown(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
-        if let Some(p) = self.publisher.take() {
-            let _ = p.join();
+        match self.joints.take() {
+            Some(Joints::Shm(publisher)) => {
+                let _ = publisher.join();
+            }
+            Some(Joints::Lola(server)) => server.stop(),
+            None => {}
         }
         match self.frames.take() {
             Some(Frames::Server(server, socket)) => {
@@ -469,47 +484,126 @@ impl Drop for SimRobot {
     }
 }
 
+/// A robot whose joints run, before its frames do.
+struct Running {
+    stop: Arc<AtomicBool>,
+    joints: Joints,
+    locks: Vec<InstanceLock>,
+}
+
+impl Running {
+    /// Starts the frames (stopping the joints if they cannot start) and logs where both go.
+    fn with_frames(
+        self,
+        config: &SimSettings,
+        world: SimWorld,
+        out: FrameOut,
+        pose: PoseNow,
+        seed: u64,
+        joints: &str,
+    ) -> Result<SimRobot, String> {
+        let truth = world.truth;
+        let upside_down = config.camera.flip != FlipMode::None;
+        let mut robot = SimRobot {
+            stop: self.stop,
+            joints: Some(self.joints),
+            frames: None,
+            truth,
+            _locks: self.locks,
+        };
+        let to = match &out {
+            FrameOut::Socket(_, socket) => socket.display().to_string(),
+            FrameOut::Output(_, device) => device.display().to_string(),
+        };
+        let frames = match out {
+            FrameOut::Socket(listener, socket) => {
+                let mut sequence = 0u32;
+                FrameServer::spawn(listener, move || {
+                    let now = monotonic_now();
+                    let (head, posture) = pose();
+                    sequence = sequence.wrapping_add(1);
+                    Frame {
+                        luma: world.render(&head, posture, seed.wrapping_add(u64::from(sequence))),
+                        timestamp: now,
+                        sequence,
+                    }
+                })
+                .map(|server| Frames::Server(server, socket))
+                .map_err(|e| format!("cannot start the frame server: {e}"))
+            }
+            FrameOut::Output(output, _) => {
+                let fps = config.camera.fps;
+                spawn_output(*output, world, pose, seed, upside_down, fps, &robot.stop)
+                    .map(Frames::Output)
+            }
+        };
+        // On an error, dropping the robot stops the joints and removes what they made.
+        robot.frames = Some(frames?);
+        tracing::info!(joints = %joints, frames = %to, "simulated robot running");
+        Ok(robot)
+    }
+}
+
 /// Output buffers: enough that the driver's queue never runs dry between two wake-ups of
 /// the output thread, few enough that a new frame is shown soon (3 frame periods).
 const OUTPUT_BUFFERS: u32 = 4;
 
-/// Locks the joint memory (`/dev/shm/<name>.lock`, where the memory itself lives) and, when
-/// frames go to the socket, the socket (`<socket>.lock`). A name the memory cannot have is
-/// left to the writer, which refuses it with its own message.
-fn lock_resources(
-    camera: &CameraConfig,
-    shm_name: &str,
-    sink: &FrameSink,
-) -> Result<Vec<InstanceLock>, String> {
-    let mut locks = Vec::new();
+/// Locks the joint memory (`/dev/shm/<name>.lock`, where the memory itself lives). A name
+/// the memory cannot have is left to the writer, which refuses it with its own message.
+fn lock_shm(shm_name: &str) -> Result<Option<InstanceLock>, String> {
     let plain = shm_name.strip_prefix('/').filter(|n| {
         !n.is_empty() && n.len() < crate::robot::joints::MAX_SHM_NAME && !n.contains(['/', '\0'])
     });
-    if let Some(name) = plain {
-        let path = Path::new("/dev/shm").join(format!("{name}.lock"));
-        let what = format!("the joint memory {}", crate::files::echo(shm_name));
-        let fix = "stop that nao-camcal sim first or give this one another [joints] shm_name";
-        locks.push(InstanceLock::acquire(&path, &what, fix).map_err(|e| e.to_string())?);
+    let Some(name) = plain else {
+        return Ok(None);
+    };
+    let path = Path::new("/dev/shm").join(format!("{name}.lock"));
+    let what = format!("the joint memory {}", crate::files::echo(shm_name));
+    let fix = "stop that nao-camcal sim first or give this one another [joints] shm_name";
+    InstanceLock::acquire(&path, &what, fix)
+        .map(Some)
+        .map_err(|e| e.to_string())
+}
+
+/// Locks a socket the robot serves (`<socket>.lock`), creating its folder.
+fn lock_socket(socket: &Path, what: &str, fix: &str) -> Result<InstanceLock, String> {
+    if let Some(dir) = socket.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
-    if let FrameSink::Socket = sink {
-        let socket = &camera.sim_socket;
-        if let Some(dir) = socket.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    InstanceLock::acquire(&lock_path_beside(socket), what, fix).map_err(|e| e.to_string())
+}
+
+/// The frame sink made ready: the frame socket locked (into `locks`) and bound, or the
+/// output node opened.
+fn prepare_frames(
+    camera: &CameraConfig,
+    sink: &FrameSink,
+    locks: &mut Vec<InstanceLock>,
+) -> Result<FrameOut, String> {
+    match sink {
+        FrameSink::Socket => {
+            let socket = &camera.sim_socket;
+            let what = format!("the frame socket {}", crate::files::echo_path(socket));
+            let fix = "stop that nao-camcal sim first or give this one another [camera] sim_socket";
+            locks.push(lock_socket(socket, &what, fix)?);
+            Ok(FrameOut::Socket(bind_socket(socket)?, socket.clone()))
         }
-        let what = format!("the frame socket {}", crate::files::echo_path(socket));
-        let fix = "stop that nao-camcal sim first or give this one another [camera] sim_socket";
-        locks.push(
-            InstanceLock::acquire(&lock_path_beside(socket), &what, fix)
-                .map_err(|e| e.to_string())?,
-        );
+        FrameSink::V4l2Output(device) => Ok(FrameOut::Output(
+            Box::new(V4l2Output::open(
+                device,
+                camera.width,
+                camera.height,
+                OUTPUT_BUFFERS,
+            )?),
+            device.clone(),
+        )),
     }
-    Ok(locks)
 }
 
 /// A fresh listening socket at `socket` (an old one left behind is removed: the lock says no
 /// simulator serves it).
-fn bind_frame_socket(socket: &Path) -> Result<UnixListener, String> {
+fn bind_socket(socket: &Path) -> Result<UnixListener, String> {
     if let Some(dir) = socket.parent() {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
@@ -531,21 +625,18 @@ fn bind_frame_socket(socket: &Path) -> Result<UnixListener, String> {
 /// a second), the other keeps the output node's queue full with the newest frame, at the
 /// node's own frame rate. A frame on the node is at most one render time plus a few output
 /// periods old; the daemon's stillness window must be longer than that.
-#[allow(clippy::too_many_arguments)]
 fn spawn_output(
     mut output: V4l2Output,
     world: SimWorld,
-    script: HeadScript,
-    start: Duration,
+    pose: PoseNow,
     seed: u64,
     upside_down: bool,
     fps: u32,
     stop: &Arc<AtomicBool>,
 ) -> Result<Vec<std::thread::JoinHandle<()>>, String> {
     let render_once = move |number: u64| {
-        let now = monotonic_now();
-        let head = script.state_at((now - start).as_secs_f64());
-        let luma = world.render(&head, seed.wrapping_add(number));
+        let (head, posture) = pose();
+        let luma = world.render(&head, posture, seed.wrapping_add(number));
         YuyvFrame {
             number,
             bytes: Arc::new(yuyv_from_luma(&luma, upside_down)),
@@ -669,8 +760,8 @@ mod tests {
             },
             ..world.clone()
         };
-        let nominal = clean.true_camera(&head);
-        let moved = world.true_camera(&head);
+        let nominal = clean.true_camera(&head, Posture::Standing);
+        let moved = world.true_camera(&head, Posture::Standing);
         let angle = (nominal.inner.rotation.inverse() * moved.inner.rotation)
             .angle()
             .to_degrees();
