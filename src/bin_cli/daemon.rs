@@ -3,6 +3,7 @@
 
 use clap::Args;
 use nao_camcal::daemon::cli::{DemoOptions, JointsOptions, SimOptions};
+use nao_camcal::sim::Posture;
 use std::path::PathBuf;
 
 /// `nao-camcal run`.
@@ -97,6 +98,25 @@ pub struct SimArgs {
     /// camera pitch, so a single-pose calibration needs a level torso.
     #[arg(long)]
     pub level_torso: bool,
+    /// Serve LoLA on `[joints] lola_socket` instead of publishing joints into the shared
+    /// memory: the head goes where LoLA's client commands, no script, no gesture.
+    #[arg(long, conflicts_with_all = ["repeat_s", "no_gesture", "poses", "hold_s"])]
+    pub lola: bool,
+    /// With --lola: the robot sitting or standing.
+    #[arg(long, requires = "lola", default_value = "sitting", value_parser = parse_posture)]
+    pub posture: Posture,
+    /// With --lola: press the chest button this many seconds after the start, for 1.3 s.
+    #[arg(
+        long,
+        requires = "lola",
+        value_name = "S",
+        allow_negative_numbers = true
+    )]
+    pub chest_press_at_s: Option<f64>,
+}
+
+fn parse_posture(text: &str) -> Result<Posture, String> {
+    text.parse()
 }
 
 impl SimArgs {
@@ -113,6 +133,9 @@ impl SimArgs {
             hold_s: self.hold_s,
             poses: self.poses,
             level_torso: self.level_torso,
+            lola: self.lola,
+            posture: self.posture,
+            chest_press_at_s: self.chest_press_at_s,
         }
     }
 }

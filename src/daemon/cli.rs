@@ -9,7 +9,9 @@ use super::service::{read_fresh, serve, Context, Outcome, RunLimits};
 use super::trigger::{client_socket_path, send_trigger};
 use crate::robot::camera::FrameSourceKind;
 use crate::robot::joints::{self, JointBackendKind};
+use crate::sim::lola::LolaRobotOptions;
 use crate::sim::robot::{FrameSink, HeadScript, SimRobot, SimTruth, SimWorld};
+use crate::sim::Posture;
 use crate::store::OutputConfig;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -314,6 +316,13 @@ pub struct SimOptions {
     pub poses: Vec<String>,
     /// No hidden torso tilt.
     pub level_torso: bool,
+    /// Serve LoLA on `[joints] lola_socket` (the head goes where the client commands)
+    /// instead of publishing the scripted head into the shared memory.
+    pub lola: bool,
+    /// With `lola`: sitting or standing.
+    pub posture: Posture,
+    /// With `lola`: the chest button is pressed this many seconds after the start (1.3 s).
+    pub chest_press_at_s: Option<f64>,
 }
 
 /// `"-40,18"` → `[-40.0, 18.0]`.
@@ -384,9 +393,18 @@ pub fn sim(args: &SimOptions, verbose: u8) -> ExitCode {
         Some(device) => FrameSink::V4l2Output(device.clone()),
         None => FrameSink::Socket,
     };
-    let robot = match SimWorld::new(&config, truth, args.seed)
-        .and_then(|w| SimRobot::start_to(&config, w, script, args.seed, &sink))
-    {
+    let lola = LolaRobotOptions {
+        posture: args.posture,
+        chest_press_at_s: args.chest_press_at_s,
+        ..LolaRobotOptions::default()
+    };
+    if let Some(problem) = lola.problem().filter(|_| args.lola) {
+        return fail(2, format!("--{}", problem.replace('_', "-")));
+    }
+    let robot = match SimWorld::new(&config, truth, args.seed).and_then(|w| match args.lola {
+        true => SimRobot::start_lola(&config, w, lola, args.seed, &sink),
+        false => SimRobot::start_to(&config, w, script, args.seed, &sink),
+    }) {
         Ok(r) => r,
         Err(e) => return fail(1, e),
     };
@@ -404,13 +422,23 @@ pub fn sim(args: &SimOptions, verbose: u8) -> ExitCode {
         Some(device) => format!("frames written to {}", device.display()),
         None => format!("frames on {}", config.camera.sim_socket.display()),
     };
+    let joints = match args.lola {
+        true => format!(
+            "LoLA served on {} ({})",
+            config.joints.lola_socket.display(),
+            args.posture.name()
+        ),
+        false => format!(
+            "joints in {}",
+            config
+                .joints
+                .shm_name
+                .as_deref()
+                .unwrap_or(joints::backend_names(JointBackendKind::NaoCamcal).1)
+        ),
+    };
     println!(
-        "simulated robot: joints in {}, {frames}; hidden offset yaw {:+.3}°, pitch {:+.3}°, roll {:+.3}°",
-        config
-            .joints
-            .shm_name
-            .as_deref()
-            .unwrap_or(joints::backend_names(JointBackendKind::NaoCamcal).1),
+        "simulated robot: {joints}, {frames}; hidden offset yaw {:+.3}°, pitch {:+.3}°, roll {:+.3}°",
         truth.offset.yaw_deg,
         truth.offset.pitch_deg,
         truth.offset.roll_deg
@@ -439,6 +467,19 @@ pub fn sim(args: &SimOptions, verbose: u8) -> ExitCode {
         })
     });
     let flowing = robot.frames_flowing();
+    if let Some(log) = robot.lola().map(|l| l.log()) {
+        println!(
+            "LoLA: {} sensor and {} actuator messages, {} unanswered cycles; clients {} served, {} refused; body stiffness {}; head stiffness as clients left {:?}",
+            log.sensor_messages_sent,
+            log.actuator_messages_received,
+            log.unanswered_cycles,
+            log.clients_accepted,
+            log.clients_refused,
+            log.largest_body_stiffness
+                .map_or("never".to_string(), |(j, s)| format!("{s} on {}", joints::JOINT_NAMES[j])),
+            log.head_stiffness_at_disconnect
+        );
+    }
     robot.stop();
     if let Err(e) = waited {
         return fail(1, e);
