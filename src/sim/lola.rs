@@ -293,11 +293,6 @@ impl LolaServer {
         self.handle.clone()
     }
 
-    /// Whether the server thread still runs.
-    pub fn running(&self) -> bool {
-        self.thread.as_ref().is_some_and(|t| !t.is_finished())
-    }
-
     /// Closes the client, stops the thread and removes the socket.
     pub fn stop(mut self) {
         self.halt();

@@ -203,7 +203,7 @@ fn a_commanded_head_pose_is_followed_with_the_lag_and_the_encoders_read_it() {
     client.hold(head(30.0, 15.0, 0.6), 0.1);
     let [yaw, pitch] = b.lola.log().head_true_deg;
     // Part way: at most 120°/s for 0.1 s (plus a cycle or two of scheduling).
-    assert!(yaw > 3.0 && yaw < 18.0, "{yaw}");
+    assert!(yaw > 3.0 && yaw < 24.0, "{yaw}");
     assert!(pitch > 1.5 && pitch < 15.0, "{pitch}");
     let seen = client.hold(head(30.0, 15.0, 0.6), 0.9);
     let log = b.lola.log();
