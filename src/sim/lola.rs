@@ -11,7 +11,7 @@
 //! been full for [`STALL_LIMIT`]. When a client leaves, the last command stays in effect.
 
 use super::head_motor::HeadMotor;
-use super::posture::Posture;
+pub use super::posture::Posture;
 use super::rng::Rng;
 use crate::robot::lola::protocol::{
     take_message, ActuatorMessage, SensorMessage, HEAD_JOINTS, JOINTS,
@@ -214,6 +214,20 @@ impl LolaHandle {
         (state.motor.true_deg(), state.posture)
     }
 
+    /// Waits up to `patience` until no client is served, and says whether none is: the
+    /// server notices that a client left at its next cycle, so a test that has just closed
+    /// its client waits here before it reads what the client left in the log.
+    pub fn wait_until_no_client(&self, patience: Duration) -> bool {
+        let until = Instant::now() + patience;
+        while self.lock().log.connected {
+            if Instant::now() >= until {
+                return false;
+            }
+            std::thread::sleep(CYCLE / 4);
+        }
+        true
+    }
+
     /// The log so far.
     pub fn log(&self) -> LolaLog {
         let state = self.lock();
@@ -269,6 +283,7 @@ impl LolaServer {
             let server = Cycle {
                 listener: Some(listener),
                 client: None,
+                closing: None,
                 handle: handle.clone(),
                 options,
                 start: Instant::now(),
@@ -416,6 +431,11 @@ struct Cycle {
     /// `None` once LoLA went away.
     listener: Option<UnixListener>,
     client: Option<Client>,
+    /// The client LoLA hung up on, and since when: its end is shut for writing so that it
+    /// reads the end of the stream, and what it still sends is read and dropped until it
+    /// closes or [`STALL_LIMIT`] passes (closing with its bytes unread would make its reads
+    /// fail with a reset instead).
+    closing: Option<(UnixStream, Instant)>,
     handle: LolaHandle,
     options: LolaRobotOptions,
     start: Instant,
@@ -463,12 +483,14 @@ impl Cycle {
     fn serve(&mut self, state: &mut State, now: Instant, dt_s: f64) {
         if state.drop_requested {
             if let Some(client) = self.client.take() {
-                let _ = client.stream.shutdown(std::net::Shutdown::Both);
+                let _ = client.stream.shutdown(std::net::Shutdown::Write);
+                self.closing = Some((client.stream, now));
                 tracing::info!("simulated LoLA went away: client dropped");
                 state.disconnected();
             }
             self.listener = None;
         }
+        self.linger(now);
         if let Some(client) = &mut self.client {
             match client.receive() {
                 Ok(messages) => {
@@ -496,6 +518,29 @@ impl Cycle {
                 Ok(false) => state.log.sensor_messages_skipped += 1,
                 Err(gone) => self.lose_client(state, gone),
             }
+        }
+    }
+
+    /// Reads and drops what the client hung up on still sends; closes it once it closed its
+    /// end, or after [`STALL_LIMIT`].
+    fn linger(&mut self, now: Instant) {
+        let Some((stream, since)) = &mut self.closing else {
+            return;
+        };
+        let mut chunk = [0u8; 4096];
+        let done = loop {
+            match stream.read(&mut chunk) {
+                Ok(0) => break true,
+                Ok(_) => {}
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                    break now.duration_since(*since) > STALL_LIMIT
+                }
+                Err(_) => break true,
+            }
+        };
+        if done {
+            self.closing = None;
         }
     }
 

@@ -10,7 +10,7 @@ use crate::robot::camera::{CameraConfig, FrameSource, SimFrameSource};
 use crate::robot::joints::{JointSample, JointsConfig};
 use crate::robot::lola::protocol::{take_message, ActuatorMessage, SensorMessage};
 use crate::robot::lola::{HeadCommand, Leds};
-use std::io::{ErrorKind, Read, Write};
+use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
 use std::time::{Duration, Instant};
 
@@ -90,7 +90,8 @@ impl Client {
         }
     }
 
-    /// The next sensor message; `None` at the end of the stream.
+    /// The next sensor message; `None` at the end of the stream (a reset fails the test:
+    /// LoLA's robot ends a connection cleanly).
     fn next(&mut self) -> Option<SensorMessage> {
         loop {
             if let Some((message, used)) = take_message::<SensorMessage>(&self.input).unwrap() {
@@ -101,7 +102,6 @@ impl Client {
             match self.stream.read(&mut chunk) {
                 Ok(0) => return None,
                 Ok(n) => self.input.extend_from_slice(&chunk[..n]),
-                Err(e) if e.kind() == ErrorKind::ConnectionReset => return None,
                 Err(e) => panic!("no sensor message: {e}"),
             }
         }
@@ -186,7 +186,7 @@ fn sensor_messages_come_whole_at_83_hz_with_the_sitting_body_and_a_v6_config() {
     assert_eq!(m.touch, [0.0; 14]);
     assert_eq!(m.stiffness, [0.0; 25]);
     drop(client);
-    std::thread::sleep(Duration::from_millis(100));
+    assert!(b.lola.wait_until_no_client(Duration::from_secs(1)));
     let log = b.lola.log();
     assert_eq!((log.clients_accepted, log.clients_disconnected), (1, 1));
     assert!(log.sensor_messages_sent >= seen.len() as u64);
@@ -261,7 +261,7 @@ fn the_log_keeps_a_body_stiffness_and_the_head_stiffness_each_client_left_with()
     client.hold(head(0.0, 10.0, 0.5), 0.1);
     client.hold(head(0.0, 10.0, 0.0), 0.1);
     drop(client);
-    std::thread::sleep(Duration::from_millis(100));
+    assert!(b.lola.wait_until_no_client(Duration::from_secs(1)));
     let log = b.lola.log();
     assert_eq!(log.largest_body_stiffness, Some((15, 0.4)));
     assert!(!log.body_never_stiffened());
