@@ -352,12 +352,15 @@ pub fn calibrate_once(
         if stop.load(Ordering::Relaxed) {
             return Outcome::Failed("the service is stopping".to_string());
         }
-        match tour.as_mut().map(|t| t.step(collector.views().len())) {
-            None | Some(TourStep::Going) => {}
+        // With a tour, frames are offered only while the head is held at one of its poses:
+        // the head at rest before the tour began is no pose of it.
+        let holding = match tour.as_mut().map(|t| t.step(collector.views().len())) {
+            None | Some(TourStep::Holding) => true,
+            Some(TourStep::Moving) => false,
             Some(TourStep::Done) => break,
             // The tour lets the head go as it is dropped.
             Some(TourStep::Failed(why)) => return Outcome::Failed(why),
-        }
+        };
         let frame = match camera.next_frame_until(deadline) {
             Ok(f) => f,
             // The collection time ran out while waiting: the normal end.
@@ -373,6 +376,10 @@ pub fn calibrate_once(
             continue;
         }
         frames += 1;
+        if !holding {
+            moving += 1;
+            continue;
+        }
         let offer = collector.offer(frame, &joints.history());
         match offer {
             Offer::Taken(n) => {
@@ -787,6 +794,8 @@ pub async fn serve(
     let _ = poller.join();
     // The head is let go and LoLA told so before the connection closes.
     let gone = head.as_ref().and_then(HeadControl::lost);
+    // LoLA may have gone during the last calibration the limits allowed.
+    let lost = lost || gone.is_some();
     if let Some(client) = lola {
         client.close();
     }

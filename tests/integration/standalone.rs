@@ -78,8 +78,16 @@ fn serve_one(config: &DaemonConfig) -> Result<Vec<Outcome>, String> {
 /// What every exit path must leave: no joint but the head's ever stiffened, and the head
 /// limp when the client left (the last command LoLA heard says stiffness 0).
 fn assert_let_go(log: &LolaLog) {
-    assert!(log.body_never_stiffened(), "{:?}", log.largest_body_stiffness);
-    assert!(log.head_limp_at_every_disconnect(), "{:?}", log.head_stiffness_at_disconnect);
+    assert!(
+        log.body_never_stiffened(),
+        "{:?}",
+        log.largest_body_stiffness
+    );
+    assert!(
+        log.head_limp_at_every_disconnect(),
+        "{:?}",
+        log.head_stiffness_at_disconnect
+    );
     assert_eq!(log.last_head_stiffness, Some(0.0), "{log:?}");
 }
 
@@ -94,7 +102,11 @@ fn failure(outcomes: &[Outcome]) -> &str {
 fn wait_for_stiff_head(handle: &LolaHandle, patience: Duration) {
     let until = Instant::now() + patience;
     while handle.log().last_head_stiffness.unwrap_or(0.0) < 0.1 {
-        assert!(Instant::now() < until, "the head was never stiffened: {:?}", handle.log());
+        assert!(
+            Instant::now() < until,
+            "the head was never stiffened: {:?}",
+            handle.log()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -108,6 +120,8 @@ fn a_sitting_robot_calibrates_itself_from_the_chest_button() {
     let started = Instant::now();
     let outcomes = serve_one(&config).unwrap();
     let took = started.elapsed();
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
     let log = handle.log();
     robot.stop();
     let Outcome::Written { calibration, files } = &outcomes[0] else {
@@ -124,12 +138,22 @@ fn a_sitting_robot_calibrates_itself_from_the_chest_button() {
         calibration.quality.views_used,
         took.as_secs_f64()
     );
-    assert!(calibration.quality.views_used >= 8, "{:?}", calibration.quality);
-    assert!(error < 0.2 && error < 3.0 * sigma.max(0.02), "off by {error:.3}° (σ {sigma:.3}°)");
+    assert!(
+        calibration.quality.views_used >= 8,
+        "{:?}",
+        calibration.quality
+    );
+    assert!(
+        error < 0.2 && error < 3.0 * sigma.max(0.02),
+        "off by {error:.3}° (σ {sigma:.3}°)"
+    );
     assert!(files.offsets.exists());
     // The head went where it was sent: the last pose of the tour (yaw -40°, pitch 20°).
     let [yaw, pitch] = log.head_true_deg;
-    assert!((yaw + 40.0).abs() < 3.0 && (pitch - 20.0).abs() < 3.0, "{yaw} {pitch}");
+    assert!(
+        (yaw + 40.0).abs() < 3.0 && (pitch - 20.0).abs() < 3.0,
+        "{yaw} {pitch}"
+    );
     assert_let_go(&log);
 }
 
@@ -144,10 +168,15 @@ fn a_standing_robot_is_refused_and_its_head_never_moves() {
     };
     let (robot, handle) = robot(&config, 32, options);
     let outcomes = serve_one(&config).unwrap();
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
     let log = handle.log();
     robot.stop();
     let why = failure(&outcomes);
-    assert!(why.contains("refused to move the head: the robot stands"), "{why}");
+    assert!(
+        why.contains("refused to move the head: the robot stands"),
+        "{why}"
+    );
     assert!(!config.output.path.exists());
     assert_eq!(log.head_true_deg, [0.0, 0.0], "the head moved");
     assert_let_go(&log);
@@ -162,6 +191,8 @@ fn a_gate_refusal_lets_the_head_go() {
     config.gate.max_rms_px = 0.001;
     let (robot, handle) = robot(&config, 33, chest_at(1.5));
     let outcomes = serve_one(&config).unwrap();
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
     let log = handle.log();
     robot.stop();
     let why = failure(&outcomes);
@@ -183,11 +214,15 @@ fn a_pose_never_reached_fails_with_where_the_head_stopped_and_lets_it_go() {
     };
     let (robot, handle) = robot(&config, 34, options);
     let outcomes = serve_one(&config).unwrap();
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
     let log = handle.log();
     robot.stop();
     let why = failure(&outcomes);
     assert!(
-        why.contains("did not reach pose 1 of 2 (yaw -20°, pitch +12°) in 2.0 s: it stays at yaw -10."),
+        why.contains(
+            "did not reach pose 1 of 2 (yaw -20°, pitch +12°) in 2.0 s: it stays at yaw -10."
+        ),
         "{why}"
     );
     assert!(!config.output.path.exists());
@@ -210,11 +245,16 @@ fn lola_gone_mid_tour_ends_the_service_with_one_clear_line() {
     let started = Instant::now();
     let result = serve_one(&config);
     dropper.join().unwrap();
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
     let log = handle.log();
     robot.stop();
     let why = result.expect_err("the service ends when LoLA is gone");
     assert!(!why.contains('\n'), "{why}");
-    assert!(why.contains("LoLA is gone") && why.contains("closed the connection"), "{why}");
+    assert!(
+        why.contains("LoLA is gone") && why.contains("closed the connection"),
+        "{why}"
+    );
     assert!(started.elapsed() < Duration::from_secs(60), "not a hang");
     assert!(!config.output.path.exists());
     assert!(log.body_never_stiffened());
@@ -232,8 +272,12 @@ fn a_head_goal_not_renewed_is_let_go_by_the_watchdog() {
         ramp_s: 0.2,
         speed_deg_s: 60.0,
     };
-    let client = LolaClient::connect(&config.joints.lola_socket, drive, Duration::from_millis(300))
-        .unwrap();
+    let client = LolaClient::connect(
+        &config.joints.lola_socket,
+        drive,
+        Duration::from_millis(300),
+    )
+    .unwrap();
     client.head().steer([15.0, 10.0]).unwrap();
     wait_for_stiff_head(&handle, Duration::from_secs(5));
     // Nobody renews the goal: within the watchdog time and the ramp LoLA hears stiffness 0.
@@ -245,6 +289,8 @@ fn a_head_goal_not_renewed_is_let_go_by_the_watchdog() {
     assert!(handle.log().connected, "let go while still connected");
     assert!(client.head().status().unwrap().watchdog_fired);
     client.close();
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
     let log = handle.log();
     robot.stop();
     assert_let_go(&log);
@@ -290,6 +336,8 @@ fn sigterm_mid_tour_lets_the_head_go_and_writes_nothing() {
         assert!(Instant::now() < until, "no exit after SIGTERM");
         std::thread::sleep(Duration::from_millis(20));
     };
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
     let log = handle.log();
     robot.stop();
     let mut stderr = String::new();

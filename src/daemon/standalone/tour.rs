@@ -26,8 +26,10 @@ enum Phase {
 /// What the tour did this step.
 #[derive(Debug, Clone, PartialEq)]
 pub enum TourStep {
-    /// Still going.
-    Going,
+    /// On the way to a pose: a frame now would show the head before it got there.
+    Moving,
+    /// Held at a pose: a frame now may be its view.
+    Holding,
     /// Every pose visited: collect no more.
     Done,
     /// The tour cannot go on: why (nothing is written).
@@ -127,7 +129,8 @@ impl HeadTour {
         }
         match self.phase {
             Phase::Done => TourStep::Done,
-            _ => TourStep::Going,
+            Phase::Moving { .. } => TourStep::Moving,
+            Phase::Holding { .. } => TourStep::Holding,
         }
     }
 
