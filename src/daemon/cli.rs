@@ -578,7 +578,11 @@ pub fn demo(args: &DemoOptions, verbose: u8) -> ExitCode {
     };
     let outcome =
         runtime().and_then(|rt| rt.block_on(serve(context, Notifier::disabled(), limits)));
-    let log = lola.map(|l| l.log());
+    // The sim's LoLA sees the client leave at its next cycle.
+    let log = lola.map(|l| {
+        l.wait_until_no_client(Duration::from_secs(1));
+        l.log()
+    });
     robot.stop();
     if let Some(log) = &log {
         println!(
