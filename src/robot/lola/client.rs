@@ -28,6 +28,8 @@ const SILENCE: Duration = Duration::from_millis(500);
 const LIMP_CYCLES: u32 = 3;
 /// The backend's name in messages.
 const BACKEND: &str = "lola";
+/// How long the last "limp" to a LoLA that went silent may take to send.
+const LAST_WORD: Duration = Duration::from_millis(20);
 
 /// What the thread and its callers share.
 struct Shared {
@@ -302,14 +304,7 @@ fn serve(
             ];
             let goal = state.goal;
             state.motion.step(goal, measured, dt, &drive);
-            let command = HeadCommand {
-                head_rad: [
-                    state.motion.commanded_deg[0].to_radians() as f32,
-                    state.motion.commanded_deg[1].to_radians() as f32,
-                ],
-                head_stiffness: state.motion.stiffness,
-                leds: state.leds,
-            };
+            let command = command_of(&state);
             if state.closing && state.motion.stiffness == 0.0 {
                 limp_cycles += 1;
             }
@@ -328,6 +323,13 @@ fn serve(
         match next {
             Ok(s) => sensors = s,
             Err(e) => {
+                // A LoLA that went silent may still read: its last word from us is "limp"
+                // (best effort; to a closed socket this fails at once, and that is fine).
+                let limp = HeadCommand {
+                    head_stiffness: 0.0,
+                    ..command_of(&lock(shared))
+                };
+                let _ = connection.send(&limp.message(&sensors.position), LAST_WORD);
                 let mut state = lock(shared);
                 if !state.closing {
                     tracing::warn!(error = %e, "{e}");
@@ -343,6 +345,18 @@ fn serve(
     drop(state);
     shared.cycled.notify_all();
     tracing::debug!(socket = %connection.socket().display(), "LoLA connection closed");
+}
+
+/// The command of the head's state.
+fn command_of(state: &State) -> HeadCommand {
+    HeadCommand {
+        head_rad: [
+            state.motion.commanded_deg[0].to_radians() as f32,
+            state.motion.commanded_deg[1].to_radians() as f32,
+        ],
+        head_stiffness: state.motion.stiffness,
+        leds: state.leds,
+    }
 }
 
 /// A joint sample of a sensor message received at `now`.
@@ -515,6 +529,57 @@ mod tests {
         assert!(err.contains("closed the connection"), "{err}");
         let mut joints = client.joints(Duration::from_millis(100));
         assert!(matches!(joints.read(), Err(JointError::Lola(_))));
+    }
+
+    /// LoLA stops sending but still reads: the client declares it gone after its silence
+    /// limit, and the last command it sent lets the head go.
+    #[test]
+    fn a_lola_gone_silent_hears_the_head_let_go_last() {
+        let dir = tempfile::tempdir().unwrap();
+        let socket = dir.path().join("robocup");
+        let listener = UnixListener::bind(&socket).unwrap();
+        let lola = std::thread::spawn(move || {
+            let (mut stream, _) = listener.accept().unwrap();
+            stream
+                .set_read_timeout(Some(Duration::from_millis(50)))
+                .unwrap();
+            let (mut pending, mut commands) = (Vec::new(), Vec::<ActuatorMessage>::new());
+            let started = Instant::now();
+            let mut chunk = [0u8; 8192];
+            while started.elapsed() < Duration::from_secs(3) {
+                // Sensors for the first second only; reading goes on.
+                if started.elapsed() < Duration::from_secs(1) {
+                    let _ = stream.write_all(&sensors([0.0, 0.0]).to_bytes());
+                    std::thread::sleep(CYCLE);
+                }
+                match stream.read(&mut chunk) {
+                    Ok(0) => break,
+                    Ok(n) => pending.extend_from_slice(&chunk[..n]),
+                    Err(_) => {}
+                }
+                while let Some((m, used)) = take_message::<ActuatorMessage>(&pending).unwrap() {
+                    pending.drain(..used);
+                    commands.push(m);
+                }
+            }
+            commands
+        });
+        let client = LolaClient::connect(&socket, DRIVE, Duration::from_secs(5)).unwrap();
+        let head = client.head();
+        let until = Instant::now() + Duration::from_secs(3);
+        while head.lost().is_none() {
+            head.steer([10.0, 5.0]).unwrap_or(());
+            assert!(Instant::now() < until, "the silence was not noticed");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert!(head
+            .lost()
+            .unwrap()
+            .contains("sent no sensor message for 500 ms"));
+        let commands = lola.join().unwrap();
+        assert!(commands.iter().any(|m| m.head_stiffness() == 0.3));
+        assert_eq!(commands.last().unwrap().head_stiffness(), 0.0);
+        assert!(commands.iter().all(|m| m.body_stiffness().is_none()));
     }
 
     #[test]
