@@ -13,6 +13,8 @@
 #                                        previous one kept as .bak); offsets.toml next to it
 #                                        is never touched
 #   /nao/etc/systemd/user/nao-camcal.service   the unit, enabled into aldebaran.target
+#   /nao/etc/systemd/user/nao-camcal-standalone.service   standalone mode's unit, not
+#                                        enabled: started by hand with the framework stopped
 # New files go up as *.new and are renamed into place, so the running service's binary is
 # never written over; the new binary must print its version on the robot (it loads with the
 # robot's glibc) before it replaces the old one.
@@ -101,13 +103,17 @@ run ssh "$target" "mkdir -p bin $cfg_dir $unit_dir"
 run scp -q "$bin" "$target:bin/nao-camcal.new"
 run scp -q "$config" "$target:$cfg_dir/nao-camcal.toml.new"
 run scp -q "$unit" "$target:$unit_dir/$name.new"
+# The standalone unit goes beside it, not enabled: it is started by hand with the
+# framework stopped (README, "Standalone").
+standalone="nao-camcal-standalone.service"
+run scp -q "systemd/$standalone" "$target:$unit_dir/$standalone.new"
 cfg="$cfg_dir/nao-camcal.toml"
 if [ "$config_given" -eq 1 ]; then
     install_config="{ [ ! -f $cfg ] || cp -p $cfg $cfg.bak; } && mv -f $cfg.new $cfg"
 else
     install_config="if [ -f $cfg ]; then rm -f $cfg.new && echo 'kept the robot config $cfg (replace it with --config FILE)'; else mv -f $cfg.new $cfg; fi"
 fi
-run ssh "$target" "chmod 0755 bin/nao-camcal.new && bin/nao-camcal.new --version && mv -f bin/nao-camcal.new bin/nao-camcal && $install_config && mv -f $unit_dir/$name.new $unit_dir/$name"
+run ssh "$target" "chmod 0755 bin/nao-camcal.new && bin/nao-camcal.new --version && mv -f bin/nao-camcal.new bin/nao-camcal && $install_config && mv -f $unit_dir/$name.new $unit_dir/$name && mv -f $unit_dir/$standalone.new $unit_dir/$standalone"
 # The status is shown whatever the restart did, and a failed restart fails the deploy.
 restart=0
 run ssh "$target" "$user_bus && systemctl --user daemon-reload && systemctl --user enable $name && systemctl --user restart $name" || restart=$?
