@@ -75,6 +75,22 @@ fn serve_one(config: &DaemonConfig) -> Result<Vec<Outcome>, String> {
     })
 }
 
+/// Starts the LoLA robot, serves one calibration and returns what the service ended with
+/// and LoLA's log once the client has left.
+fn run_once(
+    config: &DaemonConfig,
+    seed: u64,
+    options: LolaRobotOptions,
+) -> (Result<Vec<Outcome>, String>, LolaLog) {
+    let (robot, handle) = robot(config, seed, options);
+    let result = serve_one(config);
+    // The sim's LoLA notices a client left at its next cycle.
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
+    let log = handle.log();
+    robot.stop();
+    (result, log)
+}
+
 /// What every exit path must leave: no joint but the head's ever stiffened, and the head
 /// limp when the client left (the last command LoLA heard says stiffness 0).
 fn assert_let_go(log: &LolaLog) {
@@ -91,9 +107,10 @@ fn assert_let_go(log: &LolaLog) {
     assert_eq!(log.last_head_stiffness, Some(0.0), "{log:?}");
 }
 
-fn failure(outcomes: &[Outcome]) -> &str {
-    match outcomes {
-        [Outcome::Failed(why)] => why,
+/// The one calibration's failure.
+fn failure(result: Result<Vec<Outcome>, String>) -> String {
+    match result.as_deref() {
+        Ok([Outcome::Failed(why)]) => why.clone(),
         other => panic!("expected one failure, got {other:?}"),
     }
 }
@@ -116,14 +133,10 @@ fn a_sitting_robot_calibrates_itself_from_the_chest_button() {
     let dir = tempfile::tempdir().unwrap();
     let config = config(dir.path());
     let seed = 31;
-    let (robot, handle) = robot(&config, seed, chest_at(1.5));
     let started = Instant::now();
-    let outcomes = serve_one(&config).unwrap();
+    let (outcomes, log) = run_once(&config, seed, chest_at(1.5));
     let took = started.elapsed();
-    // The sim's LoLA notices a client left at its next cycle.
-    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
-    let log = handle.log();
-    robot.stop();
+    let outcomes = outcomes.unwrap();
     let Outcome::Written { calibration, files } = &outcomes[0] else {
         panic!("calibration failed: {:?}", outcomes[0]);
     };
@@ -166,13 +179,8 @@ fn a_standing_robot_is_refused_and_its_head_never_moves() {
         posture: Posture::Standing,
         ..chest_at(1.5)
     };
-    let (robot, handle) = robot(&config, 32, options);
-    let outcomes = serve_one(&config).unwrap();
-    // The sim's LoLA notices a client left at its next cycle.
-    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
-    let log = handle.log();
-    robot.stop();
-    let why = failure(&outcomes);
+    let (outcomes, log) = run_once(&config, 32, options);
+    let why = failure(outcomes);
     assert!(
         why.contains("refused to move the head: the robot stands"),
         "{why}"
@@ -189,13 +197,8 @@ fn a_gate_refusal_lets_the_head_go() {
     short_tour(&mut config);
     // No real answer is this exact: the gate refuses whatever the fit finds.
     config.gate.max_rms_px = 0.001;
-    let (robot, handle) = robot(&config, 33, chest_at(1.5));
-    let outcomes = serve_one(&config).unwrap();
-    // The sim's LoLA notices a client left at its next cycle.
-    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
-    let log = handle.log();
-    robot.stop();
-    let why = failure(&outcomes);
+    let (outcomes, log) = run_once(&config, 33, chest_at(1.5));
+    let why = failure(outcomes);
     assert!(why.contains("RMS"), "{why}");
     assert!(!config.output.path.exists());
     assert_let_go(&log);
@@ -212,13 +215,8 @@ fn a_pose_never_reached_fails_with_where_the_head_stopped_and_lets_it_go() {
         stuck_yaw_deg: Some(10.0),
         ..chest_at(1.5)
     };
-    let (robot, handle) = robot(&config, 34, options);
-    let outcomes = serve_one(&config).unwrap();
-    // The sim's LoLA notices a client left at its next cycle.
-    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
-    let log = handle.log();
-    robot.stop();
-    let why = failure(&outcomes);
+    let (outcomes, log) = run_once(&config, 34, options);
+    let why = failure(outcomes);
     assert!(
         why.contains(
             "did not reach pose 1 of 2 (yaw -20°, pitch +12°) in 2.0 s: it stays at yaw -10."
