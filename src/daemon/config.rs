@@ -399,7 +399,7 @@ impl Default for StandaloneConfig {
     fn default() -> Self {
         Self {
             yaws_deg: vec![-40.0, -20.0, 0.0, 20.0, 40.0],
-            pitches_deg: vec![10.0, 20.0],
+            pitches_deg: vec![5.0, 20.0],
             head_stiffness: 0.3,
             ramp_ms: 400,
             head_speed_deg_s: 60.0,
