@@ -324,6 +324,8 @@ fn sigterm_mid_tour_lets_the_head_go_and_writes_nothing() {
         .spawn()
         .unwrap();
     wait_for_stiff_head(&handle, Duration::from_secs(60));
+    // The chest shows the SPL's calibration colour while the head is moved.
+    assert_eq!(handle.log().last_chest_led, Some([1.0, 0.0, 1.0]));
     // SAFETY: kill with our child's pid.
     assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
     let until = Instant::now() + Duration::from_secs(20);

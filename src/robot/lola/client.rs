@@ -102,6 +102,17 @@ impl LolaClient {
             }),
             cycled: Condvar::new(),
         });
+        tracing::info!(
+            socket = %socket.display(),
+            head_id = first.head_id(),
+            body_id = first.body_id(),
+            battery_percent = f64::from(first.battery[0]) * 100.0,
+            "connected to LoLA at {}: head {}, body {}, battery {:.0} %",
+            socket.display(),
+            first.head_id(),
+            first.body_id(),
+            f64::from(first.battery[0]) * 100.0
+        );
         let thread = {
             let shared = shared.clone();
             std::thread::Builder::new()
@@ -109,7 +120,7 @@ impl LolaClient {
                 .spawn(move || serve(connection, first, &shared, drive, watchdog))
                 .map_err(|e| JointError::Lola(format!("cannot start LoLA's thread: {e}")))?
         };
-        tracing::info!(socket = %socket.display(), "connected to LoLA at {}", socket.display());
+
         Ok(Self {
             shared,
             thread: Some(thread),
