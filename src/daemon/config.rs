@@ -10,7 +10,7 @@
 //! key, because that line is all a person sees when the service refuses to start.
 
 mod locate;
-mod validate;
+pub(crate) mod validate;
 
 use crate::calibration::Freedom;
 use crate::robot::camera::CameraConfig;

@@ -332,7 +332,7 @@ pub fn calibrate_once(
         return Outcome::Failed(format!("cannot calibrate without head joints: {problem}"));
     }
     let mut tour = match head {
-        Some(head) => match standalone::check_sitting_still(&joints.history()) {
+        Some(head) => match sitting_still(joints, stop) {
             Ok(()) => Some(HeadTour::start(head.clone(), &config.standalone)),
             Err(why) => {
                 warn!(reason = "posture", "the head is not moved: {why}");
@@ -354,6 +354,11 @@ pub fn calibrate_once(
         }
         // With a tour, frames are offered only while the head is held at one of its poses:
         // the head at rest before the tour began is no pose of it.
+        if tour.is_some() {
+            if let Some(Err(why)) = joints.history().latest().map(standalone::check_sitting) {
+                return Outcome::Failed(format!("the robot moved during the calibration: {why}"));
+            }
+        }
         let holding = match tour.as_mut().map(|t| t.step(collector.views().len())) {
             None | Some(TourStep::Holding) => true,
             Some(TourStep::Moving) => false,
@@ -718,7 +723,7 @@ pub async fn serve(
         joints = %describe_joints(config),
         output = %config.output.path.display(),
         "{}",
-        ready_line(&config.trigger, listeners.socket_path())
+        ready_line(&config.trigger, listeners.socket_path(), lola.is_some())
     );
     let mut outcomes = Vec::new();
     let mut lost = false;
@@ -808,8 +813,32 @@ pub async fn serve(
     Ok(outcomes)
 }
 
+/// How long the robot may take to sit still after the trigger: the chest press that started
+/// the calibration may still be rocking it.
+const SETTLE: Duration = Duration::from_secs(3);
+
+/// Waits up to [`SETTLE`] for the robot to sit still; why not, if it does not.
+fn sitting_still(joints: &Joints, stop: &AtomicBool) -> Result<(), String> {
+    let until = Instant::now() + SETTLE;
+    loop {
+        let check = standalone::check_sitting_still(&joints.history());
+        // Standing or lying does not pass by waiting; only stillness may.
+        let sitting = joints
+            .history()
+            .latest()
+            .is_some_and(|s| standalone::check_sitting(s).is_ok());
+        if check.is_ok() || !sitting || Instant::now() >= until || stop.load(Ordering::Relaxed) {
+            return check;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// LoLA's client with the head drive of `[standalone]`.
 fn connect_lola(config: &DaemonConfig) -> Result<LolaClient, String> {
+    if let Some(problem) = super::config::validate::standalone_poses_problem(config) {
+        return Err(format!("[standalone] yaws_deg and pitches_deg: {problem}"));
+    }
     let s = &config.standalone;
     let drive = HeadDrive {
         stiffness: s.head_stiffness,
@@ -891,9 +920,18 @@ impl StopSignals {
 }
 
 /// The ready line: what starts a calibration with this config, and nothing else.
-fn ready_line(trigger: &TriggerConfig, socket: Option<&std::path::Path>) -> String {
+fn ready_line(
+    trigger: &TriggerConfig,
+    socket: Option<&std::path::Path>,
+    standalone: bool,
+) -> String {
     let mut ways = Vec::new();
-    if trigger.gesture {
+    if trigger.gesture && standalone {
+        ways.push(format!(
+            "the chest button held {} s (standalone: the robot must sit)",
+            trigger.chest_hold_ms as f64 / 1000.0
+        ));
+    } else if trigger.gesture {
         ways.push(format!(
             "the gesture (front head button, then chest button held {} s)",
             trigger.chest_hold_ms as f64 / 1000.0
@@ -951,7 +989,7 @@ mod tests {
         };
         let socket = std::path::Path::new("/run/nao-camcal/trigger.sock");
         assert_eq!(
-            ready_line(&all, Some(socket)),
+            ready_line(&all, Some(socket), false),
             "nao-camcal ready: a calibration starts on the gesture (front head button, then \
              chest button held 1.5 s) or SIGUSR1 (systemctl kill -s USR1 nao-camcal) or \
              nao-camcal trigger (socket /run/nao-camcal/trigger.sock)"
@@ -962,7 +1000,7 @@ mod tests {
             ..TriggerConfig::default()
         };
         assert_eq!(
-            ready_line(&socket_only, Some(socket)),
+            ready_line(&socket_only, Some(socket), false),
             "nao-camcal ready: a calibration starts on nao-camcal trigger (socket \
              /run/nao-camcal/trigger.sock)"
         );
@@ -971,7 +1009,7 @@ mod tests {
             socket: false,
             ..TriggerConfig::default()
         };
-        let line = ready_line(&no_gesture, None);
+        let line = ready_line(&no_gesture, None, false);
         assert!(!line.contains("gesture"), "{line}");
         assert!(
             line.ends_with("on SIGUSR1 (systemctl kill -s USR1 nao-camcal)"),

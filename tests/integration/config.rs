@@ -414,11 +414,7 @@ fn standalone_poses_and_drive_are_bounded_to_what_a_head_can_do_safely() {
         ("head_speed_deg_s = 400.0", "head_speed_deg_s", "5 to 120"),
         ("watchdog_ms = 50", "watchdog_ms", "at least 100 ms"),
         ("reach_ms = 0", "reach_ms", "above 0"),
-        (
-            "yaws_deg = [-40.0, -30.0, -20.0, -10.0, 0.0, 10.0]",
-            "yaws_deg",
-            "at most [calibration] max_views = 10 poses",
-        ),
+        ("ramp_ms = 20", "ramp_ms", "at least 100 ms"),
     ] {
         let e = error(&format!("[standalone]\n{text}\n"));
         assert_eq!(
@@ -427,6 +423,20 @@ fn standalone_poses_and_drive_are_bounded_to_what_a_head_can_do_safely() {
         );
         assert!(e.to_string().contains(words), "{text}: {e}");
     }
+    // The poses must give the views: checked with source = "lola" only.
+    let many = "[standalone]\nyaws_deg = [-40.0, -30.0, -20.0, -10.0, 0.0, 10.0]\n";
+    assert!(parse(many, path()).is_ok());
+    let e = error(&format!("[joints]\nsource = \"lola\"\n{many}"));
+    assert!(
+        e.to_string()
+            .contains("to max_views = 10 poses (yaws × pitches: one view each), found 12"),
+        "{e}"
+    );
+    let e = error("[joints]\nsource = \"lola\"\n[calibration]\nmin_views = 3\n[standalone]\nyaws_deg = [0.0]\npitches_deg = [10.0]\n");
+    assert!(
+        e.to_string().contains("from [calibration] min_views = 3"),
+        "{e}"
+    );
     let e = error("[output]\nformat = \"hulks\"\npath = \"/tmp/offsets.json\"\n");
     assert_eq!(line_and_key(&e).1, "[output] path");
     assert!(e.to_string().contains("head.<head id>.json"), "{e}");

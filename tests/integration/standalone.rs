@@ -161,6 +161,13 @@ fn a_sitting_robot_calibrates_itself_from_the_chest_button() {
         "off by {error:.3}° (σ {sigma:.3}°)"
     );
     assert!(files.offsets.exists());
+    // LoLA was answered: at most 2 % of its cycles went without a command in time.
+    assert!(
+        log.unanswered_cycles * 50 <= log.sensor_messages_sent,
+        "{} of {} cycles unanswered",
+        log.unanswered_cycles,
+        log.sensor_messages_sent
+    );
     // The head went where it was sent: the last pose of the tour (yaw -40°, pitch 20°).
     let [yaw, pitch] = log.head_true_deg;
     assert!(
@@ -182,7 +189,7 @@ fn a_standing_robot_is_refused_and_its_head_never_moves() {
     let (outcomes, log) = run_once(&config, 32, options);
     let why = failure(outcomes);
     assert!(
-        why.contains("refused to move the head: the robot stands"),
+        why.contains("refused to move the head: the robot does not sit"),
         "{why}"
     );
     assert!(!config.output.path.exists());
@@ -256,6 +263,33 @@ fn lola_gone_mid_tour_ends_the_service_with_one_clear_line() {
     assert!(started.elapsed() < Duration::from_secs(60), "not a hang");
     assert!(!config.output.path.exists());
     assert!(log.body_never_stiffened());
+}
+
+#[test]
+fn a_robot_that_stands_up_mid_tour_stops_the_calibration_and_its_head() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = config(dir.path());
+    short_tour(&mut config);
+    let (robot, handle) = robot(&config, 38, chest_at(1.5));
+    let lifter = {
+        let handle = handle.clone();
+        std::thread::spawn(move || {
+            wait_for_stiff_head(&handle, Duration::from_secs(60));
+            handle.set_posture(Posture::Standing);
+        })
+    };
+    let result = serve_one(&config);
+    lifter.join().unwrap();
+    assert!(handle.wait_until_no_client(Duration::from_secs(2)));
+    let log = handle.log();
+    robot.stop();
+    let why = failure(result);
+    assert!(
+        why.contains("the robot moved during the calibration: the robot does not sit"),
+        "{why}"
+    );
+    assert!(!config.output.path.exists());
+    assert_let_go(&log);
 }
 
 /// The watchdog against the sim's LoLA: a goal that is not renewed is dropped, and LoLA

@@ -269,6 +269,16 @@ pub fn pose_pitch_max_deg(yaw_deg: f64) -> f64 {
 /// Lowest head pitch (looking up) a pose may have.
 pub const POSE_PITCH_MIN_DEG: f64 = -20.0;
 
+/// Why the standalone poses cannot give the calibration its views, if they cannot: one view
+/// per pose, so from `[calibration] min_views` to `max_views` poses.
+pub fn standalone_poses_problem(c: &DaemonConfig) -> Option<String> {
+    let poses = c.standalone.poses().len();
+    let (min, max) = (c.calibration.min_views, c.calibration.max_views);
+    (poses > max || poses < min).then(|| {
+        format!("expected from [calibration] min_views = {min} to max_views = {max} poses (yaws × pitches: one view each), found {poses}")
+    })
+}
+
 fn standalone(c: &DaemonConfig) -> Checked {
     const T: &str = "standalone";
     let s = &c.standalone;
@@ -303,14 +313,14 @@ fn standalone(c: &DaemonConfig) -> Checked {
         }
     }
     let poses = s.poses().len();
-    if poses > c.calibration.max_views {
+    // Checked only where the poses are used: a shared-memory daemon's max_views is its own
+    // (`run --standalone` checks again when it connects to LoLA).
+    let lola = c.joints.source == crate::robot::joints::JointBackendKind::Lola;
+    if lola && (poses > c.calibration.max_views || poses < c.calibration.min_views) {
         return Err(problem(
             T,
             "yaws_deg",
-            format!(
-                "expected at most [calibration] max_views = {} poses (yaws × pitches), found {poses}",
-                c.calibration.max_views
-            ),
+            standalone_poses_problem(c).unwrap_or_default(),
         ));
     }
     if !(s.head_stiffness.is_finite() && s.head_stiffness > 0.0 && s.head_stiffness <= 0.6) {
@@ -329,6 +339,16 @@ fn standalone(c: &DaemonConfig) -> Checked {
         ));
     }
     time_ms(T, "ramp_ms", s.ramp_ms, 5_000)?;
+    if s.ramp_ms < 100 {
+        return Err(problem(
+            T,
+            "ramp_ms",
+            format!(
+                "expected at least 100 ms (a smooth take-over), found {}",
+                s.ramp_ms
+            ),
+        ));
+    }
     time_ms(T, "reach_ms", s.reach_ms, 30_000)?;
     time_ms(T, "hold_ms", s.hold_ms, 30_000)?;
     time_ms(T, "watchdog_ms", s.watchdog_ms, 10_000)?;

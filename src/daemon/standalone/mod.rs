@@ -17,5 +17,5 @@ pub mod leds;
 pub mod posture;
 pub mod tour;
 
-pub use posture::check_sitting_still;
+pub use posture::{check_sitting, check_sitting_still};
 pub use tour::{HeadTour, TourStep};

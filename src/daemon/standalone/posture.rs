@@ -26,6 +26,13 @@ pub fn check_sitting_still(history: &JointHistory) -> Result<(), String> {
     let Some(latest) = history.latest() else {
         return Err("no joint sample from LoLA yet".into());
     };
+    check_sitting(latest)?;
+    check_still(history, latest)
+}
+
+/// `Ok` when the sample is of a sitting robot (knees bent, torso upright); checked again at
+/// every step of the tour, so a robot picked up or toppling stops the head.
+pub fn check_sitting(latest: &JointSample) -> Result<(), String> {
     let Some([roll, pitch]) = latest
         .imu_angles_rad
         .map(|a| a.map(|v| f64::from(v).to_degrees()))
@@ -40,10 +47,15 @@ pub fn check_sitting_still(history: &JointHistory) -> Result<(), String> {
     let knees = KNEES.map(|k| f64::from(latest.positions_rad[k]).to_degrees());
     if knees.iter().any(|&k| k < SITTING_KNEE_DEG) {
         return Err(format!(
-            "the robot stands (knees bent {:.0}° and {:.0}°, sitting bends them over {SITTING_KNEE_DEG:.0}°): sit it down first; the head is moved only while the robot sits",
+            "the robot does not sit (knees bent {:.0}° and {:.0}°, sitting bends them over {SITTING_KNEE_DEG:.0}°): sit it down, knees up, first; the head is moved only while the robot sits",
             knees[0], knees[1]
         ));
     }
+    Ok(())
+}
+
+/// `Ok` when no leg joint or IMU angle moved over the last [`STILL_FOR`].
+fn check_still(history: &JointHistory, latest: &JointSample) -> Result<(), String> {
     let from = latest.timestamp.saturating_sub(STILL_FOR);
     let window: Vec<&JointSample> = history.since(from).collect();
     let covered = window
@@ -148,7 +160,7 @@ mod tests {
         });
         let why = check_sitting_still(&standing).unwrap_err();
         assert!(
-            why.contains("the robot stands (knees bent 50° and 50°"),
+            why.contains("the robot does not sit (knees bent 50° and 50°"),
             "{why}"
         );
         let lying = over_two_seconds(|_, s| s.imu_angles_rad = Some([0.0, -1.5]));

@@ -52,6 +52,7 @@ pub struct HeadTour {
 impl HeadTour {
     /// Starts the tour: the head is stiffened and sent to the first pose.
     pub fn start(head: HeadControl, config: &StandaloneConfig) -> Self {
+        head.rearm();
         let poses = config.poses();
         head.set_leds(leds::calibrating(0, poses.len()));
         info!(
@@ -111,6 +112,13 @@ impl HeadTour {
                     pose[1],
                     self.reach.as_secs_f64()
                 ));
+            }
+            // Pushed off its pose (a hand overrules the low stiffness): no view here until
+            // it is back, and the reach time starts again.
+            Phase::Holding { .. } if !reached => {
+                self.phase = Phase::Moving {
+                    since: Instant::now(),
+                };
             }
             Phase::Holding { views: before, .. } if views > before => self.next(views),
             Phase::Holding { since, .. } if since.elapsed() > self.hold => {

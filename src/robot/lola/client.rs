@@ -177,12 +177,19 @@ impl HeadControl {
         if let Some(lost) = &state.lost {
             return Err(JointError::Lola(lost.clone()));
         }
-        if state.goal == Goal::Limp {
-            state.watchdog_fired = false;
+        if state.watchdog_fired {
+            return Err(JointError::Lola(
+                "the calibration stopped steering the head for longer than [standalone] watchdog_ms; the head was let go".into(),
+            ));
         }
         state.goal = Goal::Hold(head_deg);
         state.steered_at = Instant::now();
         Ok(())
+    }
+
+    /// Allows steering again after the watchdog let the head go (a new calibration).
+    pub fn rearm(&self) {
+        lock(&self.shared).watchdog_fired = false;
     }
 
     /// Let the head go: stiffness ramps to 0.
@@ -287,6 +294,21 @@ fn serve(
     drive: HeadDrive,
     watchdog: Duration,
 ) {
+    // A panic here must not look like a LoLA still there: it ends the connection as lost.
+    struct Ended<'a>(&'a Shared);
+    impl Drop for Ended<'_> {
+        fn drop(&mut self) {
+            let mut state = lock(self.0);
+            if !state.ended && std::thread::panicking() {
+                state.lost = Some("LoLA's client thread failed (a bug): restart nao-camcal".into());
+            }
+            state.ended = true;
+            state.motion.stiffness = 0.0;
+            drop(state);
+            self.0.cycled.notify_all();
+        }
+    }
+    let _ended = Ended(shared);
     let mut sensors = first;
     let mut limp_cycles = 0;
     let mut last = Instant::now();

@@ -3,6 +3,10 @@
 //! with a bounded acceleration (no jerk a hand or a gear would feel). A pure state machine over
 //! the cycle's time step, so it is tested without a robot.
 
+/// A head held again while soft is taken over where it is when the command is this far
+/// from it (deg).
+const RESEED_DEG: f64 = 2.0;
+
 /// What the head should do.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Goal {
@@ -55,8 +59,11 @@ impl HeadMotion {
                 }
             }
             Goal::Hold(target) => {
-                if self.stiffness == 0.0 {
-                    // Take over where the head is, so it does not jump.
+                let apart =
+                    (0..2).any(|k| (self.commanded_deg[k] - measured_deg[k]).abs() > RESEED_DEG);
+                if self.stiffness < 0.5 * drive.stiffness && (self.stiffness == 0.0 || apart) {
+                    // Take over where the head is, so it does not jump: from limp, or held
+                    // again while still soft after it sagged or was pushed away.
                     self.commanded_deg = measured_deg;
                     self.velocity_deg_s = [0.0; 2];
                 }
@@ -133,6 +140,18 @@ mod tests {
         assert!(top_speed <= 60.0 + 1e-9, "{top_speed}");
         // Bounded by the acceleration (240°/s²), twice that at the last cycle's stop.
         assert!(top_change <= 480.0 + 1e-6, "{top_change}");
+    }
+
+    #[test]
+    fn held_again_while_soft_and_away_from_the_command_the_head_does_not_jump() {
+        // Half way down a release, the head sagged 15° from where it was commanded.
+        let mut m = HeadMotion {
+            commanded_deg: [0.0, 0.0],
+            velocity_deg_s: [0.0; 2],
+            stiffness: 0.12,
+        };
+        m.step(Goal::Hold([0.0, 0.0]), [0.0, 15.0], DT, &DRIVE);
+        assert_eq!(m.commanded_deg, [0.0, 15.0]);
     }
 
     #[test]

@@ -203,13 +203,17 @@ impl HeadCommand {
     pub fn message(&self, positions: &[f32; JOINTS]) -> ActuatorMessage {
         let mut position = *positions;
         let mut stiffness = [0.0; JOINTS];
-        let head_stiffness = if self.head_stiffness.is_finite() {
+        // A head angle that is no number is no place to hold the head at.
+        let finite = self.head_rad.iter().all(|a| a.is_finite());
+        let head_stiffness = if finite && self.head_stiffness.is_finite() {
             self.head_stiffness.clamp(0.0, 1.0)
         } else {
             0.0
         };
         for (k, &joint) in HEAD_JOINTS.iter().enumerate() {
-            position[joint] = self.head_rad[k];
+            if finite {
+                position[joint] = self.head_rad[k];
+            }
             stiffness[joint] = head_stiffness;
         }
         let Rgb(r, g, b) = self.leds.eyes;
