@@ -99,15 +99,7 @@ impl JointHistory {
         if !covered || !gapless {
             return None;
         }
-        let spread = |f: fn(&JointSample) -> f64| {
-            let (lo, hi) = inside
-                .iter()
-                .map(|s| f(s))
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                    (lo.min(v), hi.max(v))
-                });
-            hi - lo
-        };
+        let spread = |f: fn(&JointSample) -> f64| span(inside.iter().map(|s| f(s)));
         Some((
             spread(JointSample::head_yaw_deg),
             spread(JointSample::head_pitch_deg),
@@ -311,7 +303,7 @@ const LEFT_LEG: [usize; 6] = [7, 8, 9, 10, 11, 12];
 const RIGHT_LEG: [usize; 6] = [7, 13, 14, 15, 16, 17];
 
 /// Largest minus smallest value; 0 for none.
-fn span(values: impl Iterator<Item = f64>) -> f64 {
+pub fn span(values: impl Iterator<Item = f64>) -> f64 {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
     });

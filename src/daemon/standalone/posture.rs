@@ -3,7 +3,7 @@
 //! and could topple when its head swings; a lying one sees no field lines; a moving one is
 //! being handled by someone.
 
-use crate::daemon::session::JointHistory;
+use crate::daemon::session::{span, JointHistory};
 use crate::robot::joints::JointSample;
 use std::time::Duration;
 
@@ -67,15 +67,7 @@ fn check_still(history: &JointHistory, latest: &JointSample) -> Result<(), Strin
             STILL_FOR.as_secs_f64()
         ));
     }
-    let spread = |f: &dyn Fn(&JointSample) -> f64| {
-        let (lo, hi) = window
-            .iter()
-            .map(|s| f(s))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                (lo.min(v), hi.max(v))
-            });
-        hi - lo
-    };
+    let spread = |f: &dyn Fn(&JointSample) -> f64| span(window.iter().map(|s| f(s)));
     let imu = |k: usize| {
         move |s: &JointSample| {
             s.imu_angles_rad
